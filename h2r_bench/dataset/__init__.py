@@ -1,0 +1,17 @@
+"""The LeRobot dataset layer: `PairedClip` in memory, a writer, a loader and the on-disk layout.
+
+Importing it sets ``HF_HUB_OFFLINE=1`` unless set (splits are always local) and quiets the
+encoder's and HF datasets' console chatter.
+"""
+
+import os
+import warnings
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1: errors only
+os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+warnings.filterwarnings("ignore", message="Cannot enable progress bars")  # lerobot re-enables them per call
+
+from h2r_bench.dataset.record import PairedClip, check_clip_id  # noqa: E402
+
+__all__ = ["PairedClip", "check_clip_id"]

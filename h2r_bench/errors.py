@@ -1,0 +1,83 @@
+"""Every exception h2r-bench raises on purpose lives here.
+
+Messages name the file or argument, show what was received and say how to fix it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class H2RError(Exception):
+    """Base class of h2r-bench's own errors (the CLI prints them without a traceback)."""
+
+
+class VideoError(H2RError):
+    """A video file cannot be read or does not hold what the protocol needs."""
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+class SourceError(H2RError):
+    """A source episode (HDF5, folder pair) is malformed."""
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+class TooShortError(SourceError):
+    """A source cannot yield one protocol clip (converters filter these and count them)."""
+
+
+class DatasetError(H2RError):
+    """A LeRobot dataset root is missing, incomplete or not an h2r-bench paired split."""
+
+
+class SplitNotFoundError(H2RError):
+    """A split name is unknown, or its data is not present locally."""
+
+
+class ManifestMismatchError(H2RError):
+    """The data on disk does not match the split's manifest."""
+
+
+class ModelError(H2RError):
+    """A model name is unknown, or a model cannot serve the requested mode."""
+
+
+class PredictionError(H2RError):
+    """A folder of predictions does not match the split it is evaluated against."""
+
+    def __init__(self, folder: str | Path, problems: list[str]):
+        self.folder = Path(folder)
+        self.problems = problems
+        listing = "\n  - ".join(problems)
+        super().__init__(
+            f"{folder}: predictions do not match the split:\n  - {listing}\n"
+            "Fix the files, or pass --resample to conform frame count, fps and size."
+        )
+
+
+class SubmissionError(H2RError):
+    """A leaderboard submission is malformed or its numbers do not check out."""
+
+    def __init__(self, path: str | Path, problems: list[str]):
+        self.path = Path(path)
+        self.problems = problems
+        listing = "\n  - ".join(problems)
+        super().__init__(f"{path}: submission rejected:\n  - {listing}")
+
+
+class WeightsUnavailableError(H2RError):
+    """Model weights are not present at the local path; nothing is downloaded at run time."""
+
+    def __init__(self, component: str, looked_in: str | Path, how_to_fix: str):
+        self.component = component
+        self.looked_in = Path(looked_in)
+        self.how_to_fix = how_to_fix
+        super().__init__(f"{component}: no weights at {looked_in}. {how_to_fix}")

@@ -1,0 +1,147 @@
+"""Video read/write with PyAV.
+
+Reading returns RGB uint8 frames and their presentation timestamps in seconds. A file that cannot
+be opened, holds no video stream, decodes to nothing, or stops before the frame count its container
+declares raises :class:`VideoError` naming the file: never a hang, never a silent black clip.
+
+Predictions are written losslessly (H.264 RGB at qp 0 where the encoder exists) so that a model
+returning the reference video scores exactly MSE 0; every write goes to a temporary name first.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import av.logging
+import numpy as np
+
+from h2r_bench.errors import VideoError
+
+av.logging.set_level(av.logging.ERROR)  # FFmpeg's informational lines ("moving the moov atom") are noise
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    path: Path
+    num_frames: int
+    fps: float
+    width: int
+    height: int
+    codec: str
+
+
+def _open(path: str | Path) -> av.container.InputContainer:
+    path = Path(path)
+    if not path.is_file():
+        raise VideoError(path, "no such file")
+    if path.stat().st_size == 0:
+        raise VideoError(path, "file is empty")
+    try:
+        container = av.open(str(path), mode="r")
+    except (av.error.FFmpegError, OSError, ValueError) as err:
+        raise VideoError(path, f"cannot be opened as a video ({err})") from err
+    if not container.streams.video:
+        container.close()
+        raise VideoError(path, "holds no video stream")
+    return container
+
+
+def probe_video(path: str | Path) -> VideoInfo:
+    """Frame count, fps, size and codec from the container (no decoding)."""
+    with _open(path) as container:
+        stream = container.streams.video[0]
+        rate = stream.average_rate or stream.guessed_rate or 0
+        frames = stream.frames
+        if not frames and stream.duration is not None and rate:
+            frames = round(float(stream.duration * stream.time_base) * float(rate))
+        return VideoInfo(Path(path), int(frames), float(rate), stream.width, stream.height, stream.codec_context.name)
+
+
+def iter_frames(path: str | Path, start_s: float | None = None, end_s: float | None = None) -> Iterator[tuple[float, np.ndarray]]:
+    """Yield ``(timestamp_s, rgb_frame)`` in presentation order, optionally only within [start_s, end_s].
+
+    With ``start_s`` the decoder seeks to the keyframe before it and decodes forward, so a range is
+    read in one sequential pass.
+    """
+    path = Path(path)
+    container = _open(path)
+    try:
+        stream = container.streams.video[0]
+        stream.thread_type = "AUTO"
+        if start_s is not None and start_s > 0:
+            container.seek(int(start_s / stream.time_base), stream=stream, backward=True, any_frame=False)
+        eps = 1e-4
+        for frame in container.decode(stream):
+            if frame.pts is None:
+                continue
+            t = float(frame.pts * stream.time_base)
+            if start_s is not None and t < start_s - eps:
+                continue
+            if end_s is not None and t > end_s + eps:
+                break
+            yield t, frame.to_ndarray(format="rgb24")
+    except av.error.FFmpegError as err:
+        raise VideoError(path, f"decoding failed ({err})") from err
+    finally:
+        container.close()
+
+
+def read_video(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """All frames (T, H, W, 3) uint8 RGB and their timestamps (T,) in seconds."""
+    path = Path(path)
+    declared = probe_video(path).num_frames
+    times, frames = [], []
+    for t, frame in iter_frames(path):
+        times.append(t)
+        frames.append(frame)
+    if not frames:
+        raise VideoError(path, "decoded no frames (truncated or corrupt file)")
+    if declared and len(frames) < declared:
+        raise VideoError(path, f"truncated: decoded {len(frames)} of the {declared} frames its container declares")
+    return np.stack(frames), np.asarray(times, dtype=np.float64)
+
+
+def _pick_lossless_codec() -> tuple[str, str, dict[str, str]]:
+    for codec, pix_fmt, options in (
+        ("libx264rgb", "rgb24", {"qp": "0", "preset": "veryfast"}),
+        ("libx264", "yuv444p", {"qp": "0", "preset": "veryfast"}),
+        ("ffv1", "bgr0", {}),
+    ):
+        try:
+            av.codec.Codec(codec, "w")
+        except (av.error.FFmpegError, ValueError):
+            continue
+        return codec, pix_fmt, options
+    raise RuntimeError("PyAV has none of libx264rgb, libx264, ffv1 encoders")
+
+
+def write_video(path: str | Path, frames: np.ndarray, fps: int, lossless: bool = True) -> Path:
+    """Write (T, H, W, 3) uint8 RGB frames to ``path`` atomically (temporary name, then rename)."""
+    path = Path(path)
+    frames = np.asarray(frames)
+    if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
+        raise ValueError(f"write_video({path}): frames must be (T, H, W, 3) uint8, got {frames.shape} {frames.dtype}")
+    if lossless:
+        codec, pix_fmt, options = _pick_lossless_codec()
+    else:
+        codec, pix_fmt, options = "libx264", "yuv420p", {"crf": "18", "preset": "veryfast"}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with av.open(str(tmp), mode="w", format="mp4") as container:
+            stream = container.add_stream(codec, rate=Fraction(fps))
+            stream.width, stream.height = frames.shape[2], frames.shape[1]
+            stream.pix_fmt = pix_fmt
+            stream.options = options
+            for frame in frames:
+                container.mux(stream.encode(av.VideoFrame.from_ndarray(frame, format="rgb24")))
+            container.mux(stream.encode())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
