@@ -86,7 +86,8 @@ def nearest_indices(timestamps: np.ndarray, times: np.ndarray) -> np.ndarray:
     timestamps = np.asarray(timestamps, dtype=np.float64)
     right = np.searchsorted(timestamps, times, side="left").clip(0, len(timestamps) - 1)
     left = (right - 1).clip(0, len(timestamps) - 1)
-    take_left = np.abs(times - timestamps[left]) <= np.abs(timestamps[right] - times)
+    # Equal distances up to float rounding count as a tie, which goes to the earlier frame.
+    take_left = np.abs(times - timestamps[left]) <= np.abs(timestamps[right] - times) + 1e-9
     return np.where(take_left, left, right)
 
 
@@ -142,6 +143,16 @@ def resize_cover_crop(frames: np.ndarray, width: int, height: int) -> np.ndarray
     return out[0] if single else out
 
 
+def clip_indices(timestamps: np.ndarray, start: float, spec: ClipSpec = PROTOCOL) -> np.ndarray:
+    """Source frame index of each frame of the clip starting at ``start``."""
+    return nearest_indices(timestamps, spec.frame_times(start))
+
+
+def conform_picked(frames: np.ndarray, spec: ClipSpec = PROTOCOL, channel_order: ChannelOrder = "rgb") -> np.ndarray:
+    """Already-picked clip frames (T, h, w, 3) to the protocol's RGB size."""
+    return np.ascontiguousarray(resize_cover_crop(as_rgb(np.asarray(frames), channel_order), spec.width, spec.height))
+
+
 def conform_clip(
     frames: np.ndarray,
     timestamps: np.ndarray,
@@ -150,9 +161,7 @@ def conform_clip(
     channel_order: ChannelOrder = "rgb",
 ) -> np.ndarray:
     """One protocol clip (T, H, W, 3) uint8 RGB from source frames starting at time ``start``."""
-    indices = nearest_indices(timestamps, spec.frame_times(start))
-    picked = as_rgb(np.asarray(frames)[indices], channel_order)
-    return np.ascontiguousarray(resize_cover_crop(picked, spec.width, spec.height))
+    return conform_picked(np.asarray(frames)[clip_indices(timestamps, start, spec)], spec, channel_order)
 
 
 def conform_frames(

@@ -1,1 +1,26 @@
-"""TODO"""
+"""The leaderboard: submission files, their validation, and the built board (Markdown + static HTML).
+
+    metrics.json --make_submission--> submission.json --validate_file--> build_board --> README.md, index.html
+
+Modules: ``safejson`` (bounded, strict JSON parsing), ``manifests`` (the splits the board knows),
+``submission`` (the file format and its schema), ``validate`` (recomputing the numbers),
+``board`` (ranking), ``markdown`` and ``page`` (rendering).
+"""
+
+from h2r_bench.leaderboard.board import build_board, higher_is_better
+from h2r_bench.leaderboard.manifests import default_board_dir, known_manifests, register_manifest
+from h2r_bench.leaderboard.submission import load_submission, make_submission, write_submission
+from h2r_bench.leaderboard.validate import check_submission, validate_file
+
+__all__ = [
+    "build_board",
+    "check_submission",
+    "default_board_dir",
+    "higher_is_better",
+    "known_manifests",
+    "load_submission",
+    "make_submission",
+    "register_manifest",
+    "validate_file",
+    "write_submission",
+]

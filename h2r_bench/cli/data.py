@@ -1,0 +1,138 @@
+"""``h2r-bench data``: build splits from sources and inspect them.
+
+    $ h2r-bench data convert h2r --src ~/H2R/data/v1 --out ~/.cache/h2r-bench/data/h2r
+    $ h2r-bench data convert folders --human human/ --robot robot/ --first first/ --out my-split
+    $ h2r-bench data build-sim --split sim-h2r/test --num-clips 50 --out sim-test --seed 0
+    $ h2r-bench data info sim-h2r/tiny --verify
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("data", help="convert sources, build simulated splits, inspect splits",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    verbs = parser.add_subparsers(dest="data_verb", metavar="ACTION", required=True)
+
+    convert = verbs.add_parser("convert", help="convert a source dataset to LeRobot paired clips")
+    sources = convert.add_subparsers(dest="source", metavar="SOURCE", required=True)
+
+    h2r = sources.add_parser("h2r", help="H&R HDF5 episodes -> OUT/train and OUT/test",
+                             description="Convert <src>/<category>/<task>/episode_N.hdf5 into OUT/train and OUT/test.")
+    h2r.add_argument("--src", type=Path, required=True, help="folder holding <category>/<task>/episode_N.hdf5")
+    h2r.add_argument("--out", type=Path, required=True, help="output folder; train/ and test/ are written inside")
+    h2r.add_argument("--num-test", type=int, default=500, help="clips held out for test, whole episodes (default 500)")
+    h2r.add_argument("--seed", type=int, default=0, help="seed of the test episode draw (default 0)")
+    h2r.add_argument("--overwrite", action="store_true", help="replace existing splits (only once all is written)")
+    h2r.set_defaults(func=_convert_h2r)
+
+    folders = sources.add_parser("folders", help="human/robot video folders paired by sorted name -> OUT")
+    folders.add_argument("--human", type=Path, required=True, help="folder of human videos")
+    folders.add_argument("--robot", type=Path, required=True, help="folder of robot videos (+ <stem>.txt captions)")
+    folders.add_argument("--first", type=Path, help="folder of first robot frame images (optional)")
+    folders.add_argument("--out", type=Path, required=True, help="output split root")
+    folders.add_argument("--name", help="split name recorded in the manifest (default: the --out folder name)")
+    folders.add_argument("--overwrite", action="store_true", help="replace an existing split (only once all is written)")
+    folders.set_defaults(func=_convert_folders)
+
+    sim = verbs.add_parser("build-sim", help="render a simulated paired split with robosuite",
+                           description="Render paired human/robot clips in robosuite scenes (deterministic for a seed).")
+    sim.add_argument("--split", required=True, help="sim-h2r/{train,test,tiny} or sim-epic/{train,seen,unseen,tiny}")
+    sim.add_argument("--num-clips", type=int, help="clips to keep (default: the split's registered size)")
+    sim.add_argument("--out", type=Path, help="output split root (default: where `h2r-bench splits` expects it)")
+    sim.add_argument("--seed", type=int, help="base seed (default: the split's own)")
+    sim.add_argument("--overwrite", action="store_true", help="replace an existing split (only once all is written)")
+    sim.set_defaults(func=_build_sim)
+
+    info = verbs.add_parser("info", help="describe a split (registered name or dataset root)")
+    info.add_argument("split", help="split name (e.g. sim-h2r/tiny) or path of a split root")
+    info.add_argument("--verify", action="store_true", help="check every video's sha256 against the manifest")
+    info.add_argument("--json", action="store_true", help="print JSON")
+    info.set_defaults(func=_info)
+
+
+def _convert_h2r(args: argparse.Namespace) -> int:
+    from h2r_bench.convert.h2r import convert_h2r
+
+    report = convert_h2r(args.src, args.out, num_test=args.num_test, seed=args.seed, overwrite=args.overwrite)
+    print(f"{report.episodes} episodes: {report.train_clips} train clips, {report.test_clips} test clips, "
+          f"{len(report.too_short)} episodes too short for a clip, "
+          f"{report.dropped_for_leakage} clips dropped (episode split across test/train)")
+    for line in report.too_short[:20]:
+        print(f"  too short: {line}")
+    return 0
+
+
+def _convert_folders(args: argparse.Namespace) -> int:
+    from h2r_bench.convert.folders import folder_clips, pair_files
+    from h2r_bench.dataset.writer import write_paired_dataset
+
+    name = args.name or args.out.name
+    total = len(pair_files(args.human, args.robot, args.first))
+    write_paired_dataset(args.out, folder_clips(args.human, args.robot, args.first, prefix=args.out.name), repo_id=f"h2r-bench/{name}",
+                         split=name, source="folders", expected=total, overwrite=args.overwrite)
+    print(f"wrote {total} clips to {args.out}")
+    return 0
+
+
+def _build_sim(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from h2r_bench.dataset.writer import write_paired_dataset
+    from h2r_bench.envs import SIM_SPLITS, generate_clips
+    from h2r_bench.splits import split_spec
+
+    spec = split_spec(args.split)
+    if args.split not in SIM_SPLITS:
+        raise SystemExit(f"h2r-bench data build-sim: {args.split} is not a simulated split; choose one of {', '.join(SIM_SPLITS)}")
+    num = args.num_clips or SIM_SPLITS[args.split].num_clips
+    out = args.out or spec.default_root()
+    counts = {"kept": 0, "dropped": 0}
+    bar = tqdm(total=num, desc=f"rendering {args.split}", unit="clip")
+
+    def on_attempt(kept: bool) -> None:
+        counts["kept" if kept else "dropped"] += 1
+        bar.update(int(kept))
+        bar.set_postfix(dropped=counts["dropped"])
+
+    clips = generate_clips(args.split, num_clips=num, seed=args.seed, on_attempt=on_attempt)
+    write_paired_dataset(out, clips, repo_id=f"h2r-bench/{args.split.replace('/', '-')}", split=args.split,
+                         source="sim", progress=False, overwrite=args.overwrite,
+                         extra_info={"seed": args.seed, "attempts": counts})
+    bar.close()
+    print(f"wrote {counts['kept']} clips to {out} ({counts['dropped']} attempts dropped: robot failed the task)")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from h2r_bench.dataset import layout
+    from h2r_bench.splits import resolve_split
+
+    split = resolve_split(args.split)
+    info = layout.load_info(split.root)
+    rows = layout.load_clips(split.root)
+    tasks = sorted({r["task"] for r in rows})
+    summary = {
+        "split": split.name, "root": str(split.root), "clips": info.num_clips, "source": info.source,
+        "manifest_hash": split.manifest_hash, "protocol": info.protocol, "features": info.features,
+        "tasks": tasks, "video_files": len(split.manifest["files"]),
+    }
+    if args.verify:
+        split.verify()
+        summary["verified"] = True
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    p = info.protocol
+    print(f"{split.name}  ({split.root})")
+    print(f"  clips: {info.num_clips}   source: {info.source}   protocol: {p['num_frames']} frames @ {p['fps']} FPS, "
+          f"{p['width']}x{p['height']}")
+    print(f"  manifest: {split.manifest_hash}  ({len(split.manifest['files'])} video files"
+          f"{', sha256 verified' if args.verify else ''})")
+    print(f"  features: {', '.join(info.features)}")
+    print(f"  tasks ({len(tasks)}): {'; '.join(tasks[:8])}{' ...' if len(tasks) > 8 else ''}")
+    return 0

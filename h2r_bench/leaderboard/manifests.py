@@ -1,0 +1,143 @@
+"""The split manifests the leaderboard knows: ``leaderboard/manifests/<task>__<split>.json``.
+
+Each file holds ``{"split": "sim-h2r/tiny", "manifest_hash": "sha256:<64 hex>", "clip_ids": [...]}``.
+A submission is only accepted when its ``manifest_hash`` is one of these, its split name is the
+manifest's and its per-clip ids are exactly the manifest's clip ids.
+
+    leaderboard/
+      submission.schema.json
+      manifests/sim-h2r__tiny.json      one file per split
+      submissions/*.json                one file per (method, split, mode)
+      README.md  index.html             built by `h2r-bench leaderboard build`
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import h2r_bench
+from h2r_bench.errors import SubmissionError
+from h2r_bench.leaderboard import safejson
+
+MANIFESTS_DIR = "manifests"
+SUBMISSIONS_DIR = "submissions"
+SCHEMA_FILE = "submission.schema.json"
+
+_HASH = re.compile(r"^sha256:[0-9a-f]{64}$")
+_SPLIT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+def default_board_dir() -> Path:
+    """The repository's ``leaderboard/`` folder (next to the ``h2r_bench`` package)."""
+    return Path(h2r_bench.__file__).resolve().parents[1] / "leaderboard"
+
+
+def manifest_filename(split: str) -> str:
+    """``sim-h2r/tiny`` -> ``sim-h2r__tiny.json``."""
+    return split.replace("/", "__") + ".json"
+
+
+def check_manifest(data: object) -> list[str]:
+    """Problems with a manifest record (empty when it is well formed)."""
+    if not isinstance(data, dict):
+        return ["(top level): a manifest is a JSON object with split, manifest_hash and clip_ids"]
+    problems = []
+    split, digest, ids = data.get("split"), data.get("manifest_hash"), data.get("clip_ids")
+    if not isinstance(split, str) or not _SPLIT.match(split):
+        problems.append(f"split: {split!r} is not a split name like 'sim-h2r/tiny'")
+    if not isinstance(digest, str) or not _HASH.match(digest):
+        problems.append(f"manifest_hash: {digest!r} is not 'sha256:' followed by 64 lowercase hex digits")
+    if not isinstance(ids, list) or not ids or not all(isinstance(i, str) and i for i in ids):
+        problems.append("clip_ids: must be a non-empty list of non-empty strings")
+    elif len(set(ids)) != len(ids):
+        seen: set[str] = set()
+        dups = sorted({i for i in ids if i in seen or seen.add(i)})
+        problems.append(f"clip_ids: duplicate clip ids {dups[:5]}")
+    return problems
+
+
+def known_manifests(board_dir: str | Path | None = None) -> dict[str, dict]:
+    """``{manifest_hash: {"split": name, "clip_ids": [...]}}`` read from ``<board_dir>/manifests/*.json``.
+
+    Raises ``SubmissionError`` for a malformed manifest file or two files that disagree on a hash.
+    """
+    folder = Path(board_dir or default_board_dir()) / MANIFESTS_DIR
+    known: dict[str, dict] = {}
+    for path in sorted(folder.glob("*.json")):
+        try:
+            data = safejson.load_path(path)
+        except safejson.JSONProblems as err:
+            raise SubmissionError(path, err.problems) from None
+        problems = check_manifest(data)
+        if problems:
+            raise SubmissionError(path, problems)
+        digest = data["manifest_hash"]
+        entry = {"split": data["split"], "clip_ids": list(data["clip_ids"])}
+        if digest in known and known[digest] != entry:
+            raise SubmissionError(path, [f"manifest_hash: {digest} is also registered for a different split/clips"])
+        known[digest] = entry
+    return known
+
+
+def register_manifest(split: str, manifest_hash: str, clip_ids: list[str], board_dir: str | Path | None = None) -> Path:
+    """Write ``<board_dir>/manifests/<task>__<split>.json`` (atomically) and return its path."""
+    record = {"split": split, "manifest_hash": manifest_hash,
+              "clip_ids": list(clip_ids) if isinstance(clip_ids, (list, tuple)) else clip_ids}
+    folder = Path(board_dir or default_board_dir()) / MANIFESTS_DIR
+    problems = check_manifest(record)
+    if problems:
+        raise SubmissionError(folder, problems)
+    path = folder / manifest_filename(split)
+    write_json_atomic(record, path)
+    return path
+
+
+def write_json_atomic(obj: object, path: str | Path) -> None:
+    """Write ``obj`` as indented JSON via a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(obj, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def manifest_record(manifest: dict) -> dict:
+    """The board's record (split, manifest_hash, clip_ids) of a manifest in either form.
+
+    Accepts the board's own form, or a dataset's ``h2r_bench/manifest.json`` (``"clips": [{"clip_id"}]``),
+    whose hash is recomputed with ``h2r_bench.dataset.layout.manifest_hash`` before it is trusted.
+    """
+    if isinstance(manifest, dict) and "clips" in manifest and "clip_ids" not in manifest:
+        from h2r_bench.dataset.layout import manifest_hash
+
+        try:
+            actual = manifest_hash(manifest)
+            ids = [c["clip_id"] for c in manifest["clips"]]
+        except (KeyError, TypeError, ValueError) as err:
+            raise SubmissionError("(manifest)", [f"clips: not a dataset manifest ({err!r})"]) from None
+        if manifest.get("manifest_hash") != actual:
+            raise SubmissionError("(manifest)", [f"manifest_hash: recorded {manifest.get('manifest_hash')} but the "
+                                                 f"contents hash to {actual}; the file was edited"])
+        return {"split": manifest.get("split"), "manifest_hash": actual, "clip_ids": ids}
+    return manifest
+
+
+def register_split(name_or_root: str | Path, board_dir: str | Path | None = None) -> Path:
+    """Register the manifest of a split present on disk (a registered name or a dataset root)."""
+    from h2r_bench.splits import resolve_split
+
+    local = resolve_split(name_or_root)
+    record = manifest_record(local.manifest)
+    return register_manifest(local.name, record["manifest_hash"], record["clip_ids"], board_dir)

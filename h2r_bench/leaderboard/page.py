@@ -1,0 +1,205 @@
+"""``leaderboard/index.html``: one self-contained page, a tab per split, columns sortable by click.
+
+No network: CSS and JS are inline and a Content-Security-Policy forbids every other source. The
+tables are rendered here (readable without JS); the script only reorders rows. A URL hash selects
+the tab and sort on load through the same ``sortTable`` the header buttons call:
+
+    index.html#tab=sim-h2r/tiny&sort=psnr&dir=desc
+
+Numbers sort numerically, text by locale; n/a (an empty ``data-value``) sorts last in both directions.
+"""
+
+from __future__ import annotations
+
+from html import escape
+
+from h2r_bench.leaderboard.board import COLUMNS, NOTES, SplitBoard, fmt_cell, higher_is_better, ranking_rule
+
+_CSS = """
+body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",sans-serif;margin:2rem auto;max-width:72rem;padding:0 1rem;
+color:#1b1f24;background:#fff}
+h1{font-size:1.5rem;margin:0 0 .5rem}
+header ul{padding-left:1.2rem;color:#444}
+code{background:#f3f4f6;padding:0 .25rem;border-radius:3px}
+nav[role=tablist]{display:flex;flex-wrap:wrap;gap:.25rem;border-bottom:1px solid #ccd;margin-top:1.5rem}
+nav button{font:inherit;border:1px solid #ccd;border-bottom:none;background:#f6f7f9;padding:.35rem .8rem;
+cursor:pointer;border-radius:4px 4px 0 0}
+nav button[aria-selected=true]{background:#fff;font-weight:600;position:relative;top:1px}
+table{border-collapse:collapse;width:100%;margin-top:.75rem}
+th,td{padding:.35rem .6rem;border-bottom:1px solid #e3e5e8;text-align:right;white-space:nowrap}
+th:nth-child(2),td:nth-child(2),th:nth-child(3),td:nth-child(3){text-align:left}
+th button{font:inherit;font-weight:600;background:none;border:none;cursor:pointer;padding:0}
+th[aria-sort=ascending] button::after{content:" \\25B4"}
+th[aria-sort=descending] button::after{content:" \\25BE"}
+.ci{color:#667;font-size:.85em}
+.na{color:#999}
+.tag{color:#667;font-size:.85em}
+.meta{color:#555}
+"""
+
+_JS = r"""
+"use strict";
+function cellValue(row, idx) { return row.cells[idx].dataset.value; }
+function sortTable(table, key, dir) {
+  const heads = Array.from(table.tHead.rows[0].cells);
+  const idx = heads.findIndex(th => th.dataset.key === key);
+  if (idx < 0) return false;
+  const th = heads[idx];
+  const numeric = th.dataset.type === "num";
+  const sign = dir === "desc" ? -1 : 1;
+  const body = table.tBodies[0];
+  const rows = Array.from(body.rows);
+  rows.sort((a, b) => {
+    const va = cellValue(a, idx), vb = cellValue(b, idx);
+    const ma = va === "", mb = vb === "";
+    let c = 0;
+    if (ma || mb) c = ma === mb ? 0 : (ma ? 1 : -1);  // n/a last, whatever the direction
+    else c = sign * (numeric ? parseFloat(va) - parseFloat(vb) : va.localeCompare(vb));
+    return c || (parseInt(a.dataset.order, 10) - parseInt(b.dataset.order, 10));
+  });
+  rows.forEach(r => body.appendChild(r));
+  heads.forEach(h => h.removeAttribute("aria-sort"));
+  th.setAttribute("aria-sort", dir === "desc" ? "descending" : "ascending");
+  table.dataset.sortKey = key;
+  table.dataset.sortDir = dir;
+  return true;
+}
+function panels() { return Array.from(document.querySelectorAll("section[data-split]")); }
+function activeTable() {
+  const p = panels().find(s => !s.hidden);
+  return p ? p.querySelector("table") : null;
+}
+function showTab(split) {
+  const ps = panels();
+  if (!ps.some(p => p.dataset.split === split)) split = ps.length ? ps[0].dataset.split : null;
+  ps.forEach(p => { p.hidden = p.dataset.split !== split; });
+  document.querySelectorAll("nav button[data-tab]").forEach(b => {
+    b.setAttribute("aria-selected", String(b.dataset.tab === split));
+  });
+  return split;
+}
+function writeHash() {
+  const t = activeTable();
+  const q = new URLSearchParams();
+  const p = panels().find(s => !s.hidden);
+  if (p) q.set("tab", p.dataset.split);
+  if (t && t.dataset.sortKey) { q.set("sort", t.dataset.sortKey); q.set("dir", t.dataset.sortDir); }
+  history.replaceState(null, "", "#" + q.toString().replace(/%2F/g, "/"));
+}
+function defaultDir(th) {
+  return th.dataset.type === "num" && th.dataset.better === "higher" ? "desc" : "asc";
+}
+function onHeaderClick(ev) {
+  const th = ev.currentTarget.closest("th");
+  const table = th.closest("table");
+  const key = th.dataset.key;
+  const dir = table.dataset.sortKey === key ? (table.dataset.sortDir === "asc" ? "desc" : "asc") : defaultDir(th);
+  sortTable(table, key, dir);
+  writeHash();
+}
+function applyHash() {
+  const q = new URLSearchParams(location.hash.replace(/^#/, ""));
+  showTab(q.get("tab"));
+  const t = activeTable(), key = q.get("sort");
+  if (t && key) {
+    const th = Array.from(t.tHead.rows[0].cells).find(h => h.dataset.key === key);
+    if (th) sortTable(t, key, q.get("dir") === "desc" || q.get("dir") === "asc" ? q.get("dir") : defaultDir(th));
+  }
+}
+document.querySelectorAll("th button").forEach(b => b.addEventListener("click", onHeaderClick));
+document.querySelectorAll("nav button[data-tab]").forEach(b => b.addEventListener("click", () => {
+  showTab(b.dataset.tab); writeHash();
+}));
+window.addEventListener("hashchange", applyHash);
+applyHash();
+document.body.dataset.ready = "1";
+"""
+
+_CSP = "default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; img-src data:"
+
+
+def _th(key: str, title: str, kind: str, better: str | None = None) -> str:
+    attrs = f' data-key="{key}" data-type="{kind}"' + (f' data-better="{better}"' if better else "")
+    return f'<th scope="col"{attrs}><button type="button">{escape(title)}</button></th>'
+
+
+def _num_td(cell, decimals: int) -> str:
+    if cell.value is None:
+        title = f' title="{escape(cell.reason)}"' if cell.reason else ""
+        return f'<td data-value="" class="na"{title}>n/a</td>'
+    text = fmt_cell(cell, decimals)
+    value, _, interval = text.partition(" ")
+    ci = f' <span class="ci">{escape(interval)}</span>' if interval else ""
+    return f'<td data-value="{cell.value!r}">{escape(value)}{ci}</td>'
+
+
+def _panel(b: SplitBoard) -> str:
+    label = b.label or b.split
+    heads = [_th("rank", "#", "num", "lower"), _th("method", "Method", "text"), _th("mode", "Mode", "text")]
+    for name, title, _ in COLUMNS:
+        better = "higher" if higher_is_better(name) else "lower"
+        heads.append(_th(name, f"{title} {'↑' if better == 'higher' else '↓'}", "num", better))
+    rows = []
+    for order, e in enumerate(b.entries):
+        method = escape(e.method)
+        if e.url:
+            method = f'<a href="{escape(e.url, quote=True)}" rel="nofollow noopener">{method}</a>'
+        if e.baseline:
+            method += ' <span class="tag">baseline</span>'
+        cells = [
+            f'<td data-value="{e.rank}">{e.rank}</td>',
+            f'<td data-value="{escape(e.method.lower(), quote=True)}">{method}</td>',
+            f'<td data-value="{escape(e.mode)}">{escape(e.mode)}</td>',
+            *(_num_td(e.cells[name], decimals) for name, _, decimals in COLUMNS),
+        ]
+        rows.append(f'<tr data-order="{order}" data-method="{escape(e.method, quote=True)}" '
+                    f'data-mode="{escape(e.mode)}">{"".join(cells)}</tr>')
+    return (
+        f'<section role="tabpanel" data-split="{escape(label, quote=True)}">\n'
+        f'<h2>{escape(label)}</h2>\n'
+        f'<p class="meta">{b.num_clips} clips, manifest <code>{escape(b.manifest_hash)}</code></p>\n'
+        f'<table><thead><tr>{"".join(heads)}</tr></thead>\n<tbody>\n' + "\n".join(rows) + "\n</tbody></table>\n"
+        "</section>"
+    )
+
+
+def _md_to_html(note: str) -> str:
+    """The NOTES use only `code` and **bold**."""
+    import re
+
+    text = escape(note)
+    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", text)
+
+
+def render_html(boards: list[SplitBoard]) -> str:
+    tabs = "".join(
+        f'<button type="button" role="tab" data-tab="{escape(b.label or b.split, quote=True)}" '
+        f'aria-selected="{"true" if i == 0 else "false"}">{escape(b.label or b.split)}</button>'
+        for i, b in enumerate(boards)
+    )
+    notes = "".join(f"<li>{_md_to_html(n)}</li>" for n in (ranking_rule(), *NOTES))
+    body = "\n".join(_panel(b) for b in boards) if boards else "<p>No submissions yet.</p>"
+    return f"""<!doctype html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy" content="{_CSP}">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>h2r-bench leaderboard</title>
+<style>{_CSS}</style>
+</head>
+<body>
+<header>
+<h1>h2r-bench leaderboard</h1>
+<p>Built by <code>h2r-bench leaderboard build</code> from the validated submissions in
+<code>leaderboard/submissions/</code>. Click a column header to sort; the URL keeps the tab and sort,
+e.g. <code>#tab=sim-h2r/tiny&amp;sort=psnr&amp;dir=desc</code>. ↑ higher is better, ↓ lower is better.</p>
+<ul>{notes}</ul>
+</header>
+<nav role="tablist">{tabs}</nav>
+{body}
+<script>{_JS}</script>
+</body>
+</html>
+"""

@@ -1,0 +1,317 @@
+"""Fréchet Video Distance, the standard recipe (Unterthiner et al. 2018) on the Kinetics-400 I3D.
+
+* **features**: every frame resized to 224 x 224 with bilinear interpolation (``torch`` ``bilinear``,
+  ``align_corners=False``, no anti-aliasing, like the original's ``tf.image.resize_bilinear``), scaled
+  to [-1, 1] as ``2 * x / 255 - 1``, fed to :class:`~h2r_bench.metrics.i3d.InceptionI3d`; the
+  feature is the 400-d logits averaged over time, returned as float64. Clips need >= 9 frames.
+* **distance**: ``|mu_r - mu_f|^2 + tr(S_r + S_f - 2 sqrtm(S_r S_f))`` in float64 with
+  ``scipy.linalg.sqrtm`` (real part). Covariances are the **unbiased sample covariance (N - 1)**,
+  as in TF-GAN's ``frechet_classifier_distance``. Round-off below 0 is reported as 0.
+* With fewer clips than feature dimensions (N <= 400) the covariance is rank-deficient and FVD is
+  strongly biased by N: a :class:`~h2r_bench.errors.RankDeficientCovarianceWarning` is issued and
+  every report carries the clip counts. FVD values are comparable only at equal N.
+* **interval**: a seeded percentile bootstrap over clips (the same resampled clip indices for real
+  and fake, because clips are paired), the Fréchet distance recomputed from the features.
+
+:class:`FVD` (a ``torchmetrics.Metric`` whose state is the concatenated features, so it syncs across
+processes with ``dist_reduce_fx="cat"``) and :func:`fvd` share :func:`fvd_report` /
+:func:`frechet_distance`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.linalg
+import torch
+import torch.nn.functional as F
+from torchmetrics import Metric
+from torchmetrics.utilities import dim_zero_cat
+
+from h2r_bench.errors import RankDeficientCovarianceWarning
+from h2r_bench.metrics.bootstrap import bootstrap_indices, percentile_interval
+from h2r_bench.metrics.feature_cache import I3D_FEATURE_DIM, I3D_FEATURE_VERSION, FeatureCache
+from h2r_bench.metrics.i3d import INPUT_SIZE, MIN_FRAMES, InceptionI3d, load_kinetics_i3d
+
+__all__ = [
+    "COVARIANCE",
+    "FVD",
+    "FVDReport",
+    "FeatureCache",
+    "I3DFeatureExtractor",
+    "frechet_distance",
+    "fvd",
+    "fvd_report",
+]
+
+COVARIANCE = "unbiased sample covariance (N - 1)"
+DEFAULT_FVD_BOOTSTRAP = 200
+FEATURE_DIM = I3D_FEATURE_DIM
+FEATURE_VERSION = I3D_FEATURE_VERSION
+
+Videos = torch.Tensor | np.ndarray
+
+
+# --------------------------------------------------------------------------------------------------
+# Features
+
+
+def preprocess_videos(videos: torch.Tensor) -> torch.Tensor:
+    """uint8 ``(B, T, H, W, 3)`` -> float32 ``(B, 3, T, 224, 224)`` in [-1, 1] (bilinear resize)."""
+    b, t, h, w, _ = videos.shape
+    frames = videos.reshape(b * t, h, w, 3).permute(0, 3, 1, 2).to(torch.float32)
+    if (h, w) != (INPUT_SIZE, INPUT_SIZE):
+        frames = F.interpolate(frames, size=(INPUT_SIZE, INPUT_SIZE), mode="bilinear", align_corners=False)
+    frames = frames * (2.0 / 255.0) - 1.0
+    return frames.reshape(b, t, 3, INPUT_SIZE, INPUT_SIZE).permute(0, 2, 1, 3, 4)
+
+
+def _as_video_batch(videos: Videos, name: str = "videos") -> torch.Tensor:
+    tensor = torch.from_numpy(np.ascontiguousarray(videos)) if isinstance(videos, np.ndarray) else videos
+    if not isinstance(tensor, torch.Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor or numpy array, got {type(videos).__name__}")
+    if tensor.ndim != 5 or tensor.shape[-1] != 3 or tensor.dtype != torch.uint8:
+        raise ValueError(f"{name} must be uint8 (B, T, H, W, 3), got {tuple(tensor.shape)} {tensor.dtype}")
+    if tensor.shape[1] < MIN_FRAMES:
+        raise ValueError(f"{name} has {tensor.shape[1]} frames; the Kinetics I3D needs at least {MIN_FRAMES}")
+    return tensor
+
+
+class I3DFeatureExtractor:
+    """Callable: uint8 videos ``(B, T, H, W, 3)`` (torch or numpy) -> ``(B, 400)`` float64 I3D features.
+
+    ``batch_size`` clips go through the network at a time (1 keeps CPU memory lowest).
+    """
+
+    feature_version = FEATURE_VERSION
+    feature_dim = FEATURE_DIM
+
+    def __init__(self, model: InceptionI3d | None = None, device: str | torch.device = "cpu", batch_size: int = 1):
+        self.device = torch.device(device)
+        self.model = (model if model is not None else load_kinetics_i3d(self.device)).to(self.device)
+        self.model = self.model.eval().to(memory_format=torch.channels_last_3d)
+        self.batch_size = max(1, int(batch_size))
+
+    @torch.inference_mode()
+    def __call__(self, videos: Videos) -> np.ndarray:
+        videos = _as_video_batch(videos)
+        out = []
+        for start in range(0, len(videos), self.batch_size):
+            chunk = videos[start : start + self.batch_size].to(self.device)
+            x = preprocess_videos(chunk).contiguous(memory_format=torch.channels_last_3d)
+            out.append(self.model(x).to("cpu", torch.float64).numpy())
+        return np.concatenate(out) if out else np.zeros((0, self.feature_dim))
+
+
+# --------------------------------------------------------------------------------------------------
+# Distance
+
+
+def _check_features(feats: np.ndarray, name: str) -> np.ndarray:
+    feats = np.asarray(feats, dtype=np.float64)
+    if feats.ndim != 2 or feats.shape[0] < 2:
+        raise ValueError(f"{name} must be (N, D) with N >= 2 clips, got shape {feats.shape}")
+    if not np.all(np.isfinite(feats)):
+        raise ValueError(f"{name} holds non-finite features")
+    return feats
+
+
+def _frechet(a: np.ndarray, b: np.ndarray) -> float:
+    """Fréchet distance of two validated float64 feature sets (N - 1 covariances, sqrtm real part)."""
+    mu_a, mu_b = a.mean(axis=0), b.mean(axis=0)
+    cov_a, cov_b = np.cov(a, rowvar=False, ddof=1), np.cov(b, rowvar=False, ddof=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # sqrtm's "singular matrix" warning: expected when N <= D
+        covmean = scipy.linalg.sqrtm(cov_a @ cov_b)
+        if not np.all(np.isfinite(covmean)):  # as pytorch-fid: nudge the diagonal and retry
+            offset = np.eye(len(cov_a)) * 1e-6
+            covmean = scipy.linalg.sqrtm((cov_a + offset) @ (cov_b + offset))
+    diff = mu_a - mu_b
+    value = diff @ diff + np.trace(cov_a) + np.trace(cov_b) - 2.0 * np.trace(np.real(covmean))
+    return max(float(value), 0.0)
+
+
+def _warn_if_rank_deficient(n: int, dim: int, name: str) -> bool:
+    if n <= dim:
+        warnings.warn(
+            f"FVD: {n} {name} clips for {dim}-d features: the covariance has rank <= {n - 1} < {dim}; "
+            "FVD is biased upward and comparable only at equal clip counts",
+            RankDeficientCovarianceWarning,
+            stacklevel=3,
+        )
+        return True
+    return False
+
+
+def frechet_distance(feats_a: np.ndarray, feats_b: np.ndarray) -> float:
+    """Fréchet distance between two feature sets ``(N_a, D)``, ``(N_b, D)`` (float64, N - 1 covariance)."""
+    a, b = _check_features(feats_a, "feats_a"), _check_features(feats_b, "feats_b")
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"feature dimensions differ: {a.shape[1]} vs {b.shape[1]}")
+    _warn_if_rank_deficient(len(a), a.shape[1], "first-set")
+    _warn_if_rank_deficient(len(b), b.shape[1], "second-set")
+    return _frechet(a, b)
+
+
+@dataclass(frozen=True)
+class FVDReport:
+    """An FVD value with what it depends on: clip counts, covariance, bootstrap interval."""
+
+    value: float
+    num_real: int
+    num_fake: int
+    feature_dim: int
+    covariance: str
+    rank_deficient: bool
+    ci_low: float | None
+    ci_high: float | None
+    ci_level: float
+    bootstrap_samples: int
+    bootstrap_seed: int
+    paired: bool
+    features: str = FEATURE_VERSION
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def fvd_report(
+    real_features: np.ndarray,
+    fake_features: np.ndarray,
+    *,
+    num_bootstrap: int = DEFAULT_FVD_BOOTSTRAP,
+    seed: int = 0,
+    level: float = 0.95,
+    features: str = FEATURE_VERSION,
+) -> FVDReport:
+    """FVD of two feature sets with its percentile-bootstrap interval (``num_bootstrap=0``: none).
+
+    Equal counts are treated as paired clips (one index draw resamples both sets); unequal counts are
+    resampled independently (seeds ``seed`` and ``seed + 1``).
+    """
+    real, fake = _check_features(real_features, "real_features"), _check_features(fake_features, "fake_features")
+    if real.shape[1] != fake.shape[1]:
+        raise ValueError(f"feature dimensions differ: real {real.shape[1]} vs fake {fake.shape[1]}")
+    dim = real.shape[1]
+    deficient = _warn_if_rank_deficient(len(real), dim, "real") | _warn_if_rank_deficient(len(fake), dim, "fake")
+    value = _frechet(real, fake)
+    paired = len(real) == len(fake)
+    lo = hi = None
+    if num_bootstrap > 0:
+        idx_real = bootstrap_indices(len(real), num_bootstrap, seed)
+        idx_fake = idx_real if paired else bootstrap_indices(len(fake), num_bootstrap, seed + 1)
+        stats = [_frechet(real[ir], fake[jf]) for ir, jf in zip(idx_real, idx_fake)]
+        lo, hi = percentile_interval(np.asarray(stats), level)
+    return FVDReport(
+        value=value,
+        num_real=len(real),
+        num_fake=len(fake),
+        feature_dim=dim,
+        covariance=COVARIANCE,
+        rank_deficient=bool(deficient),
+        ci_low=lo,
+        ci_high=hi,
+        ci_level=level,
+        bootstrap_samples=num_bootstrap,
+        bootstrap_seed=seed,
+        paired=paired,
+        features=features,
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# Metric and functional forms
+
+
+class FVD(Metric):
+    """Standard FVD as a torchmetrics ``Metric``; the state is the concatenated features of both sets.
+
+    ``update(videos, real=True)`` / ``update(videos, real=False)``, or ``update(real=..., fake=...)``.
+    A 5-D uint8 input ``(B, T, H, W, 3)`` is a batch of videos; a 2-D input ``(B, D)`` is features
+    already extracted (e.g. from a :class:`FeatureCache`). For a paired bootstrap, add real and fake
+    clips in the same order (across processes too: ``cat`` keeps rank order).
+    """
+
+    is_differentiable = False
+    higher_is_better = False
+    full_state_update = False
+    plot_lower_bound = 0.0
+
+    def __init__(self, extractor: Callable[[Videos], np.ndarray] | None = None, **kwargs):
+        super().__init__(**kwargs)
+        self._extractor = extractor
+        self.add_state("real_features", default=[], dist_reduce_fx="cat")
+        self.add_state("fake_features", default=[], dist_reduce_fx="cat")
+
+    @property
+    def extractor(self) -> Callable[[Videos], np.ndarray]:
+        if self._extractor is None:
+            self._extractor = I3DFeatureExtractor(device=self.device)
+        return self._extractor
+
+    def update(self, videos: Videos | None = None, real: bool | Videos | None = None, fake: Videos | None = None):
+        if videos is not None:
+            if not isinstance(real, bool) or fake is not None:
+                raise ValueError("FVD.update(videos, real=...) needs real=True or real=False (and no fake=)")
+            self._add(videos, real)
+            return
+        if real is None and fake is None:
+            raise ValueError("FVD.update() needs videos with real=True/False, or real= and/or fake= batches")
+        if real is not None:
+            self._add(real, True)
+        if fake is not None:
+            self._add(fake, False)
+
+    def _add(self, batch: Videos | bool, is_real: bool) -> None:
+        if isinstance(batch, bool):
+            raise TypeError("FVD.update(real=...) with no videos: pass update(videos, real=True)")
+        ndim = batch.ndim
+        if ndim == 2:
+            feats = torch.as_tensor(np.asarray(batch, dtype=np.float64) if isinstance(batch, np.ndarray) else batch)
+        elif ndim == 5:
+            feats = torch.from_numpy(self.extractor(batch))
+        else:
+            raise ValueError(f"FVD.update: expected videos (B, T, H, W, 3) or features (B, D), got {tuple(batch.shape)}")
+        (self.real_features if is_real else self.fake_features).append(feats.to(self.device, torch.float64))
+
+    def _features(self) -> tuple[np.ndarray, np.ndarray]:
+        real, fake = dim_zero_cat(self.real_features), dim_zero_cat(self.fake_features)
+        return real.cpu().numpy(), fake.cpu().numpy()
+
+    def compute(self) -> torch.Tensor:
+        real, fake = self._features()
+        return torch.tensor(fvd_report(real, fake, num_bootstrap=0).value, dtype=torch.float64)
+
+    def report(self, *, num_bootstrap: int = DEFAULT_FVD_BOOTSTRAP, seed: int = 0, level: float = 0.95) -> FVDReport:
+        """FVD with clip counts and bootstrap interval, over the states synced across processes."""
+        with self.sync_context():
+            real, fake = self._features()
+        return fvd_report(real, fake, num_bootstrap=num_bootstrap, seed=seed, level=level)
+
+
+def extract_features(
+    videos: Videos | Iterable[Videos], extractor: Callable[[Videos], np.ndarray]
+) -> np.ndarray:
+    """Features of a batch ``(N, T, H, W, 3)`` or of an iterable of clips ``(T, H, W, 3)`` (streamed)."""
+    if isinstance(videos, (np.ndarray, torch.Tensor)) and videos.ndim == 5:
+        return extractor(videos)
+    rows = []
+    for clip in videos:
+        clip = clip[None] if clip.ndim == 4 else clip
+        rows.append(extractor(clip))
+    return np.concatenate(rows) if rows else np.zeros((0, FEATURE_DIM))
+
+
+def fvd(
+    real_videos: Videos | Iterable[Videos],
+    fake_videos: Videos | Iterable[Videos],
+    extractor: Callable[[Videos], np.ndarray] | None = None,
+) -> float:
+    """FVD between two sets of uint8 videos (arrays ``(N, T, H, W, 3)`` or iterables of clips)."""
+    extractor = extractor or I3DFeatureExtractor()
+    real = extract_features(real_videos, extractor)
+    fake = extract_features(fake_videos, extractor)
+    return fvd_report(real, fake, num_bootstrap=0).value

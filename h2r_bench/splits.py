@@ -1,0 +1,159 @@
+"""Task/split registry: which splits exist, where their data is expected, how to build them.
+
+A split is named ``<task>/<split>`` (``h2r/test``, ``sim-epic/unseen``). Its data lives at
+``$H2R_BENCH_DATA/<task>/<split>`` (default ``~/.cache/h2r-bench/data``), except the ``tiny``
+splits, which ship inside the package. Every present split carries a manifest (clip ids + sha256 of
+every video) whose hash names the exact version evaluated.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from h2r_bench.dataset import layout
+from h2r_bench.errors import DatasetError, SplitNotFoundError
+
+PACKAGE_DATA = Path(__file__).parent / "data"
+
+TASKS: dict[str, str] = {
+    "h2r": "Human2Robot: real paired human/robot recordings (H&R), fixed camera",
+    "epic": "EPIC-Kitchens with synthesized robot arms, egocentric camera; test split by kitchen",
+    "sim-h2r": "simulated twin of h2r rendered with robosuite (fixed camera), exact ground truth",
+    "sim-epic": "simulated twin of epic rendered with robosuite (moving egocentric camera)",
+}
+
+
+def data_home() -> Path:
+    """Root of locally built splits: ``$H2R_BENCH_DATA`` or ``~/.cache/h2r-bench/data``."""
+    return Path(os.environ.get("H2R_BENCH_DATA", Path.home() / ".cache" / "h2r-bench" / "data")).expanduser()
+
+
+@dataclass(frozen=True)
+class SplitSpec:
+    task: str
+    split: str
+    description: str
+    expected_clips: int | None
+    build: str  # the command that builds it; {root} is replaced by the expected path
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}/{self.split}"
+
+    @property
+    def shipped(self) -> bool:
+        return self.split == "tiny"
+
+    def default_root(self) -> Path:
+        base = PACKAGE_DATA if self.shipped else data_home()
+        return base / self.task / self.split
+
+    def build_command(self) -> str:
+        return self.build.format(root=self.default_root())
+
+
+_H2R_CONVERT = "h2r-bench data convert h2r --src /path/to/H2R/data/v1 --out {root}/.."
+_EPIC_CONVERT = (
+    "h2r-bench data convert folders --human HUMAN_DIR --robot ROBOT_DIR --out {root} "
+    "(the folder-pair output of the robot-synthesis pipeline, one folder per split)"
+)
+_SIM = "h2r-bench data build-sim --split {name} --out {{root}}"
+
+SPLITS: dict[str, SplitSpec] = {
+    s.name: s
+    for s in (
+        SplitSpec("h2r", "train", "H&R paired clips for training (all that remain after test)", 11288, _H2R_CONVERT),
+        SplitSpec("h2r", "test", "500 H&R clips held out for test (episodes chosen by seed)", 500, _H2R_CONVERT),
+        SplitSpec("epic", "train", "EPIC-Kitchens synthesized pairs for training", 34620, _EPIC_CONVERT),
+        SplitSpec("epic", "seen", "100 test clips from kitchens present in train", 100, _EPIC_CONVERT),
+        SplitSpec("epic", "unseen", "100 test clips from kitchens absent from train", 100, _EPIC_CONVERT),
+        SplitSpec("sim-h2r", "train", "simulated fixed-camera pairs for training", 200, _SIM.format(name="sim-h2r/train")),
+        SplitSpec("sim-h2r", "test", "simulated fixed-camera test pairs", 50, _SIM.format(name="sim-h2r/test")),
+        SplitSpec("sim-h2r", "tiny", "4 simulated pairs shipped in the package (tests, demo)", 4, _SIM.format(name="sim-h2r/tiny")),
+        SplitSpec("sim-epic", "train", "simulated egocentric pairs for training", 200, _SIM.format(name="sim-epic/train")),
+        SplitSpec("sim-epic", "seen", "simulated egocentric test pairs, train textures and layouts", 50, _SIM.format(name="sim-epic/seen")),
+        SplitSpec("sim-epic", "unseen", "simulated egocentric test pairs, textures and layouts never in train", 50, _SIM.format(name="sim-epic/unseen")),
+        SplitSpec("sim-epic", "tiny", "4 simulated egocentric pairs shipped in the package", 4, _SIM.format(name="sim-epic/tiny")),
+    )
+}
+
+DEFAULT_SPLIT = "sim-h2r/tiny"
+
+
+def split_spec(name: str) -> SplitSpec:
+    """The registered split ``name``; an unknown name suggests near matches."""
+    if name in SPLITS:
+        return SPLITS[name]
+    near = difflib.get_close_matches(name, list(SPLITS), n=3)
+    hint = f" Did you mean {', '.join(near)}?" if near else ""
+    raise SplitNotFoundError(f"unknown split {name!r}.{hint} `h2r-bench splits` lists them all.")
+
+
+def is_split_root(path: Path) -> bool:
+    return (Path(path) / layout.INFO_PATH).is_file()
+
+
+@dataclass
+class LocalSplit:
+    """A split whose data is on disk: its root, manifest and manifest hash."""
+
+    name: str
+    root: Path
+
+    @cached_property
+    def manifest(self) -> dict[str, Any]:
+        return layout.load_manifest(self.root)
+
+    @property
+    def manifest_hash(self) -> str:
+        return self.manifest["manifest_hash"]
+
+    @property
+    def clip_ids(self) -> list[str]:
+        return [c["clip_id"] for c in self.manifest["clips"]]
+
+    def verify(self) -> None:
+        """Raise `ManifestMismatchError` if any video file differs from the manifest's sha256."""
+        from h2r_bench.errors import ManifestMismatchError
+
+        problems = layout.verify_files(self.root, self.manifest)
+        if problems:
+            raise ManifestMismatchError(f"{self.root}: data does not match its manifest:\n  " + "\n  ".join(problems))
+
+
+def resolve_split(name_or_path: str | Path) -> LocalSplit:
+    """A registered split name or the root of a dataset written by h2r-bench, as a `LocalSplit`."""
+    path = Path(name_or_path).expanduser()
+    if is_split_root(path):
+        return LocalSplit(layout.load_info(path).split, path)
+    if str(name_or_path) not in SPLITS and path.exists():
+        raise DatasetError(f"{path}: not an h2r-bench split (no {layout.INFO_PATH}); write one with `h2r-bench data ...`")
+    spec = split_spec(str(name_or_path))
+    root = spec.default_root()
+    if not is_split_root(root):
+        raise SplitNotFoundError(f"split {spec.name} is not present: expected at {root}. Build it with:\n  {spec.build_command()}")
+    return LocalSplit(spec.name, root)
+
+
+def split_status() -> list[dict[str, Any]]:
+    """One row per registered split: name, expected clips, present, clips on disk, path."""
+    rows = []
+    for spec in SPLITS.values():
+        root = spec.default_root()
+        present = is_split_root(root)
+        clips = None
+        if present:
+            try:
+                clips = layout.load_info(root).num_clips
+            except DatasetError:
+                present = False
+        rows.append(
+            {"split": spec.name, "expected_clips": spec.expected_clips, "present": present, "clips": clips,
+             "root": str(root), "description": spec.description}
+        )
+    return rows

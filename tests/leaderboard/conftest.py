@@ -1,0 +1,142 @@
+"""Synthetic boards, manifests and submissions built in tmp_path (no real data needed)."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from h2r_bench.leaderboard import make_submission, register_manifest, write_submission
+from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
+from h2r_bench.metrics.bootstrap import bootstrap_ci
+
+SPLIT = "sim-h2r/tiny"
+BOOT = {"num_samples": 200, "seed": 0, "level": 0.95, "method": "percentile"}
+
+
+def fake_hash(text: str) -> str:
+    return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
+
+
+def clip_ids(split: str, n: int) -> list[str]:
+    return [f"{split.replace('/', '-')}-{i:06d}" for i in range(n)]
+
+
+def _agg(values: np.ndarray, boot: dict, **extra) -> dict:
+    lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
+    return {"value": float(values.mean()), "ci95": [lo, hi], "n": len(values), **extra}
+
+
+def build_metrics(
+    *,
+    split: str = SPLIT,
+    n: int = 4,
+    model: str = "copy-human",
+    mode: str = "h2r",
+    seed: int = 0,
+    fvd: float | None = 812.4,
+    psnr: float | None = None,
+    perfect: bool = False,
+    boot: dict | None = None,
+) -> dict:
+    """A metrics.json object whose aggregates are exactly what the per-clip rows give."""
+    boot = dict(boot or BOOT)
+    rng = np.random.default_rng(seed)
+    ids = clip_ids(split, n)
+    if perfect:
+        cols = {"psnr": np.full(n, 100.0), "ssim": np.ones(n), "mse": np.zeros(n),
+                "clip_similarity": np.ones(n), "dreamsim_similarity": np.ones(n)}
+    else:
+        cols = {
+            "psnr": rng.uniform(15, 22, n) if psnr is None else np.full(n, float(psnr)),
+            "ssim": rng.uniform(0.4, 0.8, n),
+            "mse": rng.uniform(0.005, 0.03, n),
+            "clip_similarity": rng.uniform(0.8, 0.95, n),
+            "dreamsim_similarity": rng.uniform(0.6, 0.8, n),
+        }
+    cols["embodiment"] = 100.0 * (cols["clip_similarity"] + cols["dreamsim_similarity"]) / 2
+    rows = [{"clip_id": cid, **{k: float(v[i]) for k, v in cols.items()}} for i, cid in enumerate(ids)]
+    fvd_agg = (
+        {"value": None, "reason": "I3D weights not found"}
+        if fvd is None
+        else {"value": fvd, "ci95": [fvd * 0.9, fvd * 1.1], "n": n, "note": "standard FVD: Kinetics-400 I3D logits"}
+    )
+    return {
+        "format": "h2r-bench.metrics",
+        "format_version": 1,
+        "split": split,
+        "manifest_hash": fake_hash(split),
+        "model": {"name": model, "description": f"{model} baseline", "weights": None},
+        "mode": mode,
+        "protocol": {"num_frames": 41, "fps": 8, "width": 416, "height": 224},
+        "num_clips": n,
+        "per_clip": rows,
+        "aggregates": {
+            "psnr": _agg(cols["psnr"], boot),
+            "ssim": _agg(cols["ssim"], boot),
+            "mse": _agg(cols["mse"], boot),
+            "fvd": fvd_agg,
+            "embodiment": _agg(cols["embodiment"], boot, components=["clip_similarity", "dreamsim_similarity"],
+                               unavailable={"human_score": "no --human-scores file given"}),
+            "sr": None,
+        },
+        "bootstrap": boot,
+        "psnr_cap_db": 100.0,
+        "environment": {"h2r_bench": "0.1.0", "python": "3.12.1", "device": "cpu", "world_size": 1},
+        "created_utc": "2026-12-12T06:00:00Z",
+    }
+
+
+def build_submission(name: str | None = None, *, baseline: bool = True, url: str | None = None, **kw) -> dict:
+    metrics = build_metrics(**kw)
+    return make_submission(metrics, {"name": name or metrics["model"]["name"], "description": "synthetic",
+                                     "url": url, "baseline": baseline})
+
+
+@pytest.fixture
+def board(tmp_path) -> Path:
+    """A leaderboard folder with the repository's schema and manifests for two tiny splits."""
+    root = tmp_path / "board"
+    (root / "submissions").mkdir(parents=True)
+    shutil.copy(default_board_dir() / SCHEMA_FILE, root / SCHEMA_FILE)
+    for split in (SPLIT, "sim-epic/tiny"):
+        register_manifest(split, fake_hash(split), clip_ids(split, 4), root)
+    return root
+
+
+@pytest.fixture
+def submission() -> dict:
+    return build_submission()
+
+
+@pytest.fixture
+def put(board):
+    """put(sub, name) writes a submission into the board's submissions/ and returns its path."""
+
+    def _put(sub: dict, name: str = "sub.json") -> Path:
+        return write_submission(copy.deepcopy(sub), board / "submissions" / name)
+
+    return _put
+
+
+def write_raw(path: Path, text: str | bytes) -> Path:
+    path.write_bytes(text.encode() if isinstance(text, str) else text)
+    return path
+
+
+def dumps(obj) -> str:
+    return json.dumps(obj, allow_nan=True)
+
+
+@pytest.fixture
+def synth():
+    """The helpers above, as a fixture (test modules do not import conftest)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(SPLIT=SPLIT, BOOT=BOOT, fake_hash=fake_hash, clip_ids=clip_ids, metrics=build_metrics,
+                           submission=build_submission, write_raw=write_raw, dumps=dumps)
