@@ -7,6 +7,7 @@ split and never touches one that is already there.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import shutil
@@ -122,6 +123,7 @@ def write_paired_dataset(
     tmp_root.parent.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     seen: set[str] = set()
+    dataset = None
     try:
         dataset = LeRobotDataset.create(
             repo_id, fps=spec.fps, features=features, root=tmp_root, use_videos=True, streaming_encoding=True,
@@ -159,6 +161,12 @@ def write_paired_dataset(
         )
         layout.write_info(info, tmp_root)
         _swap_into_place(tmp_root, root)
+    except BaseException:
+        if dataset is not None:  # stop lerobot's encoder threads before the folder goes
+            with contextlib.suppress(Exception):
+                dataset.writer.cancel_pending_videos()
+                dataset.finalize()
+        raise
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
     return root

@@ -132,3 +132,10 @@ def test_header_clicks_sort_and_toggle(page, tmp_path):
     second = render(twice, "", tmp_path).panels["sim-h2r/tiny"]
     assert second["sorted"] == ("mse", "descending")
     assert _methods(second) == list(reversed(_methods(first)))
+
+
+def test_missing_chromium_fails_with_install_hint(monkeypatch):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    monkeypatch.setattr(Path, "exists", lambda self: False)
+    with pytest.raises(pytest.fail.Exception, match="scripts/system-deps.sh"):
+        _chromium()

@@ -1,0 +1,103 @@
+import numpy as np
+import pytest
+import torch
+
+from h2r_bench.dataset import PairedClip, layout
+from h2r_bench.dataset.loader import PairedClipDataset, PairedClipLoader
+from h2r_bench.dataset.writer import write_paired_dataset
+from h2r_bench.errors import DatasetError
+from h2r_bench.splits import resolve_split
+
+
+def make_clip(i: int, **kw) -> PairedClip:
+    human = np.zeros((41, 224, 416, 3), np.uint8)
+    human[..., 1] = (np.arange(41) * 6)[:, None, None]
+    robot = np.full((41, 224, 416, 3), (40 * i) % 250, np.uint8)
+    return PairedClip(
+        f"clip-{i}", f"task {i % 2}", human, robot,
+        state=np.tile(np.arange(8, dtype=np.float32), (41, 1)) + i,
+        hand_keypoints=np.full((41, 2, 21, 3), i, np.float32),
+        meta={"seed": i}, extras={"mask": np.ones((41, 8, 8), bool)}, **kw,
+    )
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    return write_paired_dataset(tmp_path_factory.mktemp("ds") / "split", (make_clip(i) for i in range(5)),
+                                "h2r-bench/unit", split="unit/all", progress=False)
+
+
+def test_roundtrip_with_labels(root):
+    ds = PairedClipDataset(root, with_labels=True)
+    assert ds.clip_ids == [f"clip-{i}" for i in range(5)]
+    clip = ds.clip("clip-3")
+    assert clip.human.shape == (41, 224, 416, 3)
+    assert np.abs(clip.human[:, 100, 200, 1].astype(int) - np.arange(41) * 6).max() <= 3
+    assert np.abs(clip.robot.astype(int) - 120).max() <= 3
+    np.testing.assert_array_equal(clip.state[0], np.arange(8) + 3)
+    assert clip.hand_keypoints.shape == (41, 2, 21, 3) and clip.hand_keypoints[0, 0, 0, 0] == 3
+    assert clip.meta == {"seed": 3} and clip.extras["mask"].shape == (41, 8, 8)
+
+
+def test_loader_batches_shards_and_float(root):
+    loader = PairedClipLoader(root, batch_size=2)
+    batches = list(loader)
+    assert len(loader) == 3 and [len(b) for b in batches] == [2, 2, 1]
+    assert batches[0].human.dtype == torch.uint8 and batches[0].human.shape == (2, 41, 224, 416, 3)
+    assert torch.equal(batches[0].first_robot_frame, batches[0].robot[:, 0])
+    shards = [PairedClipLoader(root, world_size=2, rank=r).clip_ids for r in (0, 1)]
+    assert sorted(shards[0] + shards[1]) == sorted(loader.clip_ids) and not set(shards[0]) & set(shards[1])
+    f = next(iter(PairedClipLoader(root, dtype=torch.float32)))
+    assert f.human.dtype == torch.float32 and 0 <= f.human.min() and f.human.max() <= 1
+
+
+def test_lerobot_reads_it_offline(root, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    ds = LeRobotDataset("h2r-bench/unit", root=root, video_backend="pyav")
+    assert ds.num_episodes == 5 and ds.fps == 8
+    item = ds[41 * 2 + 5]
+    assert item["clip_id"] == "clip-2" and item["task"] == "task 0"
+
+
+def test_manifest_and_tamper_detection(root, tmp_path):
+    split = resolve_split(root)
+    assert split.name == "unit/all" and split.clip_ids == [f"clip-{i}" for i in range(5)]
+    assert split.manifest_hash.startswith("sha256:") and len(split.manifest_hash) == 71
+    split.verify()
+    import shutil
+
+    copy = shutil.copytree(root, tmp_path / "copy")
+    video = next((copy / "videos").rglob("*.mp4"))
+    video.write_bytes(video.read_bytes()[:-10] + b"0123456789")
+    with pytest.raises(Exception, match="sha256 differs"):
+        resolve_split(copy).verify()
+
+
+def test_failed_write_leaves_existing_split_untouched(root, tmp_path):
+    target = write_paired_dataset(tmp_path / "keep", (make_clip(i) for i in range(2)), "h2r-bench/keep", progress=False)
+    before = layout.load_manifest(target)["manifest_hash"]
+
+    def broken():
+        yield make_clip(0)
+        raise RuntimeError("source died")
+
+    with pytest.raises(RuntimeError, match="source died"):
+        write_paired_dataset(target, broken(), "h2r-bench/keep", progress=False, overwrite=True)
+    assert layout.load_manifest(target)["manifest_hash"] == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]  # no temporary folder left behind
+    with pytest.raises(DatasetError, match="already exists"):
+        write_paired_dataset(target, [make_clip(0)], "h2r-bench/keep", progress=False)
+
+
+def test_bad_clips_are_rejected(tmp_path):
+    short = make_clip(0)
+    short.robot = short.robot[:40]
+    with pytest.raises(ValueError, match="clip clip-0: robot video must be"):
+        write_paired_dataset(tmp_path / "x", [short], "h2r-bench/x", progress=False)
+    with pytest.raises(ValueError, match="not allowed"):
+        write_paired_dataset(tmp_path / "y", [PairedClip("../evil", "t", short.human, short.human)], "h2r-bench/y", progress=False)
+    with pytest.raises(ValueError, match="appears twice"):
+        write_paired_dataset(tmp_path / "z", [make_clip(1), make_clip(1)], "h2r-bench/z", progress=False)
+    assert not list(tmp_path.iterdir())

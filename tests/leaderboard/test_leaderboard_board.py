@@ -1,0 +1,108 @@
+"""Ranking and the Markdown/HTML board (rendering only; the page's behaviour is in test_leaderboard_page)."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from h2r_bench.errors import SubmissionError
+from h2r_bench.leaderboard import build_board, higher_is_better
+from h2r_bench.leaderboard.board import collect
+
+
+@pytest.fixture
+def filled(board, put, synth):
+    put(synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0), "copy.json")
+    put(synth.submission("ground-truth", perfect=True, fvd=0.0), "gt.json")
+    put(synth.submission("tie-low-psnr", seed=2, fvd=812.4, psnr=17.0), "tie.json")
+    put(synth.submission("no-fvd", seed=3, fvd=None, psnr=30.0), "nofvd.json")
+    put(synth.submission("copy-human", seed=4, mode="hi2r", fvd=500.0), "copy-hi2r.json")
+    put(synth.submission("copy-human", split="sim-epic/tiny", seed=5), "epic.json")
+    return board
+
+
+def test_directions_come_from_the_registry():
+    assert not higher_is_better("fvd") and not higher_is_better("mse")
+    assert higher_is_better("psnr") and higher_is_better("ssim") and higher_is_better("embodiment")
+
+
+def test_rank_by_fvd_then_psnr_within_split_and_mode(filled):
+    boards = {b.split: b for b in collect(filled / "submissions", board_dir=filled)}
+    assert list(boards) == ["sim-epic/tiny", "sim-h2r/tiny"]
+    rows = [(e.rank, e.method, e.mode) for e in boards["sim-h2r/tiny"].entries]
+    assert rows == [
+        (1, "ground-truth", "h2r"),
+        (2, "copy-human", "h2r"),  # same FVD as tie-low-psnr, higher PSNR
+        (3, "tie-low-psnr", "h2r"),
+        (4, "no-fvd", "h2r"),  # no FVD ranks last despite the best PSNR
+        (1, "copy-human", "hi2r"),
+    ]
+
+
+def test_equal_keys_share_a_rank(board, put, synth):
+    put(synth.submission("a", seed=1, fvd=100.0, psnr=20.0), "a.json")
+    put(synth.submission("b", seed=2, fvd=100.0, psnr=20.0), "b.json")
+    put(synth.submission("c", seed=3, fvd=200.0, psnr=20.0), "c.json")
+    (b,) = collect(board / "submissions", board_dir=board)
+    assert [(e.rank, e.method) for e in b.entries] == [(1, "a"), (1, "b"), (3, "c")]
+
+
+def test_readme_tables_intervals_and_header(filled):
+    build_board(board_dir=filled)
+    md = (filled / "README.md").read_text()
+    assert "`h2r-bench leaderboard build`" in md
+    assert "FVD (lower is better), ties broken by PSNR (higher is better)" in md
+    assert "not comparable** to the single-digit FVDs" in md
+    assert md.count("| # | Method | Mode | SR ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ | Embodiment ↑ |") == 2
+    gt = next(line for line in md.splitlines() if "ground-truth" in line)
+    assert gt.startswith("| 1 | ground-truth *(baseline)* | h2r | n/a | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
+    assert re.search(r"\| 2 \| copy-human \*\(baseline\)\* \| h2r \| n/a \| 812\.4 \[731\.2, 893\.6\] \| 19\.00 "
+                     r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
+    assert "| 4 | no-fvd *(baseline)* | h2r | n/a | n/a | 30.00" in md
+    html = (filled / "index.html").read_text()
+    assert "ground-truth" in html and 'data-split="sim-h2r/tiny"' in html
+    assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # nothing to fetch
+    assert "<script src" not in html and "<link" not in html
+
+
+def test_hostile_text_is_escaped(board, put, synth):
+    put(synth.submission('<img src=x onerror=alert(1)> | `x`', url="https://e.org/?q=1&r=)"), "evil.json")
+    build_board(board_dir=board)
+    md = (board / "README.md").read_text()
+    assert not re.search(r"(?<!\\)<img", md) and r"\<img src=x onerror=alert(1)\> \| \`x\`" in md
+    html = (board / "index.html").read_text()
+    assert "<img" not in html and "&lt;img src=x onerror=alert(1)&gt;" in html
+    assert 'href="https://e.org/?q=1&amp;r=)"' in html
+    assert "(<https://e.org/?q=1&r=%29>)" in md
+
+
+def test_build_refuses_invalid_and_duplicate_submissions(board, put, synth):
+    put(synth.submission("a", seed=1), "a.json")
+    put(synth.submission("a", seed=2), "a-again.json")
+    bad = synth.submission("b", seed=3)
+    bad["metrics"]["aggregates"]["psnr"]["value"] += 1
+    put(bad, "b.json")
+    with pytest.raises(SubmissionError) as info:
+        build_board(board_dir=board)
+    text = "\n".join(info.value.problems)
+    assert "b.json: metrics.aggregates.psnr.value" in text
+    assert "a.json: method.name: 'a' on sim-h2r/tiny (h2r) is also in a-again.json" in text
+    assert not (board / "README.md").exists()
+
+
+def test_build_is_deterministic_and_check_mode(filled):
+    first = build_board(board_dir=filled)
+    assert all(first.values())
+    text = (filled / "index.html").read_text()
+    assert not any(build_board(board_dir=filled).values())
+    assert (filled / "index.html").read_text() == text
+    (filled / "README.md").write_text("stale")
+    changed = build_board(board_dir=filled, check=True)
+    assert changed == {filled / "README.md": True, filled / "index.html": False}
+    assert (filled / "README.md").read_text() == "stale"
+
+
+def test_empty_board(board):
+    build_board(board_dir=board)
+    assert "No submissions yet." in (board / "README.md").read_text()
