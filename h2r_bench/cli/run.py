@@ -1,0 +1,67 @@
+"""``h2r-bench run``: generate a split with a model, evaluate it, write metrics, submission and pictures.
+
+    $ h2r-bench run --model copy-human                       # embedded tiny split, h2r mode
+    $ h2r-bench run --model first-frame --mode hi2r --split sim-epic/tiny
+    $ h2r-bench run --model ground-truth --split sim-h2r/test --out runs/gt --resume
+    $ torchrun --nproc-per-node 2 -m h2r_bench.cli run --model copy-human    # clips sharded by rank
+    $ accelerate launch --num_processes 2 -m h2r_bench.cli run --model copy-human
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from h2r_bench.splits import DEFAULT_SPLIT
+
+    parser = subparsers.add_parser("run", help="generate a split with a model and evaluate it", description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", required=True, help="model name (`h2r-bench models` lists them)")
+    parser.add_argument("--split", default=DEFAULT_SPLIT, help=f"split name or split root (default {DEFAULT_SPLIT})")
+    parser.add_argument("--mode", choices=("h2r", "hi2r"),
+                        help="h2r: human video + text; hi2r: also the first robot frame (default: h2r if supported)")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/<split>/<model>-<mode>)")
+    parser.add_argument("--limit", type=int, help="only the first N clips of the split")
+    parser.add_argument("--batch-size", type=int, default=1, help="clips per model call (default 1)")
+    parser.add_argument("--seed", type=int, default=0, help="seed for generation and the bootstrap (default 0)")
+    parser.add_argument("--resume", action="store_true", help="continue an interrupted run in --out, skipping finished clips")
+    parser.add_argument("--device", default="cpu", help="torch device for the model and I3D (default cpu)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from h2r_bench.runner import RunConfig, default_out
+    from h2r_bench.runner import run as run_benchmark
+
+    config = RunConfig(model=args.model, split=args.split, mode=args.mode, out=args.out, limit=args.limit,
+                       batch_size=args.batch_size, seed=args.seed, resume=args.resume, device=args.device,
+                       progress=not args.no_progress)
+    result = run_benchmark(config)
+    if result is None:  # not rank 0
+        return 0
+    out = args.out or default_out(result["split"], result["model"]["name"], result["mode"])
+    print(summary(result))
+    print(f"\nwrote {out}/metrics.json, submission.json, preview.mp4, metrics.png and predictions/")
+    return 0
+
+
+def summary(result: dict) -> str:
+    """Aligned lines: each aggregate with its interval."""
+    lines = [f"{result['model']['name']} on {result['split']} ({result['mode']}), {result['num_clips']} clips, "
+             f"manifest {result['manifest_hash'][:19]}..."]
+    for key in ("fvd", "psnr", "ssim", "mse", "embodiment", "clip_similarity", "dreamsim_similarity"):
+        agg = result["aggregates"].get(key)
+        if not agg:
+            continue
+        if agg.get("value") is None:
+            lines.append(f"  {key:<20} n/a ({agg.get('reason', 'unavailable')})")
+            continue
+        ci = agg.get("ci95")
+        interval = f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
+        lines.append(f"  {key:<20} {agg['value']:.4g}{interval}")
+    if "fvd" in result["aggregates"]:
+        lines.append(f"  ({result['aggregates']['fvd']['note']})")
+    return "\n".join(lines)

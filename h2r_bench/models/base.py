@@ -1,0 +1,76 @@
+"""The model adapter contract: what a model is given, what it must return.
+
+A model turns a batch of human clips into robot videos of the protocol's shape. In ``h2r`` mode it
+sees the human video and the task text; in ``hi2r`` mode also the first robot frame. It never sees
+the reference robot video, except an *oracle* (``uses_reference = True``), which exists to check
+the metrics and is marked as such in every result.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
+
+import torch
+
+from h2r_bench.dataset.loader import ClipBatch
+from h2r_bench.protocol import PROTOCOL, ClipSpec
+
+Mode = Literal["h2r", "hi2r"]
+MODES: tuple[Mode, ...] = ("h2r", "hi2r")
+
+
+@dataclass
+class ModelInput:
+    """What a model is allowed to see for one batch. Videos are (B, T, H, W, 3) uint8."""
+
+    human: torch.Tensor
+    task: list[str]
+    clip_ids: list[str]
+    mode: Mode
+    seeds: list[int]
+    first_robot_frame: torch.Tensor | None = None  # (B, H, W, 3); hi2r only
+    reference_robot: torch.Tensor | None = None  # oracles only
+
+    @classmethod
+    def from_batch(cls, batch: ClipBatch, mode: Mode, seeds: list[int], with_reference: bool = False) -> ModelInput:
+        return cls(
+            human=batch.human,
+            task=batch.task,
+            clip_ids=batch.clip_ids,
+            mode=mode,
+            seeds=seeds,
+            first_robot_frame=batch.first_robot_frame if mode == "hi2r" else None,
+            reference_robot=batch.robot if with_reference else None,
+        )
+
+
+class VideoModel(ABC):
+    """Base class of every model adapter (trivial floors, Masquerade, Mitty, API adapters, third parties)."""
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    modes: ClassVar[frozenset[str]] = frozenset(MODES)
+    uses_reference: ClassVar[bool] = False
+
+    def __init__(self, device: str = "cpu", **config: Any):
+        self.device = device
+        self.config = config
+
+    @abstractmethod
+    def generate(self, inputs: ModelInput) -> torch.Tensor:
+        """Robot videos (B, T, H, W, 3) uint8 for the batch, one per clip id, in order."""
+
+    def info(self) -> dict[str, Any]:
+        """Recorded in metrics.json: which model, configured how, with which weights."""
+        return {"name": self.name, "description": self.description, "weights": None, "config": self.config,
+                "oracle": self.uses_reference}
+
+    def check_output(self, videos: torch.Tensor, inputs: ModelInput, spec: ClipSpec = PROTOCOL) -> torch.Tensor:
+        expected = (len(inputs.clip_ids), *spec.clip_shape)
+        if tuple(videos.shape) != expected or videos.dtype != torch.uint8:
+            from h2r_bench.errors import ModelError
+
+            raise ModelError(f"model {self.name} returned {tuple(videos.shape)} {videos.dtype}, expected {expected} torch.uint8")
+        return videos

@@ -1,0 +1,98 @@
+"""A folder of predictions: ``<clip_id>.mp4`` per clip, checked against a split before evaluation.
+
+Every problem is collected (missing, extra or duplicate clip ids, wrong frame count, fps or size)
+and reported at once. With ``resample`` a prediction of another length, rate or size is brought to
+the protocol (nearest-timestamp resampling, resize + center crop) instead of rejected.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from h2r_bench.errors import PredictionError, TooShortError, VideoError
+from h2r_bench.protocol import PROTOCOL, ClipSpec, clip_starts, conform_clip
+from h2r_bench.video import probe_video, read_video, write_video
+
+PREDICTION_SUFFIX = ".mp4"
+_VIDEO_SUFFIXES = {".mp4", ".mov", ".mkv", ".avi", ".webm"}
+
+
+def prediction_path(pred_dir: Path, clip_id: str) -> Path:
+    return Path(pred_dir) / f"{clip_id}{PREDICTION_SUFFIX}"
+
+
+def write_prediction(pred_dir: Path, clip_id: str, video: np.ndarray, spec: ClipSpec = PROTOCOL) -> Path:
+    """Write one prediction losslessly and atomically (a killed run never leaves half a file)."""
+    return write_video(prediction_path(pred_dir, clip_id), video, fps=spec.fps, lossless=True)
+
+
+def finished_clips(pred_dir: Path) -> set[str]:
+    """Clip ids with a complete prediction file (temporary files of an interrupted write do not count)."""
+    pred_dir = Path(pred_dir)
+    if not pred_dir.is_dir():
+        return set()
+    return {p.stem for p in pred_dir.glob(f"*{PREDICTION_SUFFIX}") if not p.name.startswith(".")}
+
+
+def check_predictions(pred_dir: Path, clip_ids: list[str], spec: ClipSpec = PROTOCOL, resample: bool = False) -> None:
+    """Raise `PredictionError` listing every way the folder differs from the split's clip ids."""
+    pred_dir = Path(pred_dir)
+    if not pred_dir.is_dir():
+        raise PredictionError(pred_dir, ["the predictions folder does not exist"])
+    by_stem: dict[str, list[str]] = defaultdict(list)
+    for p in sorted(pred_dir.iterdir()):
+        if p.is_file() and p.suffix.lower() in _VIDEO_SUFFIXES and not p.name.startswith("."):
+            by_stem[p.stem.lower()].append(p.name)
+    problems = []
+    wanted = {c.lower(): c for c in clip_ids}
+    for stem, names in sorted(by_stem.items()):
+        if len(names) > 1:
+            problems.append(f"duplicate clip id {stem}: {', '.join(names)}")
+        elif names[0] != f"{wanted.get(stem, stem)}{PREDICTION_SUFFIX}" and stem in wanted:
+            problems.append(f"{names[0]}: expected the name {wanted[stem]}{PREDICTION_SUFFIX}")
+    missing = [c for c in clip_ids if c.lower() not in by_stem]
+    extra = sorted(names[0] for stem, names in by_stem.items() if stem not in wanted)
+    if missing:
+        problems.append(f"{len(missing)} missing: {', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}")
+    if extra:
+        problems.append(f"{len(extra)} not in the split: {', '.join(extra[:10])}{' ...' if len(extra) > 10 else ''}")
+    if not resample:
+        for clip_id in clip_ids:
+            path = prediction_path(pred_dir, clip_id)
+            if not path.is_file():
+                continue
+            try:
+                info = probe_video(path)
+            except VideoError as err:
+                problems.append(str(err))
+                continue
+            wrong = []
+            if info.num_frames != spec.num_frames:
+                wrong.append(f"{info.num_frames} frames (expected {spec.num_frames})")
+            if round(info.fps, 3) != spec.fps:
+                wrong.append(f"{info.fps:g} fps (expected {spec.fps})")
+            if (info.width, info.height) != (spec.width, spec.height):
+                wrong.append(f"{info.width}x{info.height} (expected {spec.width}x{spec.height})")
+            if wrong:
+                problems.append(f"{path.name}: {', '.join(wrong)}")
+    if problems:
+        raise PredictionError(pred_dir, problems)
+
+
+def load_prediction(pred_dir: Path, clip_id: str, spec: ClipSpec = PROTOCOL, resample: bool = False) -> np.ndarray:
+    """One prediction as (T, H, W, 3) uint8 RGB, conformed to the protocol when ``resample``."""
+    path = prediction_path(pred_dir, clip_id)
+    frames, timestamps = read_video(path)
+    if frames.shape == spec.clip_shape:
+        return frames
+    if not resample:
+        raise VideoError(path, f"shape {frames.shape}, expected {spec.clip_shape}; pass --resample to conform it")
+    timestamps = timestamps - timestamps[0]
+    try:
+        start = clip_starts(timestamps, spec, max_clips=1, source=path)[0]
+    except TooShortError as err:
+        raise VideoError(path, f"cannot be resampled: {err.reason}") from err
+    return conform_clip(frames, timestamps, start, spec)

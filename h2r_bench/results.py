@@ -1,0 +1,75 @@
+"""``metrics.json`` (one run's numbers) and its per-clip rows: write / load in matched pairs.
+
+The per-clip rows also go to ``per_clip.jsonl`` beside the summary, one record per clip, so a
+reader can stream them without parsing the aggregate.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from h2r_bench.errors import H2RError
+
+METRICS_FILE = "metrics.json"
+PER_CLIP_FILE = "per_clip.jsonl"
+FORMAT = "h2r-bench.metrics"
+FORMAT_VERSION = 1
+_PACKAGES = ("h2r-bench", "torch", "torchmetrics", "lerobot", "av", "numpy", "scipy", "transformers")
+
+
+def environment(device: str, world_size: int) -> dict[str, Any]:
+    """Package versions and device, recorded with every result."""
+    versions = {}
+    for name in _PACKAGES:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return {"h2r_bench": versions.pop("h2r-bench"), "python": platform.python_version(), "torch": versions.pop("torch"),
+            "device": device, "world_size": world_size, "platform": platform.platform(), "packages": versions}
+
+
+def _finite(obj: Any, where: str = "metrics") -> None:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        raise ValueError(f"{where}: {obj} is not a finite number (JSON results never hold NaN or inf)")
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _finite(v, f"{where}.{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            _finite(v, f"{where}[{i}]")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_metrics(result: dict[str, Any], out_dir: Path) -> Path:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _finite(result)
+    _write_atomic(out_dir / PER_CLIP_FILE, "".join(json.dumps(row, allow_nan=False) + "\n" for row in result["per_clip"]))
+    path = out_dir / METRICS_FILE
+    _write_atomic(path, json.dumps(result, indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def load_metrics(out_dir: Path) -> dict[str, Any]:
+    path = Path(out_dir) / METRICS_FILE
+    if not path.is_file():
+        raise H2RError(f"{path}: no metrics here; run `h2r-bench eval` or `h2r-bench run` first")
+    try:
+        result = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise H2RError(f"{path}: not valid JSON ({err})") from err
+    if result.get("format") != FORMAT:
+        raise H2RError(f"{path}: format {result.get('format')!r}, expected {FORMAT!r}")
+    return result
