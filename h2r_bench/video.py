@@ -91,6 +91,65 @@ def iter_frames(path: str | Path, start_s: float | None = None, end_s: float | N
         container.close()
 
 
+class RangeReader:
+    """Serves frame ranges of one file in increasing time order from a single decoding pass.
+
+    A range that starts behind the current position, or far ahead of it, seeks; otherwise decoding
+    simply goes on, so reading every clip of a LeRobot video file costs one sequential decode.
+    """
+
+    SEEK_AHEAD_S = 2.0
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._container = _open(self.path)
+        self._stream = self._container.streams.video[0]
+        self._stream.thread_type = "AUTO"
+        self._frames: Iterator[tuple[float, np.ndarray]] | None = None
+        self._pending: tuple[float, np.ndarray] | None = None
+        self._position = 0.0
+
+    def _decode_from(self, start_s: float) -> Iterator[tuple[float, np.ndarray]]:
+        if start_s > 0:
+            self._container.seek(int(start_s / self._stream.time_base), stream=self._stream, backward=True, any_frame=False)
+        try:
+            for frame in self._container.decode(self._stream):
+                if frame.pts is not None:
+                    yield float(frame.pts * self._stream.time_base), frame.to_ndarray(format="rgb24")
+        except av.error.FFmpegError as err:
+            raise VideoError(self.path, f"decoding failed ({err})") from err
+
+    def read(self, start_s: float, end_s: float) -> list[np.ndarray]:
+        """Frames with timestamps in [start_s, end_s]."""
+        eps = 1e-4
+        if self._frames is None or start_s < self._position - eps or start_s > self._position + self.SEEK_AHEAD_S:
+            self._frames, self._pending = self._decode_from(start_s), None
+        out = []
+        while True:
+            item = self._pending or next(self._frames, None)
+            self._pending = None
+            if item is None:
+                break
+            t, frame = item
+            self._position = t
+            if t < start_s - eps:
+                continue
+            if t > end_s + eps:
+                self._pending = item
+                break
+            out.append(frame)
+        return out
+
+    def close(self) -> None:
+        self._container.close()
+
+    def __enter__(self) -> RangeReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def read_video(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """All frames (T, H, W, 3) uint8 RGB and their timestamps (T,) in seconds."""
     path = Path(path)

@@ -21,7 +21,7 @@ from h2r_bench.dataset import layout
 from h2r_bench.dataset.record import PairedClip
 from h2r_bench.errors import DatasetError, VideoError
 from h2r_bench.protocol import PROTOCOL, ClipSpec
-from h2r_bench.video import iter_frames
+from h2r_bench.video import RangeReader
 
 
 @dataclass
@@ -45,7 +45,7 @@ def collate(clips: Sequence[PairedClip], dtype: torch.dtype = torch.uint8) -> Cl
     """Stack clips into a `ClipBatch`; a float ``dtype`` scales videos to [0, 1]."""
 
     def video(arrays: list[np.ndarray]) -> torch.Tensor:
-        stacked = torch.from_numpy(np.stack(arrays))
+        stacked = torch.from_numpy(arrays[0][None] if len(arrays) == 1 else np.stack(arrays))  # B=1: no copy
         return stacked if dtype == torch.uint8 else stacked.to(dtype) / 255.0
 
     def optional(name: str) -> torch.Tensor | None:
@@ -81,6 +81,22 @@ class PairedClipDataset:
         self.rows = layout.load_clips(self.root)
         self._index = {row["clip_id"]: i for i, row in enumerate(self.rows)}
         self._table_cache: tuple[Path, Any] | None = None
+        self._readers: dict[Path, RangeReader] = {}  # one open file per camera at a time: memory stays flat
+
+    def _reader(self, path: Path) -> RangeReader:
+        if path not in self._readers:
+            for other in [p for p in self._readers if p.parent == path.parent]:
+                self._readers.pop(other).close()
+            self._readers[path] = RangeReader(path)
+        return self._readers[path]
+
+    def close(self) -> None:
+        for reader in self._readers.values():
+            reader.close()
+        self._readers.clear()
+
+    def __del__(self):
+        self.close()
 
     @property
     def clip_ids(self) -> list[str]:
@@ -100,7 +116,7 @@ class PairedClipDataset:
         path = self.root / where["file"]
         start = where["from_timestamp"]
         end = start + (self.spec.num_frames - 0.5) / self.spec.fps
-        frames = [frame for _, frame in iter_frames(path, start_s=start, end_s=end)]
+        frames = self._reader(path).read(start, end)
         if len(frames) != self.spec.num_frames:
             raise VideoError(path, f"clip {row['clip_id']}: decoded {len(frames)} frames for {key}, expected {self.spec.num_frames}")
         return np.stack(frames)

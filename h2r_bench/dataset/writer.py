@@ -128,6 +128,8 @@ def write_paired_dataset(
         dataset = LeRobotDataset.create(
             repo_id, fps=spec.fps, features=features, root=tmp_root, use_videos=True, streaming_encoding=True,
             video_backend="pyav",
+            # lerobot's streaming encoder drops frames when its queue is full; one episode must fit.
+            encoder_queue_maxsize=spec.num_frames + 8,
         )
         bar = tqdm(total=expected, desc=f"writing {split or repo_id}", unit="clip", disable=not progress)
         for index, clip in enumerate(itertools.chain([first], clips)):
@@ -147,6 +149,7 @@ def write_paired_dataset(
         dataset.finalize()
         for row, videos in zip(rows, _video_locations(tmp_root, repo_id), strict=True):
             row["videos"] = videos
+        _check_frame_counts(tmp_root, rows, spec)
         layout.write_clips(rows, tmp_root)
         manifest = layout.build_manifest(tmp_root, split or repo_id, rows)
         layout.write_manifest(manifest, tmp_root)
@@ -170,6 +173,20 @@ def write_paired_dataset(
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
     return root
+
+
+def _check_frame_counts(tmp_root: Path, rows: list[dict[str, Any]], spec: ClipSpec) -> None:
+    """Every video file holds exactly its episodes' frames (an encoder that dropped one is caught here)."""
+    from h2r_bench.video import probe_video
+
+    expected: dict[str, int] = {}
+    for row in rows:
+        for where in row["videos"].values():
+            expected[where["file"]] = expected.get(where["file"], 0) + spec.num_frames
+    for rel, frames in expected.items():
+        found = probe_video(tmp_root / rel).num_frames
+        if found != frames:
+            raise DatasetError(f"{rel}: the encoder wrote {found} frames, the episodes in it hold {frames}")
 
 
 def _swap_into_place(tmp_root: Path, root: Path) -> None:

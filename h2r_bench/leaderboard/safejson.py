@@ -7,7 +7,8 @@ recursion limit:
 * size: the file is ``stat``-ed and read with a cap before anything is decoded;
 * depth: brackets outside strings are counted (vectorised) before ``json.loads`` sees the text;
 * ``NaN``, ``Infinity`` and numbers that overflow a float (``1e999``) are rejected;
-* duplicate keys in one object are rejected (``json`` silently keeps the last one).
+* duplicate keys in one object are rejected (``json`` silently keeps the last one);
+* more than ``MAX_VALUES`` JSON values are rejected before the schema has to look at them.
 
 Problems are reported with the dotted path of the field, e.g. ``metrics.per_clip[2].psnr: NaN ...``.
 Nothing from a submission is ever executed or unpickled.
@@ -26,6 +27,7 @@ import numpy as np
 
 MAX_BYTES = 32 * 1024 * 1024
 MAX_DEPTH = 32
+MAX_VALUES = 250_000  # 10,000 clips x 9 fields is under 100,000
 
 # A JSON string, with escapes; the unrolled form keeps the regex engine linear.
 _STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)
@@ -40,38 +42,12 @@ class JSONProblems(ValueError):
 
 
 class _NonFinite:
-    """Stand-in for a number JSON should not hold; reported with its path after parsing."""
+    """Stand-in for a NaN/Infinity literal; reported with its path after parsing."""
 
     __slots__ = ("text",)
 
     def __init__(self, text: str):
         self.text = text
-
-
-class _KeyedDict(dict):
-    """A parsed object that remembers which of its keys appeared more than once."""
-
-    __slots__ = ("duplicates",)
-
-
-def _pairs_hook(pairs: list[tuple[str, Any]]) -> dict:
-    obj = _KeyedDict()
-    dups = []
-    for key, value in pairs:
-        if key in obj and key not in dups:
-            dups.append(key)
-        obj[key] = value
-    obj.duplicates = dups
-    return obj
-
-
-def _parse_float(text: str) -> float | _NonFinite:
-    value = float(text)
-    return value if math.isfinite(value) else _NonFinite(text)
-
-
-def _parse_constant(text: str) -> _NonFinite:
-    return _NonFinite(text)
 
 
 def max_depth(data: bytes) -> int:
@@ -90,24 +66,44 @@ def join_path(path: str, key: str | int) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _walk(node: Any, path: str, problems: list[str]) -> Any:
-    """Report duplicate keys and non-finite numbers by path; return the tree with plain dicts."""
-    if isinstance(node, _KeyedDict):
-        for key in node.duplicates:
+def _finite_problem(path: str, text: str) -> str:
+    return (f"{path or '(top level)'}: {text} is not a finite number (NaN and Infinity are not allowed; "
+            "a metric that could not be computed has value null and a reason)")
+
+
+def _count_and_scan(tree: Any, limit: int) -> tuple[int, bool]:
+    """(number of JSON values up to ``limit + 1``, whether any number is not finite); iterative."""
+    stack, count, bad = [tree], 0, False
+    while stack and count <= limit:
+        node = stack.pop()
+        count += 1
+        kind = type(node)
+        if kind is dict:
+            stack.extend(node.values())
+        elif kind is list:
+            stack.extend(node)
+        elif kind is _NonFinite or (kind is float and not math.isfinite(node)):
+            bad = True
+    return count, bad
+
+
+def _walk(node: Any, path: str, dups: dict[int, tuple[dict, list[str]]], problems: list[str]) -> None:
+    """Report duplicate keys and non-finite numbers by path (depth is bounded by ``MAX_DEPTH``)."""
+    if type(node) is dict:
+        for key in dups.get(id(node), (None, ()))[1]:
             problems.append(f"{join_path(path, key)}: duplicate key {key!r} in one JSON object (keep exactly one)")
-        return {key: _walk(value, join_path(path, key), problems) for key, value in node.items()}
-    if isinstance(node, list):
-        return [_walk(value, join_path(path, i), problems) for i, value in enumerate(node)]
-    if isinstance(node, _NonFinite):
-        problems.append(
-            f"{path or '(top level)'}: {node.text} is not a finite number (NaN and Infinity are not allowed; "
-            "a metric that could not be computed has value null and a reason)"
-        )
-        return None
-    return node
+        for key, value in node.items():
+            _walk(value, join_path(path, key), dups, problems)
+    elif type(node) is list:
+        for i, value in enumerate(node):
+            _walk(value, join_path(path, i), dups, problems)
+    elif type(node) is _NonFinite:
+        problems.append(_finite_problem(path, node.text))
+    elif type(node) is float and not math.isfinite(node):
+        problems.append(_finite_problem(path, f"a number too large for a 64-bit float (read as {node})"))
 
 
-def loads(data: bytes, *, max_depth_allowed: int = MAX_DEPTH) -> Any:
+def loads(data: bytes, *, max_depth_allowed: int = MAX_DEPTH, max_values: int = MAX_VALUES) -> Any:
     """Parse ``data`` strictly; raise ``JSONProblems`` naming every field at fault."""
     if len(data) > MAX_BYTES:
         raise JSONProblems([f"(file): {len(data)} bytes is over the {MAX_BYTES // 2**20} MiB limit"])
@@ -118,17 +114,28 @@ def loads(data: bytes, *, max_depth_allowed: int = MAX_DEPTH) -> Any:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
         raise JSONProblems([f"(file): not UTF-8 text ({err.reason} at byte {err.start})"]) from None
+    dups: dict[int, tuple[dict, list[str]]] = {}  # id(object) -> (object, keys seen twice); holding the
+    # object keeps its id from being reused by a later one
+
+    def pairs_hook(pairs: list[tuple[str, Any]]) -> dict:
+        obj = dict(pairs)
+        if len(obj) != len(pairs):
+            seen: set[str] = set()
+            dups[id(obj)] = (obj, list(dict.fromkeys(k for k, _ in pairs if k in seen or seen.add(k))))
+        return obj
+
     try:
-        tree = json.loads(
-            text, object_pairs_hook=_pairs_hook, parse_float=_parse_float, parse_constant=_parse_constant
-        )
+        tree = json.loads(text, object_pairs_hook=pairs_hook, parse_constant=_NonFinite)
     except json.JSONDecodeError as err:
         raise JSONProblems([f"(file): not valid JSON: {err.msg} at line {err.lineno} column {err.colno}"]) from None
     except (ValueError, RecursionError) as err:  # e.g. an integer with more digits than Python converts
         raise JSONProblems([f"(file): not acceptable JSON: {err}"]) from None
-    problems: list[str] = []
-    tree = _walk(tree, "", problems)
-    if problems:
+    count, bad = _count_and_scan(tree, max_values)
+    if count > max_values:
+        raise JSONProblems([f"(file): more than {max_values} JSON values; a submission has far fewer"])
+    if bad or dups:
+        problems: list[str] = []
+        _walk(tree, "", dups, problems)
         raise JSONProblems(problems)
     return tree
 

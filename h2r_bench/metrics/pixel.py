@@ -2,10 +2,14 @@
 
 * Frames are compared on [0, 1] (``uint8 / 255`` in float64) with ``data_range=1.0`` given explicitly,
   through torchmetrics' functional API.
-* **SSIM** is 2-D, frame by frame (never a 3-D volume), torchmetrics' defaults: Gaussian window
-  11 x 11, sigma 1.5, K1 0.01, K2 0.03, mean over the three RGB channels and the valid (uncropped)
-  pixels. scikit-image's ``structural_similarity(..., channel_axis=-1, data_range=1.0,
-  gaussian_weights=True, sigma=1.5, use_sample_covariance=False)`` computes the same quantity.
+* **SSIM** is 2-D, frame by frame (never a 3-D volume), with torchmetrics' default window (Gaussian
+  11 x 11, sigma 1.5, K1 0.01, K2 0.03), averaged over the three RGB channels and over the pixels
+  whose window lies inside the frame (a 5-pixel border is left out, as in Wang et al. 2004 and
+  scikit-image): torchmetrics' own mean also takes in that border, computed on reflect-padded frames,
+  which moves SSIM by up to ~6e-3 on structured frames. scikit-image's ``structural_similarity(ref,
+  pred, channel_axis=-1, data_range=1.0, gaussian_weights=True, sigma=1.5,
+  use_sample_covariance=False)`` computes the same value. SSIM runs in float32 (float64 grouped
+  convolutions are ~25x slower on CPU); it agrees with scikit-image's float64 to ~2e-5.
 * **PSNR** of identical frames is infinite; it is capped at :data:`PSNR_CAP_DB` = 100 dB, which is the
   same as flooring each frame's MSE at ``1e-10``: ``psnr = 10 log10(1 / max(mse, 1e-10))``. So no
   value is ever ``inf`` and a ground-truth prediction scores exactly 100.
@@ -21,13 +25,16 @@ from __future__ import annotations
 import numpy as np
 import torch
 from torchmetrics import Metric
-from torchmetrics.functional import mean_squared_error, peak_signal_noise_ratio, structural_similarity_index_measure
+from torchmetrics.functional import mean_squared_error
+from torchmetrics.functional.image import peak_signal_noise_ratio, structural_similarity_index_measure
 
 PSNR_CAP_DB = 100.0
 MSE_FLOOR = 10.0 ** (-PSNR_CAP_DB / 10.0)  # 1e-10: the per-frame MSE at which PSNR reaches the cap
 DATA_RANGE = 1.0
 NAMES = ("psnr", "ssim", "mse")
-_FRAMES_PER_CHUNK = 8  # bounds SSIM's float64 working memory (~100 MB at 416 x 224)
+_FRAMES_PER_CHUNK = 8  # bounds SSIM's working memory (~100 MB at 416 x 224)
+_SSIM_SIGMA = 1.5
+_SSIM_BORDER = int(3.5 * _SSIM_SIGMA + 0.5)  # half the Gaussian window torchmetrics builds (11 x 11)
 
 
 def _as_clips(x: torch.Tensor | np.ndarray, name: str) -> torch.Tensor:
@@ -50,8 +57,20 @@ def frame_metrics(pred: torch.Tensor, ref: torch.Tensor) -> dict[str, torch.Tens
         mse.append(torch.stack([mean_squared_error(p[i], r[i]) for i in range(len(p))]))
         frame_psnr = peak_signal_noise_ratio(p, r, data_range=DATA_RANGE, reduction="none", dim=(1, 2, 3))
         psnr.append(torch.clamp(frame_psnr, max=PSNR_CAP_DB))
-        ssim.append(structural_similarity_index_measure(p, r, data_range=DATA_RANGE, reduction="none"))
+        ssim.append(_ssim_frames(p.to(torch.float32), r.to(torch.float32)).to(torch.float64))
     return {"psnr": torch.cat(psnr), "ssim": torch.cat(ssim), "mse": torch.cat(mse)}
+
+
+def _ssim_frames(pred: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
+    """Per-frame SSIM ``(N,)`` of ``(N, 3, H, W)`` frames on [0, 1], over the window-valid pixels."""
+    b = _SSIM_BORDER
+    if min(pred.shape[-2:]) <= 2 * b:
+        raise ValueError(f"SSIM needs frames larger than {2 * b} x {2 * b}, got {tuple(pred.shape[-2:])}")
+    _, full = structural_similarity_index_measure(
+        pred, ref, gaussian_kernel=True, sigma=_SSIM_SIGMA, data_range=DATA_RANGE, reduction="none",
+        return_full_image=True,
+    )
+    return full[..., b:-b, b:-b].mean(dim=(1, 2, 3))
 
 
 def _pixel_update(pred: torch.Tensor | np.ndarray, ref: torch.Tensor | np.ndarray) -> dict[str, torch.Tensor]:
