@@ -28,21 +28,17 @@ COLUMNS: tuple[tuple[str, str, int], ...] = (
 RANK_BY: tuple[str, ...] = ("fvd", "psnr")
 MODES: tuple[str, ...] = ("h2r", "hi2r")
 
-# TODO(issue 5): drop once h2r_bench.metrics.METRICS declares every board column (SR is judged, not
-# computed, so it may never be there). Used only for names the registry does not know.
-_FALLBACK_HIGHER_IS_BETTER = {"sr": True, "fvd": False, "psnr": True, "ssim": True, "mse": False, "embodiment": True}
+# SR is judged by raters, not computed by the evaluator, so the metrics registry does not list it.
+_NOT_IN_REGISTRY_HIGHER_IS_BETTER = {"sr": True}
 
 
 def higher_is_better(name: str) -> bool:
-    """Direction of metric ``name``, read from the metrics registry."""
-    try:
-        from h2r_bench.metrics import METRICS
-    except ImportError:
-        METRICS = {}
-    spec = METRICS.get(name)
-    if spec is None:
-        return _FALLBACK_HIGHER_IS_BETTER[name]
-    return bool(spec["higher_is_better"] if isinstance(spec, dict) else spec.higher_is_better)
+    """Direction of metric ``name``, read from the metrics registry (``h2r_bench.metrics.METRICS``)."""
+    from h2r_bench.metrics import METRICS
+
+    if name in METRICS:
+        return bool(METRICS[name].higher_is_better)
+    return _NOT_IN_REGISTRY_HIGHER_IS_BETTER[name]
 
 
 @dataclass(frozen=True)
@@ -65,6 +61,7 @@ class Entry:
     num_clips: int
     cells: dict[str, Cell]
     source: str
+    oracle: bool = False  # the model read the reference robot video (ground-truth): a ceiling, not a method
     rank: int = 0
 
 
@@ -89,7 +86,7 @@ def entry_from_submission(sub: dict[str, Any], source: str = "") -> Entry:
             cells[name] = Cell(float(agg["value"]), (float(ci[0]), float(ci[1])) if ci else None)
     meth = sub["method"]
     return Entry(meth["name"], meth["url"], meth["baseline"], m["mode"], m["split"], m["manifest_hash"],
-                 m["num_clips"], cells, source)
+                 m["num_clips"], cells, source, oracle=m["model"].get("oracle") is True)
 
 
 def sort_key(entry: Entry) -> tuple:
@@ -119,7 +116,7 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None)
     """Validate every ``*.json`` under ``submissions_dir`` and group them by split.
 
     Raises ``SubmissionError`` (listing every bad file) when any submission is rejected, or when two
-    submissions claim the same (method, split, mode).
+    submissions claim the same (method, split version, mode).
     """
     from h2r_bench.leaderboard.validate import validate_file
 
@@ -134,9 +131,9 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None)
             problems += [f"{path.relative_to(submissions_dir)}: {p}" for p in err.problems]
             continue
         entries.append(entry_from_submission(sub, str(path.relative_to(submissions_dir))))
-    seen: dict[tuple[str, str, str], str] = {}
+    seen: dict[tuple[str, str, str, str], str] = {}
     for e in entries:
-        key = (e.method, e.split, e.mode)
+        key = (e.method, e.split, e.manifest_hash, e.mode)
         if key in seen:
             problems.append(f"{e.source}: method.name: {e.method!r} on {e.split} ({e.mode}) is also in {seen[key]}")
         seen.setdefault(key, e.source)
@@ -184,7 +181,8 @@ NOTES = (
     "split's clips); it is **not comparable** to the single-digit FVDs published in the Mitty paper.",
     "`value [low, high]`: the 95% bootstrap interval over clips (percentile method, settings recorded in "
     "each submission) for PSNR, SSIM, MSE and embodiment; FVD and SR intervals as reported by the evaluator.",
-    "n/a: the metric was not computed; the submission records why.",
+    "n/a: the metric was not computed; the submission records why. *oracle*: the model read the reference "
+    "robot video (a ceiling, not a method).",
 )
 
 

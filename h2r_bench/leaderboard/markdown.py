@@ -18,7 +18,8 @@ def _method_cell(e: Entry) -> str:
     name = md_escape(e.method)
     if e.url:  # the schema allows only http(s) URLs without spaces, quotes or angle brackets
         name = f"[{name}](<{e.url.replace(')', '%29')}>)"
-    return name + (" *(baseline)*" if e.baseline else "")
+    tags = [t for t, on in (("baseline", e.baseline), ("oracle", e.oracle)) if on]
+    return name + (f" *({', '.join(tags)})*" if tags else "")
 
 
 def render_markdown(boards: list[SplitBoard]) -> str:
@@ -33,6 +34,11 @@ def render_markdown(boards: list[SplitBoard]) -> str:
         f"- {ranking_rule()}",
         *(f"- {note}" for note in NOTES),
         "- ↑ higher is better, ↓ lower is better.",
+        "",
+        "To add an entry: copy a run's `submission.json` to "
+        "`leaderboard/submissions/<method>__<task>__<split>__<mode>.json`, check it with "
+        "`h2r-bench leaderboard validate FILE`, rebuild with `h2r-bench leaderboard build` and commit all three. "
+        "Only splits registered in `leaderboard/manifests/` are accepted (`h2r-bench leaderboard add-manifest`).",
         "",
     ]
     if not boards:

@@ -144,8 +144,9 @@ def _panel(b: SplitBoard) -> str:
         method = escape(e.method)
         if e.url:
             method = f'<a href="{escape(e.url, quote=True)}" rel="nofollow noopener">{method}</a>'
-        if e.baseline:
-            method += ' <span class="tag">baseline</span>'
+        for tag, on in (("baseline", e.baseline), ("oracle", e.oracle)):
+            if on:
+                method += f' <span class="tag">{tag}</span>'
         cells = [
             f'<td data-value="{e.rank}">{e.rank}</td>',
             f'<td data-value="{escape(e.method.lower(), quote=True)}">{method}</td>',
@@ -164,12 +165,13 @@ def _panel(b: SplitBoard) -> str:
 
 
 def _md_to_html(note: str) -> str:
-    """The NOTES use only `code` and **bold**."""
+    """The NOTES use only `code`, **bold** and *italics*."""
     import re
 
     text = escape(note)
     text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", text)
+    text = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", text)
+    return re.sub(r"\*([^*]+)\*", r"<em>\1</em>", text)
 
 
 def render_html(boards: list[SplitBoard]) -> str:

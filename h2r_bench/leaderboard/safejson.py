@@ -5,7 +5,8 @@ parsing, so that a hostile file costs at most ``MAX_BYTES`` of memory and never 
 recursion limit:
 
 * size: the file is ``stat``-ed and read with a cap before anything is decoded;
-* depth: brackets outside strings are counted (vectorised) before ``json.loads`` sees the text;
+* depth and number of values: brackets and commas outside strings are counted (vectorised) before
+  ``json.loads`` sees the text;
 * ``NaN``, ``Infinity`` and numbers that overflow a float (``1e999``) are rejected;
 * duplicate keys in one object are rejected (``json`` silently keeps the last one);
 * more than ``MAX_VALUES`` JSON values are rejected before the schema has to look at them.
@@ -50,14 +51,19 @@ class _NonFinite:
         self.text = text
 
 
+def structure(data: bytes) -> tuple[int, int]:
+    """(deepest ``[``/``{`` nesting, an upper bound on the number of JSON values) of JSON text;
+    brackets and commas inside strings do not count. Vectorised, so it is cheap on 32 MiB."""
+    codes = np.frombuffer(_STRING.sub(b'""', data), dtype=np.uint8)
+    opening = (codes == ord("[")) | (codes == ord("{"))
+    steps = opening.astype(np.int64) - ((codes == ord("]")) | (codes == ord("}")))
+    depth = int(np.cumsum(steps).max(initial=0))
+    return depth, int(opening.sum() + (codes == ord(",")).sum() + 1)
+
+
 def max_depth(data: bytes) -> int:
     """Deepest nesting of ``[``/``{`` in JSON text (brackets inside strings do not count)."""
-    stripped = _STRING.sub(b"", data)
-    codes = np.frombuffer(stripped, dtype=np.uint8)
-    steps = np.zeros(codes.shape, dtype=np.int64)
-    steps[(codes == ord("[")) | (codes == ord("{"))] = 1
-    steps[(codes == ord("]")) | (codes == ord("}"))] = -1
-    return int(np.cumsum(steps).max(initial=0))
+    return structure(data)[0]
 
 
 def join_path(path: str, key: str | int) -> str:
@@ -107,9 +113,13 @@ def loads(data: bytes, *, max_depth_allowed: int = MAX_DEPTH, max_values: int = 
     """Parse ``data`` strictly; raise ``JSONProblems`` naming every field at fault."""
     if len(data) > MAX_BYTES:
         raise JSONProblems([f"(file): {len(data)} bytes is over the {MAX_BYTES // 2**20} MiB limit"])
-    depth = max_depth(data)
+    if data.count(b",") + data.count(b"[") + data.count(b"{") > 8 * max_values:  # C-speed first look
+        raise JSONProblems([f"(file): more than {max_values} JSON values; a submission has far fewer"])
+    depth, values = structure(data)
     if depth > max_depth_allowed:
         raise JSONProblems([f"(file): JSON nested {depth} levels deep; at most {max_depth_allowed} are allowed"])
+    if values > 2 * max_values:  # a loose bound before parsing; the exact count follows it
+        raise JSONProblems([f"(file): more than {max_values} JSON values; a submission has far fewer"])
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:

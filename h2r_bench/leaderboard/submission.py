@@ -119,14 +119,18 @@ def schema_problems(sub: Any, schema: dict[str, Any]) -> list[str]:
     """Every schema violation of ``sub``, one line each, naming the field."""
     from jsonschema import Draft202012Validator
 
-    errors = sorted(Draft202012Validator(schema).iter_errors(sub), key=lambda e: [str(p) for p in e.absolute_path])
+    errors = []
+    for err in Draft202012Validator(schema).iter_errors(sub):  # lazily: stop once there are enough
+        if len(errors) == MAX_PROBLEMS:
+            break
+        errors.append(err)
+    else:
+        err = None
     problems: list[str] = []
-    for err in errors:
-        for line in _describe(err):
-            if line not in problems:
-                problems.append(line)
-    if len(problems) > MAX_PROBLEMS:
-        problems = problems[:MAX_PROBLEMS] + [f"... and {len(problems) - MAX_PROBLEMS} more schema problems"]
+    for e in sorted(errors, key=lambda e: [str(p) for p in e.absolute_path]):
+        problems += [line for line in _describe(e) if line not in problems]
+    if err is not None:
+        problems.append(f"... and more schema problems (the first {MAX_PROBLEMS} are listed)")
     return problems
 
 

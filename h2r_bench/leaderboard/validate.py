@@ -6,7 +6,8 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
   ``ci95`` = ``h2r_bench.metrics.bootstrap.bootstrap_ci`` with the recorded bootstrap settings;
 * ``num_clips`` = number of rows, clip ids unique and exactly the manifest's;
 * ``manifest_hash`` known to the board and registered for the submission's split;
-* set-level metrics (FVD, SR): the interval brackets the value, ``n`` fits the split;
+* set-level metrics (FVD, SR): the interval brackets the value, ``n`` fits the split; the
+  informational ``fvd`` report and ``run`` record agree with the numbers;
 * the clip protocol (frames, fps, size) is the benchmark's; PSNR rows do not exceed ``psnr_cap_db``;
 * per-clip ``embodiment`` = 100 x mean of the aggregate's listed ``components``.
 
@@ -24,10 +25,11 @@ import numpy as np
 from h2r_bench.errors import H2RError, SubmissionError
 from h2r_bench.leaderboard.manifests import known_manifests
 from h2r_bench.leaderboard.submission import load_submission
+from h2r_bench.metrics import METRICS  # the registry alone; it imports no torch
 
 REL_TOL = 1e-6
 ABS_TOL = 1e-12
-ROW_METRICS = ("psnr", "ssim", "mse", "clip_similarity", "dreamsim_similarity", "human_score", "embodiment")
+ROW_METRICS = tuple(name for name, info in METRICS.items() if info.per_clip)
 SET_METRICS = ("fvd", "sr")
 _LIST_AT_MOST = 10
 
@@ -136,12 +138,16 @@ def _check_row_aggregates(m: dict[str, Any], columns: dict[str, np.ndarray], pro
             continue
         mean = float(values.mean())
         if not _close(agg["value"], mean):
-            problems.append(f"{field}.value: {_fmt(agg['value'])} does not match the mean of per_clip {name} ({_fmt(mean)})")
+            problems.append(
+                f"{field}.value: {_fmt(agg['value'])} does not match the mean of per_clip {name} ({_fmt(mean)})")
         if agg["n"] != len(values):
             problems.append(f"{field}.n: {agg['n']} but per_clip has {len(values)} rows with {name}")
         bootstrap_ci = bootstrap_ci or _bootstrap_ci()
         lo, hi = (float(x) for x in bootstrap_ci(
             values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"]))
+        if agg["ci95"] is None:
+            problems.append(f"{field}.ci95: null, but a per-clip metric always has a bootstrap interval")
+            continue
         got_lo, got_hi = agg["ci95"]
         if not (_close(got_lo, lo) and _close(got_hi, hi)):
             problems.append(
@@ -157,13 +163,30 @@ def _check_set_aggregates(m: dict[str, Any], problems: list[str]) -> None:
         if agg is None or agg["value"] is None:
             continue
         field = f"metrics.aggregates.{name}"
-        lo, hi = agg["ci95"]
-        if not lo <= agg["value"] <= hi:
-            problems.append(f"{field}.ci95: [{_fmt(lo)}, {_fmt(hi)}] does not bracket the value {_fmt(agg['value'])}")
+        if agg["ci95"] is not None:
+            lo, hi = agg["ci95"]
+            if not lo <= agg["value"] <= hi:
+                problems.append(
+                    f"{field}.ci95: [{_fmt(lo)}, {_fmt(hi)}] does not bracket the value {_fmt(agg['value'])}")
         if name == "fvd" and agg["n"] != m["num_clips"]:
             problems.append(f"{field}.n: {agg['n']} but the submission has {m['num_clips']} clips")
         if name == "sr" and agg["n"] > m["num_clips"]:
             problems.append(f"{field}.n: {agg['n']} is more than the {m['num_clips']} clips of the submission")
+
+
+def _check_records(m: dict[str, Any], problems: list[str]) -> None:
+    """The informational ``fvd`` report and ``run`` record, where present, agree with the numbers."""
+    fvd, report = m["aggregates"].get("fvd") or {}, m.get("fvd") or {}
+    ci = fvd.get("ci95") or [None, None]
+    for key, want in (("value", fvd.get("value")), ("ci_low", ci[0]), ("ci_high", ci[1])):
+        got = report.get(key)
+        if key in report and not (got == want or (isinstance(got, (int, float)) and isinstance(want, (int, float))
+                                                  and _close(got, want))):
+            problems.append(f"metrics.fvd.{key}: {got!r} but aggregates.fvd says {want!r}")
+    run = m.get("run") or {}
+    for key in ("split", "manifest_hash", "mode"):
+        if key in run and run[key] != m[key]:
+            problems.append(f"metrics.run.{key}: {run[key]!r} but metrics.{key} is {m[key]!r}")
 
 
 def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: list[str]) -> None:
@@ -171,7 +194,8 @@ def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: lis
     if "psnr" in columns:
         over = np.flatnonzero(columns["psnr"] > cap)
         for i in over[:_LIST_AT_MOST]:
-            problems.append(f"metrics.per_clip[{i}].psnr: {_fmt(columns['psnr'][i])} is above psnr_cap_db ({_fmt(cap)})")
+            problems.append(
+                f"metrics.per_clip[{i}].psnr: {_fmt(columns['psnr'][i])} is above psnr_cap_db ({_fmt(cap)})")
     emb = m["aggregates"].get("embodiment")
     components = (emb or {}).get("components")
     if not components or "embodiment" not in columns:
@@ -200,6 +224,7 @@ def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[st
     complete = {k: v for k, v in columns.items() if v is not None}
     _check_row_aggregates(m, columns, problems)
     _check_set_aggregates(m, problems)
+    _check_records(m, problems)
     _check_rows(m, complete, problems)
     for name, agg in m["aggregates"].items():
         if agg and agg.get("ci95") and agg["ci95"][0] > agg["ci95"][1]:

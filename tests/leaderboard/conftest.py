@@ -66,12 +66,17 @@ def build_metrics(
         if fvd is None
         else {"value": fvd, "ci95": [fvd * 0.9, fvd * 1.1], "n": n, "note": "standard FVD: Kinetics-400 I3D logits"}
     )
+    fvd_report = None if fvd is None else {
+        "value": fvd, "num_real": n, "num_fake": n, "feature_dim": 400,
+        "covariance": "unbiased sample covariance (N - 1)", "rank_deficient": True, "ci_low": fvd_agg["ci95"][0], "ci_high": fvd_agg["ci95"][1], "ci_level": 0.95,
+        "bootstrap_samples": 200, "bootstrap_seed": 0, "paired": True, "features": "i3d-kinetics400-bilinear224-v1",
+    }
     return {
         "format": "h2r-bench.metrics",
         "format_version": 1,
         "split": split,
         "manifest_hash": fake_hash(split),
-        "model": {"name": model, "description": f"{model} baseline", "weights": None},
+        "model": {"name": model, "description": f"{model} baseline", "weights": None, "config": {}, "oracle": perfect},
         "mode": mode,
         "protocol": {"num_frames": 41, "fps": 8, "width": 416, "height": 224},
         "num_clips": n,
@@ -85,10 +90,15 @@ def build_metrics(
                                unavailable={"human_score": "no --human-scores file given"}),
             "sr": None,
         },
-        "bootstrap": boot,
+        "bootstrap": {**boot, "fvd_num_samples": 200},
         "psnr_cap_db": 100.0,
-        "environment": {"h2r_bench": "0.1.0", "python": "3.12.1", "device": "cpu", "world_size": 1},
+        "embodiment_status": {"human_score": {"available": False, "reason": "no human score file given"}},
+        **({} if fvd_report is None else {"fvd": fvd_report}),
+        "environment": {"h2r_bench": "0.1.0", "python": "3.12.1", "torch": "2.11.0", "device": "cpu", "world_size": 1,
+                        "platform": "Linux-x86_64", "packages": {"numpy": "2.2.6", "lerobot": "0.6.1"}},
         "created_utc": "2026-12-12T06:00:00Z",
+        "run": {"model": model, "split": split, "manifest_hash": fake_hash(split), "mode": mode, "seed": 0,
+                "limit": None, "batch_size": 1, "world_size": 1},
     }
 
 

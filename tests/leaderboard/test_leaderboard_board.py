@@ -56,7 +56,7 @@ def test_readme_tables_intervals_and_header(filled):
     assert "not comparable** to the single-digit FVDs" in md
     assert md.count("| # | Method | Mode | SR ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ | Embodiment ↑ |") == 2
     gt = next(line for line in md.splitlines() if "ground-truth" in line)
-    assert gt.startswith("| 1 | ground-truth *(baseline)* | h2r | n/a | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
+    assert gt.startswith("| 1 | ground-truth *(baseline, oracle)* | h2r | n/a | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
     assert re.search(r"\| 2 \| copy-human \*\(baseline\)\* \| h2r \| n/a \| 812\.4 \[731\.2, 893\.6\] \| 19\.00 "
                      r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
     assert "| 4 | no-fvd *(baseline)* | h2r | n/a | n/a | 30.00" in md
@@ -106,3 +106,21 @@ def test_build_is_deterministic_and_check_mode(filled):
 def test_empty_board(board):
     build_board(board_dir=board)
     assert "No submissions yet." in (board / "README.md").read_text()
+
+
+def test_schema_ranges_and_row_fields_match_the_metrics_registry():
+    import math
+
+    from h2r_bench.leaderboard.submission import load_schema
+    from h2r_bench.metrics import METRICS
+
+    defs = load_schema()["$defs"]
+    row = defs["clip_row"]["properties"]
+    assert set(row) == {"clip_id"} | {n for n, m in METRICS.items() if m.per_clip}
+    aggregates = defs["metrics"]["properties"]["aggregates"]["properties"]
+    for name, info in METRICS.items():
+        bounds = aggregates[name]["properties"]["value"]
+        assert bounds.get("minimum") == info.lower, name
+        assert bounds.get("maximum", math.inf) == info.upper, name
+        if info.per_clip:
+            assert (row[name].get("minimum"), row[name].get("maximum", math.inf)) == (info.lower, info.upper), name

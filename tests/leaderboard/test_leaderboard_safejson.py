@@ -39,7 +39,8 @@ def test_problems_name_the_path():
         "computed has value null and a reason)",
         "c[2].d: -Infinity is not a finite number (NaN and Infinity are not allowed; a metric that could not be "
         "computed has value null and a reason)",
-        "c[2].e: 1e400 is not a finite number (NaN and Infinity are not allowed; a metric that could not be "
+        "c[2].e: a number too large for a 64-bit float (read as inf) is not a finite number (NaN and Infinity "
+        "are not allowed; a metric that could not be "
         "computed has value null and a reason)",
     ]
 
@@ -55,3 +56,8 @@ def test_size_limit_is_checked_by_stat(tmp_path):
 def test_huge_integer_is_a_problem_not_a_crash():
     with pytest.raises(safejson.JSONProblems, match="not acceptable JSON"):
         safejson.loads(b"[" + b"9" * 5000 + b"]")
+
+
+def test_too_many_values_are_refused_before_the_schema():
+    with pytest.raises(safejson.JSONProblems, match="more than 10 JSON values"):
+        safejson.loads(b"[" + b"0," * 20 + b"0]", max_values=10)

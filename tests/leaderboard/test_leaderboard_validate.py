@@ -182,6 +182,19 @@ def t_bootstrap_seed(sub, s):
     sub["metrics"]["bootstrap"]["seed"] = 7
 
 
+def t_fvd_report(sub, s):
+    sub["metrics"]["aggregates"]["fvd"]["value"] = 10.0
+    sub["metrics"]["aggregates"]["fvd"]["ci95"] = [5.0, 15.0]
+
+
+def t_run_record(sub, s):
+    sub["metrics"]["run"]["split"] = "sim-h2r/test"
+
+
+def t_row_ci_null(sub, s):
+    sub["metrics"]["aggregates"]["psnr"]["ci95"] = None
+
+
 def t_top_array(sub, s):
     return [sub]
 
@@ -223,6 +236,9 @@ TAMPERINGS = [
     (t_embodiment_row, "metrics.per_clip[1].embodiment: 99", "clip_similarity, dreamsim_similarity"),
     (t_ci_reversed, "metrics.aggregates.fvd.ci95: ", "lower bound"),
     (t_bootstrap_seed, "metrics.aggregates.psnr.ci95: ", "seed=7"),
+    (t_fvd_report, "metrics.fvd.value: 812.4 but aggregates.fvd says 10.0", ""),
+    (t_run_record, "metrics.run.split: 'sim-h2r/test' but metrics.split is 'sim-h2r/tiny'", ""),
+    (t_row_ci_null, "metrics.aggregates.psnr.ci95: null", "bootstrap interval"),
     (t_top_array, "(top level): a JSON array, expected object", ""),
 ]
 
@@ -235,6 +251,10 @@ def test_untampered_submission_is_valid(board, put, submission):
 def test_ground_truth_and_null_metrics_are_valid(board, put, synth):
     validate_file(put(synth.submission("ground-truth", perfect=True, fvd=0.0)), board_dir=board)
     validate_file(put(synth.submission("no-fvd", fvd=None)), board_dir=board)
+    no_ci = synth.submission("fvd-without-interval")
+    no_ci["metrics"]["aggregates"]["fvd"]["ci95"] = None
+    no_ci["metrics"]["fvd"].update(ci_low=None, ci_high=None)
+    validate_file(put(no_ci), board_dir=board)
 
 
 @pytest.mark.parametrize("tamper, field, detail", TAMPERINGS, ids=[t[0].__name__[2:] for t in TAMPERINGS])
@@ -262,7 +282,7 @@ def _raw_with(submission, old: str, new: str) -> str:
         ("NaN", "metrics.per_clip[1].psnr: NaN is not a finite number"),
         ("Infinity", "metrics.per_clip[1].psnr: Infinity is not a finite number"),
         ("-Infinity", "metrics.per_clip[1].psnr: -Infinity is not a finite number"),
-        ("1e999", "metrics.per_clip[1].psnr: 1e999 is not a finite number"),
+        ("1e999", "metrics.per_clip[1].psnr: a number too large for a 64-bit float (read as inf) is not"),
     ],
 )
 def test_non_finite_numbers_are_rejected(board, submission, literal, field):
