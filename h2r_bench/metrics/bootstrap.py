@@ -3,8 +3,8 @@
 The leaderboard validator recomputes every interval from the per-clip rows with
 :func:`bootstrap_ci`, so the procedure is pinned: ``numpy.random.Generator(PCG64(seed))`` draws a
 ``(num_samples, n)`` matrix of clip indices with ``integers(0, n)``; each row is one resample; the
-interval is the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles (numpy's default ``linear``
-method) of the resampled statistic. Same values, seed and numpy's PCG64 stream give the same
+interval is the ``alpha`` and ``1 - alpha`` quantiles, ``alpha = round((1 - level) / 2, 12)`` (numpy's
+default ``linear`` method), of the resampled statistic. Same values, seed and numpy's PCG64 stream give the same
 interval bit for bit.
 """
 
@@ -32,7 +32,7 @@ def percentile_interval(statistics: np.ndarray, level: float = DEFAULT_LEVEL) ->
     """Central ``level`` interval of bootstrap statistics (percentile method)."""
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must lie in (0, 1), got {level}")
-    alpha = (1.0 - level) / 2.0
+    alpha = round((1.0 - level) / 2.0, 12)  # 0.025 exactly for level 0.95, not 0.025000000000000022
     lo, hi = np.quantile(np.asarray(statistics, dtype=np.float64), [alpha, 1.0 - alpha])
     return float(lo), float(hi)
 

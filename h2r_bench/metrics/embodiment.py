@@ -115,7 +115,10 @@ def _as_clip(x: torch.Tensor | np.ndarray, name: str) -> np.ndarray:
 
 @contextlib.contextmanager
 def _no_downloads(component: str, directory: Path) -> Iterator[None]:
-    """Make torch.hub downloads raise while a third-party model loads; keep its prints off stdout."""
+    """Make torch.hub downloads raise while a third-party model loads; keep its prints off stdout.
+
+    (transformers is held offline by ``local_files_only=True`` at each call instead.)
+    """
     import torch.hub
 
     def refuse(url, dst, *args, **kwargs):
@@ -125,18 +128,11 @@ def _no_downloads(component: str, directory: Path) -> Iterator[None]:
 
     original = torch.hub.download_url_to_file
     torch.hub.download_url_to_file = refuse
-    saved = {k: os.environ.get(k) for k in ("HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE")}
-    os.environ.update({k: "1" for k in saved})
     try:
         with contextlib.redirect_stdout(sys.stderr):
             yield
     finally:
         torch.hub.download_url_to_file = original
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
 
 
 # --------------------------------------------------------------------------------------------------
@@ -157,7 +153,8 @@ class _ClipComponent:
     def check(self) -> ComponentStatus:
         d = self.directory
         missing = [f for f in ("config.json", "preprocessor_config.json") if not (d / f).is_file()]
-        if not any((d / f).is_file() for f in ("model.safetensors", "model.safetensors.index.json", "pytorch_model.bin")):
+        weight_files = ("model.safetensors", "model.safetensors.index.json", "pytorch_model.bin")
+        if not any((d / f).is_file() for f in weight_files):
             missing.append("model.safetensors (or pytorch_model.bin)")
         if importlib.util.find_spec("transformers") is None:
             return ComponentStatus(CLIP, False, path=str(d), reason="transformers is not installed",
@@ -183,7 +180,8 @@ class _ClipComponent:
             hf_logging.set_verbosity(verbosity)
         if info.get("missing_keys"):
             raise WeightsUnavailableError(
-                CLIP, self.directory, f"the checkpoint lacks {sorted(info['missing_keys'])[:5]}: not a CLIP vision model"
+                CLIP, self.directory,
+                f"the checkpoint lacks {sorted(info['missing_keys'])[:5]}: not a CLIP vision model",
             )
         self.model, self.processor = model.eval().requires_grad_(False).to(self.device), processor
 
@@ -229,7 +227,10 @@ class _DreamSimComponent:
 
         with _no_downloads(DREAMSIM, self.directory):
             model, preprocess = dreamsim.dreamsim(
-                pretrained=True, device=str(self.device), cache_dir=str(self.directory), dreamsim_type=self.dreamsim_type
+                pretrained=True,
+                device=str(self.device),
+                cache_dir=str(self.directory),
+                dreamsim_type=self.dreamsim_type,
             )
         self.model, self.preprocess = model.eval(), preprocess
 

@@ -1,9 +1,11 @@
 """Fréchet Video Distance, the standard recipe (Unterthiner et al. 2018) on the Kinetics-400 I3D.
 
 * **features**: every frame resized to 224 x 224 with bilinear interpolation (``torch`` ``bilinear``,
-  ``align_corners=False``, no anti-aliasing, like the original's ``tf.image.resize_bilinear``), scaled
-  to [-1, 1] as ``2 * x / 255 - 1``, fed to :class:`~h2r_bench.metrics.i3d.InceptionI3d`; the
-  feature is the 400-d logits averaged over time, returned as float64. Clips need >= 9 frames.
+  ``align_corners=False``, i.e. half-pixel centres as OpenCV's ``INTER_LINEAR`` and
+  ``jax.image.resize``; no anti-aliasing, as the original's TF1 ``tf.image.resize_bilinear``, whose
+  legacy corner mapping differs by up to half a source pixel), scaled to [-1, 1] as
+  ``2 * x / 255 - 1``, fed to :class:`~h2r_bench.metrics.i3d.InceptionI3d`; the feature is the 400-d
+  logits averaged over time, returned as float64. Clips need >= 9 frames.
 * **distance**: ``|mu_r - mu_f|^2 + tr(S_r + S_f - 2 sqrtm(S_r S_f))`` in float64 with
   ``scipy.linalg.sqrtm`` (real part). Covariances are the **unbiased sample covariance (N - 1)**,
   as in TF-GAN's ``frechet_classifier_distance``. Round-off below 0 is reported as 0.
@@ -11,7 +13,11 @@
   strongly biased by N: a :class:`~h2r_bench.errors.RankDeficientCovarianceWarning` is issued and
   every report carries the clip counts. FVD values are comparable only at equal N.
 * **interval**: a seeded percentile bootstrap over clips (the same resampled clip indices for real
-  and fake, because clips are paired), the Fréchet distance recomputed from the features.
+  and fake, because clips are paired), the Fréchet distance recomputed from the features. A resample
+  holds only ~63% distinct clips, and FVD's small-sample bias grows as N shrinks, so the bootstrap
+  distribution sits *above* the point estimate and the interval need not contain it (measured: 500
+  vs 500 Gaussian 400-d features, means 0.1 apart: FVD 165.8, 200-resample 95% interval
+  [268.7, 289.2], bootstrap mean 278.9); ``bootstrap_mean`` is reported so the shift is visible.
 
 :class:`FVD` (a ``torchmetrics.Metric`` whose state is the concatenated features, so it syncs across
 processes with ``dist_reduce_fx="cat"``) and :func:`fvd` share :func:`fvd_report` /
@@ -169,6 +175,7 @@ class FVDReport:
     ci_low: float | None
     ci_high: float | None
     ci_level: float
+    bootstrap_mean: float | None  # above `value` when resampling's duplicate clips inflate FVD (see module doc)
     bootstrap_samples: int
     bootstrap_seed: int
     paired: bool
@@ -199,12 +206,13 @@ def fvd_report(
     deficient = _warn_if_rank_deficient(len(real), dim, "real") | _warn_if_rank_deficient(len(fake), dim, "fake")
     value = _frechet(real, fake)
     paired = len(real) == len(fake)
-    lo = hi = None
+    lo = hi = boot_mean = None
     if num_bootstrap > 0:
         idx_real = bootstrap_indices(len(real), num_bootstrap, seed)
         idx_fake = idx_real if paired else bootstrap_indices(len(fake), num_bootstrap, seed + 1)
         stats = [_frechet(real[ir], fake[jf]) for ir, jf in zip(idx_real, idx_fake)]
         lo, hi = percentile_interval(np.asarray(stats), level)
+        boot_mean = float(np.mean(stats))
     return FVDReport(
         value=value,
         num_real=len(real),
@@ -215,6 +223,7 @@ def fvd_report(
         ci_low=lo,
         ci_high=hi,
         ci_level=level,
+        bootstrap_mean=boot_mean,
         bootstrap_samples=num_bootstrap,
         bootstrap_seed=seed,
         paired=paired,
@@ -274,10 +283,14 @@ class FVD(Metric):
         elif ndim == 5:
             feats = torch.from_numpy(self.extractor(batch))
         else:
-            raise ValueError(f"FVD.update: expected videos (B, T, H, W, 3) or features (B, D), got {tuple(batch.shape)}")
+            shape = tuple(batch.shape)
+            raise ValueError(f"FVD.update: expected videos (B, T, H, W, 3) or features (B, D), got {shape}")
         (self.real_features if is_real else self.fake_features).append(feats.to(self.device, torch.float64))
 
     def _features(self) -> tuple[np.ndarray, np.ndarray]:
+        for name, state in (("real", self.real_features), ("fake", self.fake_features)):
+            if isinstance(state, list) and not state:
+                raise ValueError(f"FVD: no {name} clips were added; call update(videos, real={name == 'real'}) first")
         real, fake = dim_zero_cat(self.real_features), dim_zero_cat(self.fake_features)
         return real.cpu().numpy(), fake.cpu().numpy()
 

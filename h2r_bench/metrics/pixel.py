@@ -9,7 +9,8 @@
   which moves SSIM by up to ~6e-3 on structured frames. scikit-image's ``structural_similarity(ref,
   pred, channel_axis=-1, data_range=1.0, gaussian_weights=True, sigma=1.5,
   use_sample_covariance=False)`` computes the same value. SSIM runs in float32 (float64 grouped
-  convolutions are ~25x slower on CPU); it agrees with scikit-image's float64 to ~2e-5.
+  convolutions are ~25x slower on CPU); it agrees with scikit-image's float64 to ~2e-5, and a frame
+  identical to its reference scores exactly 1 (the definition; float32 round-off would miss it).
 * **PSNR** of identical frames is infinite; it is capped at :data:`PSNR_CAP_DB` = 100 dB, which is the
   same as flooring each frame's MSE at ``1e-10``: ``psnr = 10 log10(1 / max(mse, 1e-10))``. So no
   value is ever ``inf`` and a ground-truth prediction scores exactly 100.
@@ -44,7 +45,8 @@ def _as_clips(x: torch.Tensor | np.ndarray, name: str) -> torch.Tensor:
     if tensor.ndim == 4:
         tensor = tensor[None]
     if tensor.ndim != 5 or tensor.shape[-1] != 3 or tensor.dtype != torch.uint8:
-        raise ValueError(f"{name} must be uint8 (T, H, W, 3) or (B, T, H, W, 3), got {tuple(tensor.shape)} {tensor.dtype}")
+        got = f"{tuple(tensor.shape)} {tensor.dtype}"
+        raise ValueError(f"{name} must be uint8 (T, H, W, 3) or (B, T, H, W, 3), got {got}")
     return tensor
 
 
@@ -70,7 +72,10 @@ def _ssim_frames(pred: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
         pred, ref, gaussian_kernel=True, sigma=_SSIM_SIGMA, data_range=DATA_RANGE, reduction="none",
         return_full_image=True,
     )
-    return full[..., b:-b, b:-b].mean(dim=(1, 2, 3))
+    ssim = full[..., b:-b, b:-b].mean(dim=(1, 2, 3))
+    # SSIM(x, x) = 1 by definition; float32 cancellation in flat regions would give 1 - O(1e-5).
+    identical = (pred == ref).flatten(1).all(dim=1)
+    return torch.where(identical, torch.ones_like(ssim), ssim)
 
 
 def _pixel_update(pred: torch.Tensor | np.ndarray, ref: torch.Tensor | np.ndarray) -> dict[str, torch.Tensor]:

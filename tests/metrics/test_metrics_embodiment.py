@@ -1,0 +1,236 @@
+"""Embodiment consistency with tiny randomly initialised models built from configs (named as such)."""
+
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import json
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from h2r_bench.errors import MetricUnavailableError, ScoreFileError, WeightsUnavailableError
+from h2r_bench.metrics import METRICS
+from h2r_bench.metrics.embodiment import (
+    CLIP,
+    DREAMSIM,
+    DREAMSIM_REQUIRED,
+    HUMAN,
+    EmbodimentScorer,
+    embodiment_score,
+    load_human_scores,
+    sample_frames,
+)
+
+TEST_LABEL = "tiny-random (test)"
+
+
+def _tiny_clip_dir(path: Path, full_model: bool = False) -> Path:
+    """A tiny random CLIP saved with save_pretrained (vision tower, or the full CLIPModel)."""
+    from transformers import CLIPConfig, CLIPImageProcessor, CLIPModel, CLIPVisionConfig, CLIPVisionModelWithProjection
+
+    torch.manual_seed(0)
+    vision = CLIPVisionConfig(hidden_size=32, intermediate_size=37, num_hidden_layers=2, num_attention_heads=4,
+                              image_size=32, patch_size=8, projection_dim=16)
+    if full_model:
+        text = dict(hidden_size=32, intermediate_size=37, num_hidden_layers=2, num_attention_heads=4, vocab_size=99,
+                    bos_token_id=0, eos_token_id=1, pad_token_id=1)
+        CLIPModel(CLIPConfig(text_config=text, vision_config=vision.to_dict(), projection_dim=16)).save_pretrained(path)
+    else:
+        CLIPVisionModelWithProjection(vision).save_pretrained(path)
+    CLIPImageProcessor(size={"shortest_edge": 32}, crop_size={"height": 32, "width": 32}).save_pretrained(path)
+    (path / "h2r_weights.json").write_text(json.dumps({"label": TEST_LABEL}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def clip_dir(tmp_path_factory) -> Path:
+    return _tiny_clip_dir(tmp_path_factory.mktemp("tiny-clip"))
+
+
+def _clips(make_clip):
+    ref = make_clip(9, 48, 80, seed=1)
+    other = make_clip(9, 48, 80, seed=2)
+    return ref, other
+
+
+def _reference_clip_similarity(directory: Path, pred: np.ndarray, ref: np.ndarray) -> float:
+    """Independent: transformers' own CLIP pipeline, cosine of image embeddings, (cos + 1) / 2."""
+    from transformers import CLIPImageProcessor, CLIPVisionModelWithProjection
+
+    model = CLIPVisionModelWithProjection.from_pretrained(directory, local_files_only=True).eval()
+    processor = CLIPImageProcessor.from_pretrained(directory, local_files_only=True)
+    with torch.no_grad():
+        a = model(**processor(images=list(pred), return_tensors="pt")).image_embeds.double()
+        b = model(**processor(images=list(ref), return_tensors="pt")).image_embeds.double()
+    cos = torch.nn.functional.cosine_similarity(a, b, dim=-1)
+    return float(((cos + 1) / 2).mean())
+
+
+def test_clip_component_with_tiny_random_weights(clip_dir: Path, tmp_path: Path, make_clip):
+    scorer = EmbodimentScorer(clip_dir, tmp_path / "no-dreamsim", None)
+    status = scorer.status()
+    assert status[CLIP] == {"available": True, "weights": TEST_LABEL, "path": str(clip_dir)}
+    assert status[DREAMSIM]["available"] is False and status[HUMAN]["available"] is False
+    ref, other = _clips(make_clip)
+    same = scorer.score(ref, ref.copy(), "clip_0")
+    assert set(same) == {CLIP} and same[CLIP] == pytest.approx(1.0, abs=1e-9)
+    value = scorer.score(other, ref, "clip_0")[CLIP]
+    idx = sample_frames(9, 8)
+    assert 0.0 <= value < 1.0
+    assert value == pytest.approx(_reference_clip_similarity(clip_dir, other[idx], ref[idx]), abs=1e-6)
+
+
+def test_full_clip_model_directory_loads(tmp_path: Path, make_clip):
+    directory = _tiny_clip_dir(tmp_path / "full", full_model=True)
+    ref, other = _clips(make_clip)
+    value = EmbodimentScorer(directory, tmp_path / "none", None).score(other, ref, "c")[CLIP]
+    assert value == pytest.approx(_reference_clip_similarity(directory, other[sample_frames(9)], ref[sample_frames(9)]),
+                                  abs=1e-6)
+
+
+def test_missing_weights_are_reported_not_replaced(tmp_path: Path, make_clip):
+    scorer = EmbodimentScorer(tmp_path / "absent-clip", tmp_path / "absent-dreamsim", None)
+    status = scorer.status()
+    for name in (CLIP, DREAMSIM):
+        assert status[name]["available"] is False
+        assert status[name]["path"].startswith(str(tmp_path))
+        assert status[name]["reason"] and status[name]["how_to_fix"]
+    assert "save_pretrained" in status[CLIP]["how_to_fix"] or "hf download" in status[CLIP]["how_to_fix"]
+    assert scorer.available() == []
+    ref, _ = _clips(make_clip)
+    assert scorer.score(ref, ref, "c") == {}
+    with pytest.raises(MetricUnavailableError, match="no component"):
+        embodiment_score({})
+
+
+def test_default_directories_come_from_the_environment(tmp_path: Path, monkeypatch):
+    monkeypatch.setenv("H2R_BENCH_WEIGHTS", str(tmp_path / "weights"))
+    status = EmbodimentScorer().status()
+    assert status[CLIP]["path"] == str(tmp_path / "weights" / "clip")
+    assert status[DREAMSIM]["path"] == str(tmp_path / "weights" / "dreamsim")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("dreamsim") is not None, reason="dreamsim is installed here")
+def test_dreamsim_unavailable_without_the_package(tmp_path: Path):
+    status = EmbodimentScorer(None, tmp_path, None).status()[DREAMSIM]
+    assert status["available"] is False
+    assert status["reason"] == "the dreamsim package is not installed"
+    assert "pip install dreamsim==0.2.1" in status["how_to_fix"]
+
+
+class _TinyPerceptual(torch.nn.Module):
+    """Stands in for DreamSim's PerceptualModel: 1 - cosine of a random linear embedding."""
+
+    def __init__(self):
+        super().__init__()
+        torch.manual_seed(0)
+        self.embed = torch.nn.Linear(3 * 16 * 16, 8)
+
+    def forward(self, a, b):
+        ea, eb = self.embed(a.flatten(1)), self.embed(b.flatten(1))
+        return 1 - torch.nn.functional.cosine_similarity(ea, eb, dim=-1)
+
+
+@pytest.fixture
+def fake_dreamsim(monkeypatch):
+    """A stand-in `dreamsim` package (the real one is not installed here): same `dreamsim()` signature."""
+    calls = []
+    module = types.ModuleType("dreamsim")
+    module.__spec__ = importlib.machinery.ModuleSpec("dreamsim", None)
+
+    def dreamsim(pretrained=True, device="cuda", cache_dir="./models", normalize_embeds=True, dreamsim_type="ensemble"):
+        calls.append((pretrained, device, cache_dir, dreamsim_type))
+        if (Path(cache_dir) / "trigger-download").exists():  # what the real one does when a file is missing
+            torch.hub.download_url_to_file("https://example.invalid/weights.zip", str(Path(cache_dir) / "w.zip"))
+
+        def preprocess(image):
+            x = torch.from_numpy(np.array(image.resize((16, 16)))).permute(2, 0, 1).float() / 255
+            return x[None]
+
+        return _TinyPerceptual().eval(), preprocess
+
+    module.dreamsim = dreamsim
+    monkeypatch.setitem(sys.modules, "dreamsim", module)
+    return calls
+
+
+def _dreamsim_cache(path: Path, dreamsim_type: str = "ensemble") -> Path:
+    for rel in DREAMSIM_REQUIRED[dreamsim_type]:
+        (path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (path / rel).write_bytes(b"")
+    (path / "h2r_weights.json").write_text(json.dumps({"label": TEST_LABEL}))
+    return path
+
+
+def test_dreamsim_component_glue(tmp_path: Path, fake_dreamsim, make_clip):
+    empty = EmbodimentScorer(tmp_path / "clip", tmp_path / "empty", None).status()[DREAMSIM]
+    assert empty["available"] is False and "no such directory" in empty["reason"]
+    partial = tmp_path / "partial"
+    (partial / "ensemble_lora").mkdir(parents=True)
+    status = EmbodimentScorer(None, partial, None).status()[DREAMSIM]
+    assert status["available"] is False and "dino_vitb16_pretrain.pth" in status["reason"]
+
+    cache = _dreamsim_cache(tmp_path / "dreamsim")
+    scorer = EmbodimentScorer(tmp_path / "clip", cache, None)
+    assert scorer.status()[DREAMSIM] == {"available": True, "weights": f"{TEST_LABEL} (ensemble)", "path": str(cache)}
+    ref, other = _clips(make_clip)
+    assert scorer.score(ref, ref, "c") == {DREAMSIM: pytest.approx(1.0, abs=1e-6)}
+    value = scorer.score(other, ref, "c")[DREAMSIM]
+    assert 0.0 <= value <= 1.0
+    assert fake_dreamsim == [(True, "cpu", str(cache), "ensemble")]
+
+    (cache / "trigger-download").touch()
+    with pytest.raises(WeightsUnavailableError, match="tried to download"):
+        EmbodimentScorer(None, cache, None).score(ref, ref, "c")
+
+
+def test_human_scores_from_csv_and_json(tmp_path: Path, make_clip):
+    csv_file = tmp_path / "scores.csv"
+    csv_file.write_text("clip_id,score,rater\nc0,0.75,a\nc1,1,b\n")
+    json_file = tmp_path / "scores.json"
+    json_file.write_text(json.dumps({"c0": 0.75, "c1": 1.0}))
+    assert load_human_scores(csv_file) == load_human_scores(json_file) == {"c0": 0.75, "c1": 1.0}
+    scorer = EmbodimentScorer(tmp_path / "none", tmp_path / "none", csv_file)
+    assert scorer.status()[HUMAN] == {"available": True, "weights": "2 clips rated", "path": str(csv_file)}
+    ref, _ = _clips(make_clip)
+    assert scorer.score(ref, ref, "c0") == {HUMAN: 0.75}
+    with pytest.raises(ScoreFileError, match="no score for clip 'c9'"):
+        scorer.score(ref, ref, "c9")
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "match"),
+    [("s.csv", "clip_id,score\nc0,1.5\n", "outside"), ("s.csv", "id,value\nc0,1\n", "header"),
+     ("s.csv", "clip_id,score\nc0,0.5\nc0,0.6\n", "twice"), ("s.json", "[1, 2]", "JSON object"),
+     ("s.json", '{"c0": "x"}', "not a number"), ("s.txt", "", "suffix")],
+)
+def test_malformed_human_score_files(tmp_path: Path, name, content, match):
+    path = tmp_path / name
+    path.write_text(content)
+    with pytest.raises(ScoreFileError, match=match):
+        load_human_scores(path)
+
+
+def test_embodiment_score_combines_components():
+    score = embodiment_score({HUMAN: 0.5, CLIP: 0.9, DREAMSIM: 0.7})
+    assert score.value == pytest.approx(70.0)
+    assert score.components == (CLIP, DREAMSIM, HUMAN)
+    assert score.to_dict() == {"embodiment": pytest.approx(70.0), "components": [CLIP, DREAMSIM, HUMAN]}
+    assert embodiment_score({CLIP: 0.8}).to_dict()["components"] == [CLIP]
+    with pytest.raises(ValueError, match="outside"):
+        embodiment_score({CLIP: 1.2})
+    with pytest.raises(ValueError, match="unknown"):
+        embodiment_score({"lpips": 0.3})
+    lo, hi = METRICS["embodiment"].lower, METRICS["embodiment"].upper
+    assert lo <= score.value <= hi
+
+
+def test_frames_are_sampled_evenly():
+    assert sample_frames(41, 8).tolist() == [0, 6, 11, 17, 23, 29, 34, 40]
+    assert sample_frames(5, 8).tolist() == [0, 1, 2, 3, 4]
+    assert sample_frames(41, None).tolist() == list(range(41))
