@@ -88,6 +88,15 @@ def _aggregate(values: np.ndarray, config: EvalConfig) -> dict[str, Any]:
     return {"value": float(values.mean()), "ci95": [lo, hi], "n": int(len(values))}
 
 
+def _why_unavailable(status: dict[str, Any]) -> str:
+    parts = [status.get("reason", "unavailable")]
+    if status.get("path"):
+        parts.append(f"looked in {status['path']}")
+    if status.get("how_to_fix"):
+        parts.append(status["how_to_fix"])
+    return "; ".join(parts)
+
+
 def evaluate(
     pred_dir: Path,
     split: LocalSplit,
@@ -108,8 +117,8 @@ def evaluate(
     config = config or EvalConfig()
     all_ids = list(clip_ids) if clip_ids is not None else split.clip_ids
     shard = all_ids[rank::world_size]
-    check_predictions(pred_dir, all_ids if world_size == 1 else shard, resample=config.resample)
-    # In several processes each rank checks its own shard (nodes may not share a disk).
+    # Each rank checks its own shard (nodes need not share a disk); other shards' files are allowed.
+    check_predictions(pred_dir, shard, resample=config.resample, split_ids=all_ids)
 
     scorer = EmbodimentScorer(config.clip_weights, config.dreamsim_weights, config.human_scores)
     status = scorer.status()
@@ -153,12 +162,12 @@ def evaluate(
                      seed=config.seed, level=config.level)
     aggregates["fvd"] = {
         "value": fvd.value, "ci95": [fvd.ci_low, fvd.ci_high] if fvd.ci_low is not None else None, "n": fvd.num_fake,
-        "note": f"standard FVD: Kinetics-400 I3D logits averaged over time, {fvd.covariance} covariance, "
+        "note": f"standard FVD: Kinetics-400 I3D logits averaged over time, {fvd.covariance}, "
                 f"{fvd.num_real} real vs {fvd.num_fake} generated clips"
                 + ("; fewer clips than the 400 feature dims, covariance rank-deficient" if fvd.rank_deficient else "")
                 + "; not comparable to the single-digit values of the Mitty paper",
     }
-    unavailable = {c: status[c].get("reason", "unavailable") for c in EMBODIMENT_COMPONENTS if c not in components}
+    unavailable = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
     if components:
         emb = np.array([r["embodiment"] for r in per_clip])
         aggregates["embodiment"] = {**_aggregate(emb, config), "components": components, "unavailable": unavailable}

@@ -37,8 +37,15 @@ def finished_clips(pred_dir: Path) -> set[str]:
     return {p.stem for p in pred_dir.glob(f"*{PREDICTION_SUFFIX}") if not p.name.startswith(".")}
 
 
-def check_predictions(pred_dir: Path, clip_ids: list[str], spec: ClipSpec = PROTOCOL, resample: bool = False) -> None:
-    """Raise `PredictionError` listing every way the folder differs from the split's clip ids."""
+def check_predictions(
+    pred_dir: Path, clip_ids: list[str], spec: ClipSpec = PROTOCOL, resample: bool = False,
+    split_ids: list[str] | None = None,
+) -> None:
+    """Raise `PredictionError` listing every way the folder differs from the split's clip ids.
+
+    ``clip_ids`` must all be present and well-formed; files of other ``split_ids`` (another rank's
+    shard) are allowed, anything else is extra.
+    """
     pred_dir = Path(pred_dir)
     if not pred_dir.is_dir():
         raise PredictionError(pred_dir, ["the predictions folder does not exist"])
@@ -48,13 +55,14 @@ def check_predictions(pred_dir: Path, clip_ids: list[str], spec: ClipSpec = PROT
             by_stem[p.stem.lower()].append(p.name)
     problems = []
     wanted = {c.lower(): c for c in clip_ids}
+    known = wanted | {c.lower(): c for c in split_ids or ()}
     for stem, names in sorted(by_stem.items()):
         if len(names) > 1:
             problems.append(f"duplicate clip id {stem}: {', '.join(names)}")
-        elif names[0] != f"{wanted.get(stem, stem)}{PREDICTION_SUFFIX}" and stem in wanted:
-            problems.append(f"{names[0]}: expected the name {wanted[stem]}{PREDICTION_SUFFIX}")
+        elif stem in known and names[0] != f"{known[stem]}{PREDICTION_SUFFIX}":
+            problems.append(f"{names[0]}: expected the name {known[stem]}{PREDICTION_SUFFIX}")
     missing = [c for c in clip_ids if c.lower() not in by_stem]
-    extra = sorted(names[0] for stem, names in by_stem.items() if stem not in wanted)
+    extra = sorted(names[0] for stem, names in by_stem.items() if stem not in known)
     if missing:
         problems.append(f"{len(missing)} missing: {', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}")
     if extra:

@@ -64,6 +64,14 @@ _EPIC_CONVERT = (
 )
 _SIM = "h2r-bench data build-sim --split {name} --out {{root}}"
 
+
+def _sim_specs() -> list[SplitSpec]:
+    """The simulated splits, as `h2r_bench.envs` defines them (sizes, descriptions)."""
+    from h2r_bench.envs import SIM_SPLITS
+
+    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name)) for name, s in SIM_SPLITS.items()]
+
+
 SPLITS: dict[str, SplitSpec] = {
     s.name: s
     for s in (
@@ -72,13 +80,7 @@ SPLITS: dict[str, SplitSpec] = {
         SplitSpec("epic", "train", "EPIC-Kitchens synthesized pairs for training", 34620, _EPIC_CONVERT),
         SplitSpec("epic", "seen", "100 test clips from kitchens present in train", 100, _EPIC_CONVERT),
         SplitSpec("epic", "unseen", "100 test clips from kitchens absent from train", 100, _EPIC_CONVERT),
-        SplitSpec("sim-h2r", "train", "simulated fixed-camera pairs for training", 200, _SIM.format(name="sim-h2r/train")),
-        SplitSpec("sim-h2r", "test", "simulated fixed-camera test pairs", 50, _SIM.format(name="sim-h2r/test")),
-        SplitSpec("sim-h2r", "tiny", "4 simulated pairs shipped in the package (tests, demo)", 4, _SIM.format(name="sim-h2r/tiny")),
-        SplitSpec("sim-epic", "train", "simulated egocentric pairs for training", 200, _SIM.format(name="sim-epic/train")),
-        SplitSpec("sim-epic", "seen", "simulated egocentric test pairs, train textures and layouts", 50, _SIM.format(name="sim-epic/seen")),
-        SplitSpec("sim-epic", "unseen", "simulated egocentric test pairs, textures and layouts never in train", 50, _SIM.format(name="sim-epic/unseen")),
-        SplitSpec("sim-epic", "tiny", "4 simulated egocentric pairs shipped in the package", 4, _SIM.format(name="sim-epic/tiny")),
+        *_sim_specs(),
     )
 }
 

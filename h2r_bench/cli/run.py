@@ -3,7 +3,7 @@
     $ h2r-bench run --model copy-human                       # embedded tiny split, h2r mode
     $ h2r-bench run --model first-frame --mode hi2r --split sim-epic/tiny
     $ h2r-bench run --model ground-truth --split sim-h2r/test --out runs/gt --resume
-    $ torchrun --nproc-per-node 2 -m h2r_bench.cli run --model copy-human    # clips sharded by rank
+    $ torchrun --standalone --nproc-per-node 2 -m h2r_bench.cli run --model copy-human   # clips sharded by rank
     $ accelerate launch --num_processes 2 -m h2r_bench.cli run --model copy-human
 """
 
@@ -57,11 +57,13 @@ def summary(result: dict) -> str:
         if not agg:
             continue
         if agg.get("value") is None:
-            lines.append(f"  {key:<20} n/a ({agg.get('reason', 'unavailable')})")
+            lines.append(f"  {key:<20} n/a ({agg.get('reason', 'unavailable').split(';')[0]})")
             continue
         ci = agg.get("ci95")
         interval = f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
         lines.append(f"  {key:<20} {agg['value']:.4g}{interval}")
     if "fvd" in result["aggregates"]:
         lines.append(f"  ({result['aggregates']['fvd']['note']})")
+    if result["aggregates"].get("embodiment", {}).get("unavailable"):
+        lines.append("  (metrics.json aggregates.embodiment.unavailable says where each missing component's weights go)")
     return "\n".join(lines)

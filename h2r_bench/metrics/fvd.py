@@ -12,12 +12,16 @@
 * With fewer clips than feature dimensions (N <= 400) the covariance is rank-deficient and FVD is
   strongly biased by N: a :class:`~h2r_bench.errors.RankDeficientCovarianceWarning` is issued and
   every report carries the clip counts. FVD values are comparable only at equal N.
-* **interval**: a seeded percentile bootstrap over clips (the same resampled clip indices for real
-  and fake, because clips are paired), the Fréchet distance recomputed from the features. A resample
-  holds only ~63% distinct clips, and FVD's small-sample bias grows as N shrinks, so the bootstrap
-  distribution sits *above* the point estimate and the interval need not contain it (measured: 500
-  vs 500 Gaussian 400-d features, means 0.1 apart: FVD 165.8, 200-resample 95% interval
-  [268.7, 289.2], bootstrap mean 278.9); ``bootstrap_mean`` is reported so the shift is visible.
+* **interval**: a seeded bootstrap over clips (the same resampled clip indices for real and fake,
+  because clips are paired), the Fréchet distance recomputed from the features. A resample holds
+  only ~63% distinct clips, and FVD's small-sample bias grows as N shrinks, so the bootstrap
+  distribution sits *above* the point estimate (measured: 500 vs 500 Gaussian 400-d features, means
+  0.1 apart: FVD 165.8, raw 200-resample percentile interval [268.7, 289.2], bootstrap mean 278.9).
+  The reported interval is therefore the percentile interval **shifted by the bootstrap estimate of
+  the bias** (``bootstrap_mean - value``), floored at 0; ``bootstrap_mean`` is reported beside it.
+  Resamples use the exact identity ``tr sqrtm(S_a S_b) = ||X_a X_b^T||_* / sqrt((N_a-1)(N_b-1))``
+  (``X`` the centred features, ``||.||_*`` the nuclear norm): the same distance without a 400 x 400
+  ``sqrtm`` per resample (a test checks both forms agree).
 
 :class:`FVD` (a ``torchmetrics.Metric`` whose state is the concatenated features, so it syncs across
 processes with ``dist_reduce_fx="cat"``) and :func:`fvd` share :func:`fvd_report` /
@@ -140,6 +144,17 @@ def _frechet(a: np.ndarray, b: np.ndarray) -> float:
     return max(float(value), 0.0)
 
 
+def _frechet_nuclear(a: np.ndarray, b: np.ndarray) -> float:
+    """`_frechet` through the nuclear-norm identity of the module docstring (exact; no D x D sqrtm)."""
+    mu_a, mu_b = a.mean(axis=0), b.mean(axis=0)
+    xa, xb = a - mu_a, b - mu_b
+    na, nb = len(a) - 1, len(b) - 1
+    cross = np.linalg.svd(xa @ xb.T, compute_uv=False).sum() / np.sqrt(na * nb)
+    diff = mu_a - mu_b
+    value = diff @ diff + np.einsum("ij,ij->", xa, xa) / na + np.einsum("ij,ij->", xb, xb) / nb - 2.0 * cross
+    return max(float(value), 0.0)
+
+
 def _warn_if_rank_deficient(n: int, dim: int, name: str) -> bool:
     if n <= dim:
         warnings.warn(
@@ -194,7 +209,7 @@ def fvd_report(
     level: float = 0.95,
     features: str = FEATURE_VERSION,
 ) -> FVDReport:
-    """FVD of two feature sets with its percentile-bootstrap interval (``num_bootstrap=0``: none).
+    """FVD of two feature sets with its bias-shifted bootstrap interval (``num_bootstrap=0``: none).
 
     Equal counts are treated as paired clips (one index draw resamples both sets); unequal counts are
     resampled independently (seeds ``seed`` and ``seed + 1``).
@@ -210,9 +225,11 @@ def fvd_report(
     if num_bootstrap > 0:
         idx_real = bootstrap_indices(len(real), num_bootstrap, seed)
         idx_fake = idx_real if paired else bootstrap_indices(len(fake), num_bootstrap, seed + 1)
-        stats = [_frechet(real[ir], fake[jf]) for ir, jf in zip(idx_real, idx_fake)]
-        lo, hi = percentile_interval(np.asarray(stats), level)
+        stats = np.array([_frechet_nuclear(real[ir], fake[jf]) for ir, jf in zip(idx_real, idx_fake)])
         boot_mean = float(np.mean(stats))
+        raw_lo, raw_hi = percentile_interval(stats, level)
+        bias = boot_mean - value
+        lo, hi = max(raw_lo - bias, 0.0), max(raw_hi - bias, 0.0)
     return FVDReport(
         value=value,
         num_real=len(real),

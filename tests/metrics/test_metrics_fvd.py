@@ -93,11 +93,24 @@ def test_bootstrap_interval_resamples_paired_clips():
     rng = np.random.default_rng(4)
     real, fake = rng.normal(size=(40, 6)), rng.normal(0.5, 1.0, size=(40, 6))
     report = fvd_report(real, fake, num_bootstrap=25, seed=7)
-    expected = [frechet_distance(real[idx], fake[idx]) for idx in bootstrap_indices(40, 25, 7)]
-    assert (report.ci_low, report.ci_high) == percentile_interval(np.array(expected), 0.95)
-    assert report.paired and report.ci_low < report.ci_high
+    expected = np.array([frechet_distance(real[idx], fake[idx]) for idx in bootstrap_indices(40, 25, 7)])
+    bias = expected.mean() - report.value
+    lo, hi = percentile_interval(expected, 0.95)
+    assert report.bootstrap_mean == pytest.approx(expected.mean(), rel=1e-9)
+    assert (report.ci_low, report.ci_high) == pytest.approx((max(lo - bias, 0), max(hi - bias, 0)), rel=1e-9)
+    assert report.paired and report.ci_low < report.value < report.ci_high
     assert fvd_report(real, fake, num_bootstrap=25, seed=7) == report  # deterministic
     assert fvd_report(real, fake, num_bootstrap=25, seed=8) != report
+
+
+@pytest.mark.parametrize("shape", [(4, 400), (16, 400), (40, 6), (600, 50)])
+def test_nuclear_norm_identity_equals_sqrtm(shape):
+    from h2r_bench.metrics.fvd import _frechet, _frechet_nuclear
+
+    rng = np.random.default_rng(shape[0])
+    a, b = rng.normal(size=shape), rng.normal(0.2, 1.3, size=(shape[0] + 3, shape[1]))
+    assert _frechet_nuclear(a, b) == pytest.approx(_frechet(a, b), rel=1e-6, abs=1e-8)
+    assert _frechet_nuclear(a, a) == pytest.approx(0.0, abs=1e-8)
 
 
 # ---------------------------------------------------------------------------- the metric class

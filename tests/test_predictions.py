@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+from h2r_bench.errors import PredictionError
+from h2r_bench.predictions import check_predictions, load_prediction, write_prediction
+from h2r_bench.video import write_video
+
+
+def test_every_problem_is_listed(tmp_path):
+    ids = ["a", "b", "c", "d"]
+    good = np.zeros((41, 224, 416, 3), np.uint8)
+    write_prediction(tmp_path, "a", good)
+    write_video(tmp_path / "b.mp4", good[:30], fps=8)  # wrong frame count
+    write_video(tmp_path / "c.mp4", np.zeros((41, 240, 320, 3), np.uint8), fps=10)  # wrong size and fps
+    write_prediction(tmp_path, "zzz", good)  # not in the split
+    write_video(tmp_path / "A.mp4", good, fps=8)  # duplicate of a, by case
+    with pytest.raises(PredictionError) as err:
+        check_predictions(tmp_path, ids)
+    text = str(err.value)
+    assert "duplicate clip id a: A.mp4, a.mp4" in text
+    assert "1 missing: d" in text and "1 not in the split: zzz.mp4" in text
+    assert "b.mp4: 30 frames (expected 41)" in text
+    assert "c.mp4: 10 fps (expected 8), 320x240 (expected 416x224)" in text
+    assert "--resample" in text
+
+
+def test_resample_conforms(tmp_path):
+    frames = np.stack([np.full((240, 320, 3), i, np.uint8) for i in range(130)])
+    write_video(tmp_path / "x.mp4", frames, fps=24)
+    check_predictions(tmp_path, ["x"], resample=True)
+    clip = load_prediction(tmp_path, "x", resample=True)
+    assert clip.shape == (41, 224, 416, 3)
+    assert clip[:, 100, 100, 0].tolist() == [3 * k for k in range(41)]
+
+
+def test_other_shards_are_not_extra(tmp_path):
+    good = np.zeros((41, 224, 416, 3), np.uint8)
+    for c in ("a", "b"):
+        write_prediction(tmp_path, c, good)
+    check_predictions(tmp_path, ["a"], split_ids=["a", "b"])
+    with pytest.raises(PredictionError, match="not in the split: b.mp4"):
+        check_predictions(tmp_path, ["a"])
