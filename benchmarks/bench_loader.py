@@ -1,6 +1,6 @@
 """Clip decode throughput: h2r-bench's loader vs plain PyAV vs ``LeRobotDataset.__getitem__``.
 
-Writes a split of synthetic moving-shape clips with the dataset layer, then decodes the same
+Writes a split of synthetic moving-disc clips (``h2r_bench.synthetic``) with the dataset layer, then decodes the same
 frames three ways in one run and prints frames/s and ratios (the machines are shared: compare the
 ratios, not the absolute numbers).
 
@@ -17,26 +17,12 @@ from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
-import numpy as np  # noqa: E402
 
-from h2r_bench.dataset import PairedClip  # noqa: E402
 from h2r_bench.dataset.layout import VIDEO_KEYS  # noqa: E402
 from h2r_bench.dataset.loader import PairedClipLoader  # noqa: E402
 from h2r_bench.dataset.writer import write_paired_dataset  # noqa: E402
+from h2r_bench.synthetic import synthetic_clips  # noqa: E402
 from h2r_bench.video import iter_frames  # noqa: E402
-
-
-def moving_shapes(seed: int, t: int = 41, h: int = 224, w: int = 416) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    base = rng.integers(40, 200, (1, 1, 3))
-    frames = np.broadcast_to(base, (t, h, w, 3)).astype(np.uint8).copy()
-    yy, xx = np.mgrid[:h, :w]
-    for _ in range(3):
-        x0, y0, vx, vy, r = rng.uniform(50, 350), rng.uniform(40, 180), rng.uniform(-4, 4), rng.uniform(-3, 3), rng.uniform(15, 40)
-        color = rng.integers(0, 256, 3)
-        for k in range(t):
-            frames[k][(xx - x0 - vx * k) ** 2 + (yy - y0 - vy * k) ** 2 < r * r] = color
-    return frames
 
 
 def main() -> None:
@@ -48,8 +34,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "split"
-        clips = (PairedClip(f"c{i:04d}", "move", moving_shapes(2 * i), moving_shapes(2 * i + 1)) for i in range(args.clips))
-        write_paired_dataset(root, clips, "bench/loader", progress=False)
+        write_paired_dataset(root, synthetic_clips(args.clips), "bench/loader", progress=False)
         files = sorted((root / "videos").rglob("*.mp4"))
         frames_total = args.clips * 41 * len(VIDEO_KEYS)
 
