@@ -26,7 +26,7 @@ from h2r_bench.metrics.bootstrap import bootstrap_ci
 from h2r_bench.predictions import check_predictions, load_prediction
 from h2r_bench.protocol import PROTOCOL
 from h2r_bench.results import FORMAT, FORMAT_VERSION, environment
-from h2r_bench.splits import LocalSplit, data_home
+from h2r_bench.splits import LocalSplit, cache_home
 
 log = logging.getLogger(__name__)
 
@@ -35,7 +35,8 @@ EMBODIMENT_COMPONENTS = ("clip_similarity", "dreamsim_similarity", "human_score"
 
 
 def default_cache_dir() -> Path:
-    return data_home().parent / "features"
+    """Where real-video I3D features are cached: ``<cache home>/features``."""
+    return cache_home() / "features"
 
 
 @dataclass

@@ -76,6 +76,12 @@ def _distributed() -> tuple[int, int]:
     return dist.get_rank(), dist.get_world_size()
 
 
+def _rank_device(device: str) -> str:
+    """``cuda`` means this rank's own GPU (``LOCAL_RANK``) when several processes run."""
+    local_rank = os.environ.get("LOCAL_RANK")
+    return f"cuda:{local_rank}" if device == "cuda" and local_rank is not None else device
+
+
 def _barrier(world_size: int) -> None:
     if world_size > 1:
         import torch.distributed as dist
@@ -101,8 +107,9 @@ def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
 def run(config: RunConfig) -> dict[str, Any] | None:
     """Generate, evaluate and write a run; returns metrics.json's dict on rank 0."""
     rank, world = _distributed()
+    device = _rank_device(config.device)
     split = resolve_split(config.split)
-    model = load_model(config.model, device=config.device)
+    model = load_model(config.model, device=device)
     mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
     if mode not in MODES:
         raise ModelError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -137,7 +144,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     bar.close()
     _barrier(world)
 
-    eval_config = EvalConfig(seed=config.seed, device=config.device, progress=config.progress)
+    eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
     result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,
                       rank=rank, world_size=world)
     if rank != 0:

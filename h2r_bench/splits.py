@@ -1,7 +1,8 @@
 """Task/split registry: which splits exist, where their data is expected, how to build them.
 
 A split is named ``<task>/<split>`` (``h2r/test``, ``sim-epic/unseen``). Its data lives at
-``$H2R_BENCH_DATA/<task>/<split>`` (default ``~/.cache/h2r-bench/data``), except the ``tiny``
+``$H2R_BENCH_DATA/<task>/<split>`` (default ``~/.cache/h2r-bench/data``; ``$H2R_BENCH_CACHE`` moves
+the whole ``~/.cache/h2r-bench``), except the ``tiny``
 splits, which ship inside the package. Every present split carries a manifest (clip ids + sha256 of
 every video) whose hash names the exact version evaluated.
 """
@@ -28,9 +29,14 @@ TASKS: dict[str, str] = {
 }
 
 
+def cache_home() -> Path:
+    """Root of everything h2r-bench keeps locally: ``$H2R_BENCH_CACHE`` or ``~/.cache/h2r-bench``."""
+    return Path(os.environ.get("H2R_BENCH_CACHE") or Path.home() / ".cache" / "h2r-bench").expanduser()
+
+
 def data_home() -> Path:
-    """Root of locally built splits: ``$H2R_BENCH_DATA`` or ``~/.cache/h2r-bench/data``."""
-    return Path(os.environ.get("H2R_BENCH_DATA", Path.home() / ".cache" / "h2r-bench" / "data")).expanduser()
+    """Root of locally built splits: ``$H2R_BENCH_DATA`` or ``<cache home>/data``."""
+    return Path(os.environ.get("H2R_BENCH_DATA") or cache_home() / "data").expanduser()
 
 
 @dataclass(frozen=True)

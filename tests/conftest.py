@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+# Built splits, feature caches and weights of the tests stay out of the user's ~/.cache.
+os.environ["H2R_BENCH_CACHE"] = tempfile.mkdtemp(prefix="h2r-bench-tests-")
+os.environ.pop("H2R_BENCH_DATA", None)
+os.environ.pop("H2R_BENCH_WEIGHTS", None)
 
 from pathlib import Path  # noqa: E402
 
@@ -76,3 +81,9 @@ def h2r_source(tmp_path: Path) -> Path:
     write_h2r_episode(src / "push_box" / "box" / "episode_2.hdf5", num_frames=330, seed=5)  # 11 s: two clips
     write_h2r_episode(src / "push_box" / "box" / "episode_3.hdf5", num_frames=60, seed=6)  # 2 s: too short
     return src
+
+
+def pytest_sessionfinish(session, exitstatus):
+    import shutil
+
+    shutil.rmtree(os.environ["H2R_BENCH_CACHE"], ignore_errors=True)

@@ -4,7 +4,7 @@
     $ h2r-bench run --model first-frame --mode hi2r --split sim-epic/tiny
     $ h2r-bench run --model ground-truth --split sim-h2r/test --out runs/gt --resume
     $ torchrun --standalone --nproc-per-node 2 -m h2r_bench.cli run --model copy-human   # clips sharded by rank
-    $ accelerate launch --num_processes 2 -m h2r_bench.cli run --model copy-human
+    $ accelerate launch --multi_gpu --num_processes 8 -m h2r_bench.cli run --model M --device cuda
 """
 
 from __future__ import annotations

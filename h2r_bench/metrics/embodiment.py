@@ -60,8 +60,10 @@ DREAMSIM_REQUIRED = {
 
 
 def weights_root() -> Path:
-    """``$H2R_BENCH_WEIGHTS``, else ``~/.cache/h2r-bench/weights``."""
-    return Path(os.environ.get(WEIGHTS_ROOT_ENV) or "~/.cache/h2r-bench/weights").expanduser()
+    """``$H2R_BENCH_WEIGHTS``, else ``<cache home>/weights`` (``~/.cache/h2r-bench/weights``)."""
+    from h2r_bench.splits import cache_home
+
+    return Path(os.environ.get(WEIGHTS_ROOT_ENV) or cache_home() / "weights").expanduser()
 
 
 def default_clip_dir() -> Path:
