@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from h2r_bench.dataset.record import check_clip_id
 from h2r_bench.errors import PredictionError, TooShortError, VideoError
 from h2r_bench.protocol import PROTOCOL, ClipSpec, clip_starts, conform_clip
 from h2r_bench.video import probe_video, read_video, write_video
@@ -21,7 +22,8 @@ _VIDEO_SUFFIXES = {".mp4", ".mov", ".mkv", ".avi", ".webm"}
 
 
 def prediction_path(pred_dir: Path, clip_id: str) -> Path:
-    return Path(pred_dir) / f"{clip_id}{PREDICTION_SUFFIX}"
+    """``pred_dir/<clip_id>.mp4``; a clip id that could leave ``pred_dir`` (``../x``) is refused."""
+    return Path(pred_dir) / f"{check_clip_id(clip_id)}{PREDICTION_SUFFIX}"
 
 
 def write_prediction(pred_dir: Path, clip_id: str, video: np.ndarray, spec: ClipSpec = PROTOCOL) -> Path:

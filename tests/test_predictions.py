@@ -40,3 +40,11 @@ def test_other_shards_are_not_extra(tmp_path):
     check_predictions(tmp_path, ["a"], split_ids=["a", "b"])
     with pytest.raises(PredictionError, match="not in the split: b.mp4"):
         check_predictions(tmp_path, ["a"])
+
+
+def test_clip_ids_cannot_leave_the_folder(tmp_path):
+    from h2r_bench.predictions import prediction_path
+
+    for bad in ("../escape", "/abs", "a/b", ".hidden", ""):
+        with pytest.raises(ValueError, match="is not allowed"):
+            prediction_path(tmp_path, bad)
