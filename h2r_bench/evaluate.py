@@ -10,7 +10,7 @@ single-process run. Real-video I3D features are cached per split manifest hash.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,7 @@ def default_cache_dir() -> Path:
 
 @dataclass
 class EvalConfig:
-    """How to evaluate; every field lands in metrics.json's ``evaluation`` block."""
+    """How to evaluate: weights of the optional components, cache, bootstrap settings, device."""
 
     resample: bool = False
     cache_dir: Path | None = None
@@ -54,7 +54,6 @@ class EvalConfig:
     level: float = 0.95
     device: str = "cpu"
     progress: bool = True
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class PerClipStore(Metric):

@@ -40,3 +40,16 @@ def test_bad_split_and_model_names(capsys):
     assert "Did you mean sim-h2r/tiny" in capsys.readouterr().err
     assert main(["run", "--model", "ground-truht"]) == 2
     assert "Did you mean ground-truth" in capsys.readouterr().err
+
+
+def test_build_sim_writes_a_split(tmp_path, capsys):
+    from h2r_bench.dataset import layout
+
+    out = tmp_path / "unseen"
+    assert main(["data", "build-sim", "--split", "sim-epic/unseen", "--num-clips", "1", "--out", str(out)]) == 0
+    assert "wrote 1 clips" in capsys.readouterr().out
+    (row,) = layout.load_clips(out)
+    assert row["meta"]["seen"] is False and row["meta"]["success"] is True
+    assert main(["data", "build-sim", "--split", "sim-epic/unseen", "--num-clips", "1", "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert main(["data", "build-sim", "--split", "h2r/test"]) == 2

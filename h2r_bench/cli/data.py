@@ -84,11 +84,12 @@ def _build_sim(args: argparse.Namespace) -> int:
 
     from h2r_bench.dataset.writer import write_paired_dataset
     from h2r_bench.envs import SIM_SPLITS, generate_clips
+    from h2r_bench.errors import SplitNotFoundError
     from h2r_bench.splits import split_spec
 
     spec = split_spec(args.split)
     if args.split not in SIM_SPLITS:
-        raise SystemExit(f"h2r-bench data build-sim: {args.split} is not a simulated split; choose one of {', '.join(SIM_SPLITS)}")
+        raise SplitNotFoundError(f"{args.split} is not a simulated split; choose one of {', '.join(SIM_SPLITS)}")
     num = args.num_clips or SIM_SPLITS[args.split].num_clips
     out = args.out or spec.default_root()
     counts = {"kept": 0, "dropped": 0}
