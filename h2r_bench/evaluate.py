@@ -10,6 +10,7 @@ single-process run. Real-video I3D features are cached per split manifest hash.
 from __future__ import annotations
 
 import logging
+import warnings
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -22,6 +23,7 @@ from torchmetrics.utilities import dim_zero_cat
 from tqdm import tqdm
 
 from h2r_bench.dataset.loader import PairedClipDataset
+from h2r_bench.errors import RankDeficientCovarianceWarning
 from h2r_bench.metrics.bootstrap import bootstrap_ci
 from h2r_bench.predictions import check_predictions, load_prediction
 from h2r_bench.protocol import PROTOCOL
@@ -158,8 +160,13 @@ def evaluate(
         per_clip.append(row)
 
     aggregates: dict[str, Any] = {c: _aggregate(values[:, j], config) for j, c in enumerate(columns)}
-    fvd = fvd_report(result["real"], result["fake"], num_bootstrap=config.fvd_bootstrap_samples,
-                     seed=config.seed, level=config.level)
+    with warnings.catch_warnings():  # one line below instead of one warning per feature set
+        warnings.simplefilter("ignore", RankDeficientCovarianceWarning)
+        fvd = fvd_report(result["real"], result["fake"], num_bootstrap=config.fvd_bootstrap_samples,
+                         seed=config.seed, level=config.level)
+    if fvd.rank_deficient:
+        log.warning("FVD over %d clips, fewer than the %d feature dims: the covariance is rank-deficient, so FVD is "
+                    "biased upward; compare FVDs only at equal clip counts", fvd.num_fake, fvd.feature_dim)
     aggregates["fvd"] = {
         "value": fvd.value, "ci95": [fvd.ci_low, fvd.ci_high] if fvd.ci_low is not None else None, "n": fvd.num_fake,
         "note": f"standard FVD: Kinetics-400 I3D logits averaged over time, {fvd.covariance}, "
