@@ -180,7 +180,8 @@ NOTES = (
     "FVD is the standard recipe (Kinetics-400 I3D logits averaged over time, Fréchet distance over the "
     "split's clips); it is **not comparable** to the single-digit FVDs published in the Mitty paper.",
     "`value [low, high]`: the 95% bootstrap interval over clips (percentile method, settings recorded in "
-    "each submission) for PSNR, SSIM, MSE and embodiment; FVD and SR intervals as reported by the evaluator.",
+    "each submission) for PSNR, SSIM, MSE and embodiment; FVD: a paired bootstrap over clips shifted by its bias "
+    "estimate (resampled sets hold duplicate clips, which inflates FVD); SR as reported.",
     "n/a: the metric was not computed; the submission records why. *oracle*: the model read the reference "
     "robot video (a ceiling, not a method).",
 )
