@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -99,6 +99,52 @@ def _why_unavailable(status: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
+def _score_shard(pred_dir: Path, split: LocalSplit, shard: list[str], position: dict[str, int], config: EvalConfig,
+                 scorer, columns: list[str]) -> PerClipStore:
+    """Per-clip values and I3D features of this rank's clips, streamed one clip at a time."""
+    from h2r_bench.metrics.feature_cache import FeatureCache
+    from h2r_bench.metrics.fvd import I3DFeatureExtractor
+    from h2r_bench.metrics.pixel import pixel_metrics
+
+    extractor = I3DFeatureExtractor(device=config.device)
+    cache = FeatureCache(config.cache_dir or default_cache_dir())
+    cache_key = split.manifest_hash.replace(":", "-")
+    dataset = PairedClipDataset(split.root)
+    store = PerClipStore(len(columns))
+    for clip_id in tqdm(shard, desc=f"evaluating {split.name}", unit="clip", disable=not config.progress):
+        pred = load_prediction(pred_dir, clip_id, resample=config.resample)
+        ref = dataset.video(clip_id)
+        real = cache.get(cache_key, clip_id)
+        if real is None:
+            real = extractor(ref[None])[0]
+            cache.put(cache_key, clip_id, real)
+        fake = extractor(pred[None])[0]
+        row = pixel_metrics(pred, ref)
+        row.update(scorer.score(pred, ref, clip_id))
+        store.update(position[clip_id], np.array([row[c] for c in columns]), real, fake)
+    return store
+
+
+def _fvd_aggregate(real: np.ndarray, fake: np.ndarray, config: EvalConfig):
+    from h2r_bench.metrics.fvd import fvd_report
+
+    with warnings.catch_warnings():  # one line below instead of one warning per feature set
+        warnings.simplefilter("ignore", RankDeficientCovarianceWarning)
+        fvd = fvd_report(real, fake, num_bootstrap=config.fvd_bootstrap_samples, seed=config.seed, level=config.level)
+    if fvd.rank_deficient:
+        log.warning("FVD over %d clips, fewer than the %d feature dims: the covariance is rank-deficient, so FVD is "
+                    "biased upward; compare FVDs only at equal clip counts", fvd.num_fake, fvd.feature_dim)
+    log.info("FVD %.2f over %d clips", fvd.value, fvd.num_fake)
+    aggregate = {
+        "value": fvd.value, "ci95": [fvd.ci_low, fvd.ci_high] if fvd.ci_low is not None else None, "n": fvd.num_fake,
+        "note": f"standard FVD: Kinetics-400 I3D logits averaged over time, {fvd.covariance}, "
+                f"{fvd.num_real} real vs {fvd.num_fake} generated clips"
+                + ("; fewer clips than the 400 feature dims, covariance rank-deficient" if fvd.rank_deficient else "")
+                + "; not comparable to the single-digit values of the Mitty paper",
+    }
+    return aggregate, fvd
+
+
 def evaluate(
     pred_dir: Path,
     split: LocalSplit,
@@ -112,39 +158,21 @@ def evaluate(
 ) -> dict[str, Any] | None:
     """Evaluate predictions; returns the metrics.json dict on rank 0 (None on other ranks)."""
     from h2r_bench.metrics.embodiment import EmbodimentScorer, embodiment_score
-    from h2r_bench.metrics.feature_cache import FeatureCache
-    from h2r_bench.metrics.fvd import I3DFeatureExtractor, fvd_report
-    from h2r_bench.metrics.pixel import PSNR_CAP_DB, pixel_metrics
+    from h2r_bench.metrics.pixel import PSNR_CAP_DB
 
     config = config or EvalConfig()
     all_ids = list(clip_ids) if clip_ids is not None else split.clip_ids
     shard = all_ids[rank::world_size]
     # Each rank checks its own shard (nodes need not share a disk); other shards' files are allowed.
     check_predictions(pred_dir, shard, resample=config.resample, split_ids=all_ids)
-
-    scorer = EmbodimentScorer(config.clip_weights, config.dreamsim_weights, config.human_scores)
+    scorer = EmbodimentScorer(config.clip_weights, config.dreamsim_weights, config.human_scores, device=config.device)
     status = scorer.status()
-    components = [c for c in EMBODIMENT_COMPONENTS if status.get(c, {}).get("available")]
+    components = [c for c in EMBODIMENT_COMPONENTS if status[c]["available"]]
     columns = [*PIXEL, *components]
-    extractor = I3DFeatureExtractor(device=config.device)
-    cache = FeatureCache(config.cache_dir or default_cache_dir())
-    cache_key = split.manifest_hash.replace(":", "-")
-    dataset = PairedClipDataset(split.root)
-    store = PerClipStore(len(columns))
     position = {cid: i for i, cid in enumerate(all_ids)}
+    shard_config = config if rank == 0 else replace(config, progress=False)  # one progress bar
 
-    bar = tqdm(shard, desc=f"evaluating {split.name}", unit="clip", disable=not config.progress or rank != 0)
-    for clip_id in bar:
-        pred = load_prediction(pred_dir, clip_id, resample=config.resample)
-        real = cache.get(cache_key, clip_id)
-        ref = dataset.clip(clip_id).robot
-        if real is None:
-            real = extractor(ref[None])[0]
-            cache.put(cache_key, clip_id, real)
-        fake = extractor(pred[None])[0]
-        row = pixel_metrics(pred, ref)
-        row.update(scorer.score(pred, ref, clip_id))
-        store.update(position[clip_id], np.array([row[c] for c in columns]), real, fake)
+    store = _score_shard(pred_dir, split, shard, position, shard_config, scorer, columns)
     result = store.compute()  # syncs the states across ranks when torch.distributed is initialised
     if rank != 0:
         return None
@@ -160,20 +188,7 @@ def evaluate(
         per_clip.append(row)
 
     aggregates: dict[str, Any] = {c: _aggregate(values[:, j], config) for j, c in enumerate(columns)}
-    with warnings.catch_warnings():  # one line below instead of one warning per feature set
-        warnings.simplefilter("ignore", RankDeficientCovarianceWarning)
-        fvd = fvd_report(result["real"], result["fake"], num_bootstrap=config.fvd_bootstrap_samples,
-                         seed=config.seed, level=config.level)
-    if fvd.rank_deficient:
-        log.warning("FVD over %d clips, fewer than the %d feature dims: the covariance is rank-deficient, so FVD is "
-                    "biased upward; compare FVDs only at equal clip counts", fvd.num_fake, fvd.feature_dim)
-    aggregates["fvd"] = {
-        "value": fvd.value, "ci95": [fvd.ci_low, fvd.ci_high] if fvd.ci_low is not None else None, "n": fvd.num_fake,
-        "note": f"standard FVD: Kinetics-400 I3D logits averaged over time, {fvd.covariance}, "
-                f"{fvd.num_real} real vs {fvd.num_fake} generated clips"
-                + ("; fewer clips than the 400 feature dims, covariance rank-deficient" if fvd.rank_deficient else "")
-                + "; not comparable to the single-digit values of the Mitty paper",
-    }
+    aggregates["fvd"], fvd = _fvd_aggregate(result["real"], result["fake"], config)
     unavailable = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
     if components:
         emb = np.array([r["embodiment"] for r in per_clip])
@@ -182,11 +197,9 @@ def evaluate(
         aggregates["embodiment"] = {"value": None, "reason": "no embodiment component available",
                                     "components": [], "unavailable": unavailable}
     aggregates["sr"] = None  # task success rate comes from expert judgments (human-study tools)
-    for name in ("clip_similarity", "dreamsim_similarity", "human_score"):
-        if name not in aggregates:
-            aggregates[name] = {"value": None, "reason": unavailable.get(name, "unavailable")}
+    for name in unavailable:
+        aggregates[name] = {"value": None, "reason": unavailable[name]}
 
-    log.info("FVD %.2f over %d clips", fvd.value, fvd.num_fake)
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,

@@ -138,10 +138,17 @@ class PairedClipDataset:
                 out[key] = np.asarray(rows.column(key).to_pylist(), dtype=np.float32)
         return out
 
-    def clip(self, clip_id: str) -> PairedClip:
+    def _row(self, clip_id: str) -> dict[str, Any]:
         if clip_id not in self._index:
             raise DatasetError(f"{self.root}: no clip {clip_id!r}")
-        row = self.rows[self._index[clip_id]]
+        return self.rows[self._index[clip_id]]
+
+    def video(self, clip_id: str, key: str = layout.ROBOT_KEY) -> np.ndarray:
+        """One camera of one clip, (T, H, W, 3) uint8 (the evaluator needs only the robot's)."""
+        return self._decode(self._row(clip_id), key)
+
+    def clip(self, clip_id: str) -> PairedClip:
+        row = self._row(clip_id)
         clip = PairedClip(
             clip_id=clip_id,
             task=row["task"],
