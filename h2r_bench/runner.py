@@ -27,6 +27,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from h2r_bench.dataset.layout import write_json_atomic
 from h2r_bench.dataset.loader import PairedClipLoader
 from h2r_bench.errors import H2RError, ModelError
 from h2r_bench.evaluate import EvalConfig, evaluate
@@ -123,7 +124,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     if rank == 0:
         _check_run_file(out, record, config.resume)
         out.mkdir(parents=True, exist_ok=True)
-        (out / RUN_FILE).write_text(json.dumps(record, indent=2) + "\n")
+        write_json_atomic(out / RUN_FILE, record)
     _barrier(world)
 
     done = finished_clips(pred_dir)
@@ -159,7 +160,8 @@ def run(config: RunConfig) -> dict[str, Any] | None:
 def _write_submission(result: dict[str, Any], model, out: Path) -> None:
     from h2r_bench.leaderboard.submission import make_submission, write_submission
 
-    method = {"name": model.name, "description": model.description, "url": None, "authors": None, "baseline": True}
+    baseline = type(model).__module__.startswith("h2r_bench.baselines")  # shipped with h2r-bench, not a submission
+    method = {"name": model.name, "description": model.description, "url": None, "authors": None, "baseline": baseline}
     write_submission(make_submission(result, method), out / "submission.json")
 
 

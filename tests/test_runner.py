@@ -71,7 +71,8 @@ def test_outputs_and_submission_validate(runs, split_root):
         for file in ("metrics.json", "per_clip.jsonl", "submission.json", "preview.mp4", "metrics.png", "run.json"):
             assert (folder / file).stat().st_size > 0, file
         assert load_metrics(folder)["aggregates"] == json.loads(json.dumps(result["aggregates"]))
-        validate_file(folder / "submission.json", manifests={record["manifest_hash"]: record})
+        submission = validate_file(folder / "submission.json", manifests={record["manifest_hash"]: record})
+        assert submission["method"]["baseline"] is True  # built-in adapters are baselines
 
 
 def test_unsupported_mode_is_refused(split_root, tmp_path):
