@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+from h2r_bench.atomic import write_json_atomic, write_text_atomic
 from h2r_bench.errors import H2RError
 
 METRICS_FILE = "metrics.json"
@@ -46,19 +46,13 @@ def _finite(obj: Any, where: str = "metrics") -> None:
             _finite(v, f"{where}[{i}]")
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_metrics(result: dict[str, Any], out_dir: Path) -> Path:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _finite(result)
-    _write_atomic(out_dir / PER_CLIP_FILE, "".join(json.dumps(row, allow_nan=False) + "\n" for row in result["per_clip"]))
+    write_text_atomic(out_dir / PER_CLIP_FILE, "".join(json.dumps(row, allow_nan=False) + "\n" for row in result["per_clip"]))
     path = out_dir / METRICS_FILE
-    _write_atomic(path, json.dumps(result, indent=2, allow_nan=False) + "\n")
+    write_json_atomic(path, result)
     return path
 
 

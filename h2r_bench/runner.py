@@ -27,7 +27,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from h2r_bench.dataset.layout import write_json_atomic
+from h2r_bench.atomic import write_json_atomic
 from h2r_bench.dataset.loader import PairedClipLoader
 from h2r_bench.errors import H2RError, ModelError
 from h2r_bench.evaluate import EvalConfig, evaluate

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from h2r_bench.atomic import write_json_atomic, write_text_atomic
 from h2r_bench.errors import DatasetError
 
 LAYOUT_VERSION = 1
@@ -59,14 +60,6 @@ class SplitInfo:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write ``obj`` as JSON to a temporary name beside ``path``, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n")
-    os.replace(tmp, path)
-
-
 def _read_json(path: Path) -> Any:
     if not path.is_file():
         raise DatasetError(f"{path}: missing; is {path.parents[1]} a dataset written by h2r-bench?")
@@ -90,13 +83,7 @@ def load_info(root: Path) -> SplitInfo:
 
 
 def write_clips(rows: Iterable[dict[str, Any]], root: Path) -> None:
-    path = Path(root) / CLIPS_PATH
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with tmp.open("w") as f:
-        for row in rows:
-            f.write(json.dumps(row, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(Path(root) / CLIPS_PATH, "".join(json.dumps(row, allow_nan=False) + "\n" for row in rows))
 
 
 def load_clips(root: Path) -> list[dict[str, Any]]:

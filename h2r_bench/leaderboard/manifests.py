@@ -13,13 +13,11 @@ manifest's and its per-clip ids are exactly the manifest's clip ids.
 
 from __future__ import annotations
 
-import json
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import h2r_bench
+from h2r_bench.atomic import write_json_atomic
 from h2r_bench.errors import SubmissionError
 from h2r_bench.leaderboard import safejson
 
@@ -92,25 +90,8 @@ def register_manifest(split: str, manifest_hash: str, clip_ids: list[str], board
     if problems:
         raise SubmissionError(folder, problems)
     path = folder / manifest_filename(split)
-    write_json_atomic(record, path)
+    write_json_atomic(path, record)
     return path
-
-
-def write_json_atomic(obj: object, path: str | Path) -> None:
-    """Write ``obj`` as indented JSON via a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(obj, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def manifest_record(manifest: dict) -> dict:

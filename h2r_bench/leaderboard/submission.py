@@ -18,7 +18,8 @@ from typing import Any
 
 from h2r_bench.errors import SubmissionError
 from h2r_bench.leaderboard import safejson
-from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, write_json_atomic
+from h2r_bench.atomic import write_json_atomic
+from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
 
 FORMAT = "h2r-bench.submission"
 FORMAT_VERSION = 1
@@ -51,7 +52,7 @@ def make_submission(metrics: dict[str, Any], method: dict[str, Any]) -> dict[str
 def write_submission(sub: dict[str, Any], path: str | Path) -> Path:
     """Write ``sub`` as JSON atomically (temporary file + rename); NaN/Infinity are refused."""
     try:
-        write_json_atomic(sub, path)
+        write_json_atomic(path, sub)
     except ValueError as err:  # allow_nan=False
         raise SubmissionError(path, [f"(submission): {err}; write null with a reason instead"]) from None
     return Path(path)
