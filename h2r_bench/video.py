@@ -62,33 +62,10 @@ def probe_video(path: str | Path) -> VideoInfo:
         return VideoInfo(Path(path), int(frames), float(rate), stream.width, stream.height, stream.codec_context.name)
 
 
-def iter_frames(path: str | Path, start_s: float | None = None, end_s: float | None = None) -> Iterator[tuple[float, np.ndarray]]:
-    """Yield ``(timestamp_s, rgb_frame)`` in presentation order, optionally only within [start_s, end_s].
-
-    With ``start_s`` the decoder seeks to the keyframe before it and decodes forward, so a range is
-    read in one sequential pass.
-    """
-    path = Path(path)
-    container = _open(path)
-    try:
-        stream = container.streams.video[0]
-        stream.thread_type = "AUTO"
-        if start_s is not None and start_s > 0:
-            container.seek(int(start_s / stream.time_base), stream=stream, backward=True, any_frame=False)
-        eps = 1e-4
-        for frame in container.decode(stream):
-            if frame.pts is None:
-                continue
-            t = float(frame.pts * stream.time_base)
-            if start_s is not None and t < start_s - eps:
-                continue
-            if end_s is not None and t > end_s + eps:
-                break
-            yield t, frame.to_ndarray(format="rgb24")
-    except av.error.FFmpegError as err:
-        raise VideoError(path, f"decoding failed ({err})") from err
-    finally:
-        container.close()
+def iter_frames(path: str | Path) -> Iterator[tuple[float, np.ndarray]]:
+    """Yield ``(timestamp_s, rgb_frame)`` of every frame, in presentation order."""
+    with RangeReader(path) as reader:
+        yield from reader.frames_from(0.0)
 
 
 class RangeReader:
@@ -109,7 +86,8 @@ class RangeReader:
         self._pending: tuple[float, np.ndarray] | None = None
         self._position = 0.0
 
-    def _decode_from(self, start_s: float) -> Iterator[tuple[float, np.ndarray]]:
+    def frames_from(self, start_s: float) -> Iterator[tuple[float, np.ndarray]]:
+        """Decode forward from the keyframe at or before ``start_s`` (one sequential pass)."""
         if start_s > 0:
             self._container.seek(int(start_s / self._stream.time_base), stream=self._stream, backward=True, any_frame=False)
         try:
@@ -123,7 +101,7 @@ class RangeReader:
         """Frames with timestamps in [start_s, end_s]."""
         eps = 1e-4
         if self._frames is None or start_s < self._position - eps or start_s > self._position + self.SEEK_AHEAD_S:
-            self._frames, self._pending = self._decode_from(start_s), None
+            self._frames, self._pending = self.frames_from(start_s), None
         out = []
         while True:
             item = self._pending or next(self._frames, None)
