@@ -3,7 +3,7 @@
 Layout of a run folder::
 
     OUT/
-    ├── run.json            what was run (model, split, manifest hash, mode, seed, limit)
+    ├── run.json            what was run (model and its options, split, manifest hash, mode, seed, limit)
     ├── predictions/        <clip_id>.mp4, each written atomically (lossless H.264 RGB)
     ├── metrics.json        numbers with 95% bootstrap intervals (+ per_clip.jsonl)
     ├── submission.json     the leaderboard entry (validated by `h2r-bench leaderboard validate`)
@@ -21,7 +21,7 @@ import hashlib
 import json
 import logging
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,7 @@ RUN_FILE = "run.json"
 class RunConfig:
     model: str
     split: str = DEFAULT_SPLIT
+    model_args: dict[str, Any] = field(default_factory=dict)
     mode: str | None = None
     out: Path | None = None
     limit: int | None = None
@@ -110,7 +111,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     rank, world = _distributed()
     device = _rank_device(config.device)
     split = resolve_split(config.split)
-    model = load_model(config.model, device=device)
+    model = load_model(config.model, device=device, **config.model_args)
     mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
     if mode not in MODES:
         raise ModelError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -119,8 +120,8 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     clip_ids = split.clip_ids[: config.limit] if config.limit else split.clip_ids
     out = Path(config.out or default_out(split.name, model.name, mode))
     pred_dir = out / "predictions"
-    record = {"model": model.name, "split": split.name, "manifest_hash": split.manifest_hash, "mode": mode,
-              "seed": config.seed, "limit": config.limit}
+    record = {"model": model.name, "model_args": config.model_args, "split": split.name,
+              "manifest_hash": split.manifest_hash, "mode": mode, "seed": config.seed, "limit": config.limit}
     if rank == 0:
         _check_run_file(out, record, config.resume)
         out.mkdir(parents=True, exist_ok=True)
@@ -132,12 +133,12 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     todo = [c for c in shard if c not in done]
     if rank == 0 and len(todo) < len(shard):
         log.info("resuming: %d of %d clips already generated", len(shard) - len(todo), len(shard))
-    loader = PairedClipLoader(split.root, batch_size=config.batch_size, clip_ids=todo)
+    loader = PairedClipLoader(split.root, batch_size=config.batch_size, clip_ids=todo, with_labels=model.uses_privileged)
     bar = tqdm(total=len(todo), desc=f"{model.name} on {split.name} ({mode})", unit="clip",
                disable=not config.progress or rank != 0)
     for batch in loader:
         inputs = ModelInput.from_batch(batch, mode, [clip_seed(config.seed, c) for c in batch.clip_ids],
-                                       with_reference=model.uses_reference)
+                                       with_reference=model.uses_reference, with_privileged=model.uses_privileged)
         videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
         for clip_id, video in zip(batch.clip_ids, videos, strict=True):
             write_prediction(pred_dir, clip_id, video)

@@ -1,6 +1,7 @@
 """``h2r-bench models``: every registered model adapter and the modes it serves.
 
     $ h2r-bench models
+    $ h2r-bench run --model M --model-arg key=value     # options listed under each model
 """
 
 from __future__ import annotations
@@ -23,9 +24,13 @@ def run(args: argparse.Namespace) -> int:
         try:
             cls = model_class(name)
             modes = ",".join(sorted(cls.modes))
-            about = cls.description + (" [oracle]" if cls.uses_reference else "")
+            tags = [t for t, on in (("oracle", cls.uses_reference), ("privileged", cls.uses_privileged)) if on]
+            about = cls.description + "".join(f" [{t}]" for t in tags)
+            options = cls.options
         except ModelError as err:
-            modes, about = "?", f"cannot load: {err}"
+            modes, about, options = "?", f"cannot load: {err}", {}
         origin = "built-in" if name in BUILTIN else f"plugin {target}"
-        print(f"  {name:<14} {modes:<9} {about}  ({origin})")
+        print(f"  {name:<20} {modes:<9} {about}  ({origin})")
+        for key, help_text in options.items():
+            print(f"  {'':<20} {'':<9}   --model-arg {key}=...  {help_text}")
     return 0

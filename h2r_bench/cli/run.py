@@ -2,6 +2,7 @@
 
     $ h2r-bench run --model copy-human                       # embedded tiny split, h2r mode
     $ h2r-bench run --model first-frame --mode hi2r --split sim-epic/tiny
+    $ h2r-bench run --model mitty --model-arg steps=20 --model-arg attention=full
     $ h2r-bench run --model ground-truth --split sim-h2r/test --out runs/gt --resume
     $ torchrun --standalone --nproc-per-node 2 -m h2r_bench.cli run --model copy-human   # clips sharded by rank
     $ accelerate launch --multi_gpu --num_processes 8 -m h2r_bench.cli run --model M --device cuda
@@ -19,6 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("run", help="generate a split with a model and evaluate it", description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", required=True, help="model name (`h2r-bench models` lists them)")
+    parser.add_argument("--model-arg", action="append", default=[], metavar="KEY=VALUE", dest="model_args",
+                        help="a model option, repeatable (`h2r-bench models` lists each model's); "
+                        "recorded in run.json and metrics.json")
     parser.add_argument("--split", default=DEFAULT_SPLIT, help=f"split name or split root (default {DEFAULT_SPLIT})")
     parser.add_argument("--mode", choices=("h2r", "hi2r"),
                         help="h2r: human video + text; hi2r: also the first robot frame (default: h2r if supported)")
@@ -33,10 +37,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from h2r_bench.models import parse_model_args
     from h2r_bench.runner import RunConfig, default_out
     from h2r_bench.runner import run as run_benchmark
 
-    config = RunConfig(model=args.model, split=args.split, mode=args.mode, out=args.out, limit=args.limit,
+    config = RunConfig(model=args.model, model_args=parse_model_args(args.model_args), split=args.split, mode=args.mode, out=args.out, limit=args.limit,
                        batch_size=args.batch_size, seed=args.seed, resume=args.resume, device=args.device,
                        progress=not args.no_progress)
     result = run_benchmark(config)

@@ -36,12 +36,13 @@ class ClipBatch:
     meta: list[dict[str, Any]]
     state: torch.Tensor | None = None
     action: torch.Tensor | None = None
+    labels: list[dict[str, Any]] | None = None  # with_labels: per clip, the extras + state/action/keypoints
 
     def __len__(self) -> int:
         return len(self.clip_ids)
 
 
-def collate(clips: Sequence[PairedClip], dtype: torch.dtype = torch.uint8) -> ClipBatch:
+def collate(clips: Sequence[PairedClip], dtype: torch.dtype = torch.uint8, with_labels: bool = False) -> ClipBatch:
     """Stack clips into a `ClipBatch`; a float ``dtype`` scales videos to [0, 1]."""
 
     def video(arrays: list[np.ndarray]) -> torch.Tensor:
@@ -62,7 +63,16 @@ def collate(clips: Sequence[PairedClip], dtype: torch.dtype = torch.uint8) -> Cl
         meta=[c.meta for c in clips],
         state=optional("state"),
         action=optional("action"),
+        labels=[_labels_of(c) for c in clips] if with_labels else None,
     )
+
+
+def _labels_of(clip: PairedClip) -> dict[str, Any]:
+    labels: dict[str, Any] = dict(clip.extras)
+    for name in ("state", "action", "hand_keypoints"):
+        if getattr(clip, name) is not None:
+            labels[name] = getattr(clip, name)
+    return labels
 
 
 class PairedClipDataset:
@@ -193,6 +203,7 @@ class PairedClipLoader:
         self.clip_ids = ids[rank::world_size]
         self.batch_size = batch_size
         self.dtype = dtype
+        self.with_labels = with_labels
 
     def __len__(self) -> int:
         return -(-len(self.clip_ids) // self.batch_size)
@@ -200,4 +211,4 @@ class PairedClipLoader:
     def __iter__(self) -> Iterator[ClipBatch]:
         for start in range(0, len(self.clip_ids), self.batch_size):
             ids = self.clip_ids[start : start + self.batch_size]
-            yield collate([self.dataset.clip(i) for i in ids], self.dtype)
+            yield collate([self.dataset.clip(i) for i in ids], self.dtype, self.with_labels)

@@ -9,12 +9,15 @@ the metrics and is marked as such in every result.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+import difflib
+import json
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import torch
 
 from h2r_bench.dataset.loader import ClipBatch
+from h2r_bench.errors import ModelError
 from h2r_bench.protocol import PROTOCOL, ClipSpec
 
 Mode = Literal["h2r", "hi2r"]
@@ -32,9 +35,13 @@ class ModelInput:
     seeds: list[int]
     first_robot_frame: torch.Tensor | None = None  # (B, H, W, 3); hi2r only
     reference_robot: torch.Tensor | None = None  # oracles only
+    # Per clip, the split's labels (masks, 3-D keypoints, poses: the sidecar extras plus state/action);
+    # only for models that declare ``uses_privileged`` and are marked privileged in every result.
+    privileged: list[dict[str, Any]] | None = None
 
     @classmethod
-    def from_batch(cls, batch: ClipBatch, mode: Mode, seeds: list[int], with_reference: bool = False) -> ModelInput:
+    def from_batch(cls, batch: ClipBatch, mode: Mode, seeds: list[int], with_reference: bool = False,
+                   with_privileged: bool = False) -> ModelInput:
         return cls(
             human=batch.human,
             task=batch.task,
@@ -43,6 +50,7 @@ class ModelInput:
             seeds=seeds,
             first_robot_frame=batch.first_robot_frame if mode == "hi2r" else None,
             reference_robot=batch.robot if with_reference else None,
+            privileged=batch.labels if with_privileged else None,
         )
 
 
@@ -52,9 +60,15 @@ class VideoModel(ABC):
     name: ClassVar[str]
     description: ClassVar[str]
     modes: ClassVar[frozenset[str]] = frozenset(MODES)
-    uses_reference: ClassVar[bool] = False
+    uses_reference: ClassVar[bool] = False  # an oracle: sees the reference robot video
+    uses_privileged: ClassVar[bool] = False  # sees the split's labels (masks, keypoints, poses)
+    # Options a user may set (``run --model-arg key=value``): name -> one line of help.
+    options: ClassVar[dict[str, str]] = {}
 
     def __init__(self, device: str = "cpu", **config: Any):
+        unknown = [k for k in config if k not in self.options]
+        if unknown:
+            raise ModelError(unknown_options_message(self.name, unknown, self.options))
         self.device = device
         self.config = config
 
@@ -65,12 +79,38 @@ class VideoModel(ABC):
     def info(self) -> dict[str, Any]:
         """Recorded in metrics.json: which model, configured how, with which weights."""
         return {"name": self.name, "description": self.description, "weights": None, "config": self.config,
-                "oracle": self.uses_reference}
+                "oracle": self.uses_reference, "privileged": self.uses_privileged}
 
     def check_output(self, videos: torch.Tensor, inputs: ModelInput, spec: ClipSpec = PROTOCOL) -> torch.Tensor:
         expected = (len(inputs.clip_ids), *spec.clip_shape)
         if tuple(videos.shape) != expected or videos.dtype != torch.uint8:
-            from h2r_bench.errors import ModelError
-
             raise ModelError(f"model {self.name} returned {tuple(videos.shape)} {videos.dtype}, expected {expected} torch.uint8")
         return videos
+
+
+def unknown_options_message(model: str, unknown: list[str], options: dict[str, str]) -> str:
+    if not options:
+        return f"model {model} takes no --model-arg options; got {', '.join(unknown)}"
+    hints = []
+    for key in unknown:
+        near = difflib.get_close_matches(key, list(options), n=1)
+        hints.append(f"{key!r}" + (f" (did you mean {near[0]!r}?)" if near else ""))
+    return f"model {model}: unknown option {', '.join(hints)}; it takes {', '.join(sorted(options))} (`h2r-bench models` explains them)"
+
+
+def parse_model_args(pairs: list[str] | None) -> dict[str, Any]:
+    """``["steps=20", "weights=/w", "guidance=5.0"]`` -> options; values are JSON where they parse, else strings."""
+    options: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ModelError(f"--model-arg takes key=value, got {pair!r}")
+        if key in options:
+            raise ModelError(f"--model-arg {key} given twice")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        options[key] = value
+    return options

@@ -7,6 +7,7 @@ import torch
 from h2r_bench.dataset.loader import PairedClipLoader
 from h2r_bench.errors import ModelError
 from h2r_bench.models import ModelInput, VideoModel, load_model, model_targets
+from h2r_bench.baselines.trivial import CopyHuman
 from h2r_bench.models import registry
 from h2r_bench.splits import resolve_split
 
@@ -53,3 +54,25 @@ def test_wrong_output_shape_is_an_error(batch):
     with pytest.raises(ModelError, match=r"returned \(2, 40, 224, 416, 3\)"):
         model.check_output(inputs.human[:, :40], inputs)
     assert np.array_equal(model.check_output(inputs.human, inputs).numpy(), batch.human.numpy())
+
+
+def test_model_args_parse_as_json_where_they_can():
+    from h2r_bench.models import parse_model_args
+
+    assert parse_model_args(["steps=20", "guidance=5.0", "weights=/w/dir", "full=true", "name="]) == {
+        "steps": 20, "guidance": 5.0, "weights": "/w/dir", "full": True, "name": ""}
+    for bad in (["steps"], ["=3"], ["a=1", "a=2"]):
+        with pytest.raises(ModelError):
+            parse_model_args(bad)
+
+
+def test_unknown_model_option_is_refused_with_a_hint():
+    with pytest.raises(ModelError, match="takes no --model-arg"):
+        load_model("copy-human", steps=3)
+
+    class WithOptions(CopyHuman):
+        options = {"steps": "sampling steps"}
+
+    assert WithOptions(steps=3).config == {"steps": 3}
+    with pytest.raises(ModelError, match="did you mean 'steps'"):
+        WithOptions(step=3)
