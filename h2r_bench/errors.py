@@ -110,3 +110,17 @@ class ScoreFileError(H2RError):
 
 class RankDeficientCovarianceWarning(UserWarning):
     """Fewer clips than feature dimensions: the feature covariance is rank-deficient (FVD is biased)."""
+
+
+class EditAPIError(H2RError):
+    """A video-editing API job failed, or its answer breaks the protocol (messages never hold the API key)."""
+
+
+class ClipsFailedError(H2RError):
+    """A model could not produce some clips of a batch; the runner goes on and lists them at the end."""
+
+    def __init__(self, failures: dict[str, str], done: dict | None = None):
+        self.failures = dict(failures)
+        self.done = dict(done or {})  # clip id -> (T, H, W, 3) uint8 video of the clips that did succeed
+        listing = "\n  - ".join(f"{cid}: {why}" for cid, why in self.failures.items())
+        super().__init__(f"{len(self.failures)} clip(s) failed:\n  - {listing}")

@@ -29,7 +29,8 @@ from tqdm import tqdm
 
 from h2r_bench.atomic import write_json_atomic
 from h2r_bench.dataset.loader import PairedClipLoader
-from h2r_bench.errors import H2RError, ModelError
+from h2r_bench.diagnostics import merge_diagnostics, write_clip_diagnostics
+from h2r_bench.errors import ClipsFailedError, H2RError, ModelError
 from h2r_bench.evaluate import EvalConfig, evaluate
 from h2r_bench.models import MODES, ModelInput, load_model
 from h2r_bench.predictions import finished_clips, write_prediction
@@ -136,14 +137,23 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     loader = PairedClipLoader(split.root, batch_size=config.batch_size, clip_ids=todo, with_labels=model.uses_privileged)
     bar = tqdm(total=len(todo), desc=f"{model.name} on {split.name} ({mode})", unit="clip",
                disable=not config.progress or rank != 0)
+    failed: dict[str, str] = {}
     for batch in loader:
         inputs = ModelInput.from_batch(batch, mode, [clip_seed(config.seed, c) for c in batch.clip_ids],
                                        with_reference=model.uses_reference, with_privileged=model.uses_privileged)
-        videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
-        for clip_id, video in zip(batch.clip_ids, videos, strict=True):
+        try:
+            made = dict(zip(batch.clip_ids, model.check_output(model.generate(inputs), inputs).cpu().numpy(), strict=True))
+        except ClipsFailedError as err:  # the model made some clips of the batch: keep them, list the rest
+            failed.update(err.failures)
+            made = {c: err.done[c] for c in batch.clip_ids if c in err.done and c not in err.failures}
+        for clip_id, video in made.items():
+            write_clip_diagnostics(out, clip_id, model.diagnostics(clip_id))  # before the prediction marks it done
             write_prediction(pred_dir, clip_id, video)
         bar.update(len(batch))
     bar.close()
+    if failed:
+        raise H2RError(f"{len(failed)} of {len(todo)} clips failed, the others are saved; rerun the same command "
+                       f"with --resume to retry only these:\n  - " + "\n  - ".join(f"{c}: {why}" for c, why in failed.items()))
     _barrier(world)
 
     eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
@@ -152,6 +162,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}
+    merge_diagnostics(result, out)
     write_metrics(result, out)
     _write_submission(result, model, out)
     _write_pictures(result, split, pred_dir, out, config.preview_clips)

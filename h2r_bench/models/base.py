@@ -76,6 +76,12 @@ class VideoModel(ABC):
     def generate(self, inputs: ModelInput) -> torch.Tensor:
         """Robot videos (B, T, H, W, 3) uint8 for the batch, one per clip id, in order."""
 
+    def diagnostics(self, clip_id: str) -> dict[str, float | int | str]:
+        """Per-clip numbers about how the clip was made (latency, cost, failure counts), read by the runner
+        once after the clip's video is returned; they land in the clip's ``per_clip`` row under ``diagnostics``
+        and are summed/averaged in metrics.json's ``diagnostics``. Default: none."""
+        return {}
+
     def info(self) -> dict[str, Any]:
         """Recorded in metrics.json: which model, configured how, with which weights."""
         return {"name": self.name, "description": self.description, "weights": None, "config": self.config,

@@ -19,6 +19,8 @@ BUILTIN: dict[str, str] = {
     "copy-human": "h2r_bench.baselines.trivial:CopyHuman",
     "first-frame": "h2r_bench.baselines.trivial:FirstFrame",
     "ground-truth": "h2r_bench.baselines.trivial:GroundTruth",
+    "edit-api": "h2r_bench.baselines.edit_api.adapter:EditAPI",
+    "edit-api-masked": "h2r_bench.baselines.edit_api.adapter:EditAPIMasked",
 }
 
 

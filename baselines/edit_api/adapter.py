@@ -1,0 +1,198 @@
+"""``edit-api`` / ``edit-api-masked``: a general-purpose video editor behind a job API as a baseline.
+
+The Mitty paper's second group of baselines (Kling, MoCha, Aleph) edit the human video given one
+robot reference image (the first robot frame, so ``hi2r`` only), a prompt and, for some, a mask of
+the arm region. This adapter submits each clip as a job (``client``), caches the answer by content
+(``cache``), checks the returned video against the protocol (``media``) and reports latency and cost
+per clip through :meth:`VideoModel.diagnostics`.
+
+Masks (``mask=``): ``none``; ``robot``: the sim splits' robot-region mask, a privileged label, so it
+is served by the separate name ``edit-api-masked`` (marked privileged); ``hand``: the hand mask of
+the synthesis pipeline's segmentation stage (``h2r_bench.baselines.masquerade.segment.hand_masks``),
+used when that module exists.
+
+The API key comes only from ``$H2R_EDIT_API_KEY``; it is never an option, so it never reaches
+run.json or metrics.json, and it is sent only to the endpoint's own host.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+import torch
+
+from h2r_bench.baselines.edit_api.cache import JobCache, content_key
+from h2r_bench.baselines.edit_api.client import JobClient
+from h2r_bench.baselines.edit_api.http import HttpClient, origin
+from h2r_bench.baselines.edit_api.media import decode_result, mask_bytes, png_bytes, video_bytes
+from h2r_bench.baselines.edit_api.profiles import get_profile
+from h2r_bench.errors import ClipsFailedError, EditAPIError, ModelError
+from h2r_bench.models.base import ModelInput, VideoModel
+from h2r_bench.protocol import PROTOCOL
+
+log = logging.getLogger(__name__)
+
+KEY_ENV = "H2R_EDIT_API_KEY"
+DEFAULT_ENDPOINT = "http://127.0.0.1:8765"  # `h2r-bench edit-api mock`'s default port
+DEFAULT_PROMPT = ("Replace the human arm and hand with the robot arm shown in the reference image, "
+                  "doing exactly the same motion: {task}")
+MASKS = ("none", "robot", "hand")
+HAND_MASK_HOOK = "h2r_bench.baselines.masquerade.segment:hand_masks"
+
+DEFAULTS: dict[str, Any] = {
+    "endpoint": DEFAULT_ENDPOINT, "profile": "default", "prompt": DEFAULT_PROMPT, "mask": "none",
+    "concurrency": 4, "timeout": 60.0, "job_timeout": 1800.0, "poll_interval": 2.0, "retries": 4,
+    "backoff": 1.0, "max_bytes": 256 << 20, "cache": None, "conform": True,
+}
+
+
+def hand_masks(video: np.ndarray) -> np.ndarray:
+    """(T, H, W) bool hand masks from the synthesis pipeline's segmentation stage (issue 8's module)."""
+    import importlib
+
+    module, _, attr = HAND_MASK_HOOK.partition(":")
+    try:
+        fn = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        raise ModelError(f"edit-api: mask=hand needs {HAND_MASK_HOOK} (the segmentation stage of "
+                         f"baselines/masquerade), which is not available ({err}); use mask=none") from None
+    return np.asarray(fn(video), dtype=bool)
+
+
+class EditAPI(VideoModel):
+    name = "edit-api"
+    description = "video-editing API job (human video + first robot frame + prompt [+ hand mask]); hi2r only"
+    modes = frozenset({"hi2r"})
+    default_mask = "none"
+    options = {
+        "endpoint": f"base URL of the job API (default {DEFAULT_ENDPOINT}, the mock's)",
+        "profile": "provider profile mapping its API onto the protocol: default, task-style",
+        "prompt": "prompt template; {task} is replaced by the clip's task text",
+        "mask": "none or hand (edit-api); robot (edit-api-masked: the sim splits' privileged robot mask)",
+        "concurrency": "jobs in flight at once within a batch (default 4; use --batch-size to feed it)",
+        "timeout": "seconds per HTTP request (default 60)",
+        "job_timeout": "seconds a job may stay queued/running (default 1800)",
+        "poll_interval": "seconds between status polls (default 2)",
+        "retries": "retries of a request on 429, 5xx, timeouts (default 4, exponential backoff)",
+        "backoff": "first backoff delay in seconds, doubled each retry (default 1)",
+        "max_bytes": "largest response accepted, in bytes (default 256 MiB)",
+        "cache": "cache folder of finished jobs (default <cache home>/edit-api), or off",
+        "conform": "resample a returned video of another length/size to the protocol (default true) or refuse it",
+    }
+
+    def __init__(self, device: str = "cpu", **config: Any):
+        super().__init__(device=device, **config)
+        self.settings = {**DEFAULTS, "mask": self.default_mask, **config}
+        s = self.settings
+        if s["mask"] not in MASKS:
+            raise ModelError(f"{self.name}: mask must be one of {', '.join(MASKS)}, got {s['mask']!r}")
+        if s["mask"] == "robot" and not self.uses_privileged:
+            raise ModelError(f"{self.name}: mask=robot reads the split's robot mask, a privileged label; "
+                             "use --model edit-api-masked (marked privileged in every result)")
+        if s["mask"] != "robot" and self.uses_privileged:
+            raise ModelError(f"{self.name}: this name is for mask=robot; use --model edit-api for mask={s['mask']}")
+        for k in ("concurrency", "retries", "max_bytes"):
+            if not isinstance(s[k], int) or isinstance(s[k], bool) or s[k] < (1 if k != "retries" else 0):
+                raise ModelError(f"{self.name}: {k} must be a positive integer, got {s[k]!r}")
+        for k in ("timeout", "job_timeout", "poll_interval", "backoff"):
+            if not isinstance(s[k], (int, float)) or isinstance(s[k], bool) or s[k] < 0:
+                raise ModelError(f"{self.name}: {k} must be a number >= 0, got {s[k]!r}")
+        if "{task}" not in str(s["prompt"]):
+            raise ModelError(f"{self.name}: prompt must contain {{task}}, got {s['prompt']!r}")
+        try:
+            origin(str(s["endpoint"]))
+        except EditAPIError as err:
+            raise ModelError(f"{self.name}: endpoint: {err}") from None
+        self.profile = get_profile(s["profile"])
+        self._key = os.environ.get(KEY_ENV) or None
+        if self._key is None:
+            log.warning("%s: $%s is not set; requests go without Authorization", self.name, KEY_ENV)
+        if s["cache"] in (None, "on"):
+            from h2r_bench.splits import cache_home
+
+            self.cache: JobCache | None = JobCache(cache_home() / "edit-api")
+        else:
+            self.cache = None if s["cache"] in ("off", False) else JobCache(str(s["cache"]))
+        self._diagnostics: dict[str, dict[str, float | int | str]] = {}
+
+    def info(self) -> dict[str, Any]:
+        info = super().info()
+        info["api"] = {"endpoint": self.settings["endpoint"], "profile": self.profile.name, "mask": self.settings["mask"],
+                       "auth": f"bearer token from ${KEY_ENV}" if self._key else "none"}
+        return info
+
+    def diagnostics(self, clip_id: str) -> dict[str, float | int | str]:
+        return self._diagnostics.pop(clip_id, {})
+
+    def _client(self) -> JobClient:
+        s = self.settings
+        http = HttpClient(str(s["endpoint"]), self._key, timeout=float(s["timeout"]), max_bytes=int(s["max_bytes"]),
+                          retries=int(s["retries"]), backoff=float(s["backoff"]))
+        return JobClient(http, self.profile, poll_interval=float(s["poll_interval"]),
+                         job_timeout=float(s["job_timeout"]))
+
+    def _mask(self, inputs: ModelInput, i: int, human: np.ndarray) -> np.ndarray | None:
+        mode = self.settings["mask"]
+        if mode == "robot":
+            labels = (inputs.privileged or [{}])[i]
+            if "robot_mask" not in labels:
+                raise ModelError(f"{self.name}: clip {inputs.clip_ids[i]} has no robot_mask label (only the sim "
+                                 "splits have one); use --model edit-api")
+            return np.asarray(labels["robot_mask"], dtype=bool)
+        if mode == "hand":
+            return hand_masks(human)
+        return None
+
+    def _one(self, clip_id: str, human: np.ndarray, first: np.ndarray, mask: np.ndarray | None, task: str) -> np.ndarray:
+        s = self.settings
+        prompt = str(s["prompt"]).replace("{task}", task)
+        settings = {"endpoint": str(s["endpoint"]).rstrip("/"), "profile": self.profile.name, "prompt": prompt,
+                    "mask": s["mask"], "conform": bool(s["conform"])}
+        key = content_key(settings, human, first, mask)
+        start = time.monotonic()
+        hit = self.cache.get(key) if self.cache else None
+        if hit is not None:
+            frames, record = hit
+            self._diagnostics[clip_id] = {"latency_s": round(time.monotonic() - start, 4), "cost": 0.0, "cached": 1,
+                                          "requests": 0, "conformed": int(record.get("conformed", 0)),
+                                          "original_latency_s": float(record.get("latency_s", 0.0))}
+            return frames
+        job = self._client().run(video_bytes(human), png_bytes(first), prompt, mask_bytes(mask) if mask is not None else None)
+        frames, conformed = decode_result(job.video, conform=bool(s["conform"]))
+        latency = round(time.monotonic() - start, 4)
+        record = {"cost": job.cost, "latency_s": latency, "job_id": job.job_id, "conformed": int(conformed)}
+        if self.cache:
+            self.cache.put(key, frames, record, fps=PROTOCOL.fps)
+        self._diagnostics[clip_id] = {"latency_s": latency, "cost": float(job.cost or 0.0), "cached": 0,
+                                      "requests": job.requests, "conformed": int(conformed)}
+        return frames
+
+    def generate(self, inputs: ModelInput) -> torch.Tensor:
+        human = inputs.human.cpu().numpy()
+        first = inputs.first_robot_frame.cpu().numpy()
+        masks = [self._mask(inputs, i, human[i]) for i in range(len(inputs.clip_ids))]
+        done: dict[str, np.ndarray] = {}
+        failures: dict[str, str] = {}
+        with ThreadPoolExecutor(max_workers=min(int(self.settings["concurrency"]), len(inputs.clip_ids))) as pool:
+            futures = {cid: pool.submit(self._one, cid, human[i], first[i], masks[i], inputs.task[i])
+                       for i, cid in enumerate(inputs.clip_ids)}
+            for cid, future in futures.items():
+                try:
+                    done[cid] = future.result()
+                except EditAPIError as err:
+                    failures[cid] = str(err)
+        if failures:
+            raise ClipsFailedError(failures, done=done)
+        return torch.from_numpy(np.stack([done[c] for c in inputs.clip_ids]))
+
+
+class EditAPIMasked(EditAPI):
+    name = "edit-api-masked"
+    description = "edit-api given the sim splits' robot-region mask (a privileged label); hi2r only"
+    uses_privileged = True
+    default_mask = "robot"
