@@ -165,7 +165,14 @@ def evaluate(
     shard = all_ids[rank::world_size]
     # Each rank checks its own shard (nodes need not share a disk); other shards' files are allowed.
     check_predictions(pred_dir, shard, resample=config.resample, split_ids=all_ids)
-    scorer = EmbodimentScorer(config.clip_weights, config.dreamsim_weights, config.human_scores, device=config.device)
+    human, study = config.human_scores, None
+    if human is not None:  # an expert-study scores file carries SR / preference / per-clip human scores per method
+        from h2r_bench.study.scores import is_scores_file, method_scores
+
+        if is_scores_file(human):
+            study = method_scores(human, (model_info or {}).get("name"), mode, split.manifest_hash, all_ids)
+            human = study.human_score
+    scorer = EmbodimentScorer(config.clip_weights, config.dreamsim_weights, human, device=config.device)
     status = scorer.status()
     components = [c for c in EMBODIMENT_COMPONENTS if status[c]["available"]]
     columns = [*PIXEL, *components]
@@ -196,7 +203,9 @@ def evaluate(
     else:
         aggregates["embodiment"] = {"value": None, "reason": "no embodiment component available",
                                     "components": [], "unavailable": unavailable}
-    aggregates["sr"] = None  # task success rate comes from expert judgments (human-study tools)
+    aggregates["sr"] = study.sr if study else None  # task success rate comes from expert judgments (h2r_bench.study)
+    if study and study.preference:
+        aggregates["preference"] = study.preference
     for name in unavailable:
         aggregates[name] = {"value": None, "reason": unavailable[name]}
 
@@ -215,6 +224,7 @@ def evaluate(
                       "seed": config.seed, "level": config.level, "method": "percentile"},
         "psnr_cap_db": PSNR_CAP_DB,
         "embodiment_status": status,
+        **({"human_study": study.source} if study else {}),
         "fvd": fvd.to_dict(),
         "environment": environment(config.device, world_size),
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),

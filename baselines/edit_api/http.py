@@ -141,7 +141,7 @@ class HttpClient:
             declared = got.get("content-length")
             if declared and declared.isdigit() and int(declared) > max_bytes:
                 raise EditAPIError(f"{method} {redact_url(url)}: response of {int(declared)} bytes is over the "
-                                   f"limit of {max_bytes} (model option max_bytes)")
+                                   f"limit of {max_bytes} bytes (model option max_bytes)")
             chunks, size = [], 0
             while chunk := raw.read(_CHUNK):
                 size += len(chunk)

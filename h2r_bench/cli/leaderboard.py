@@ -4,6 +4,7 @@
     h2r-bench leaderboard add-manifest --split sim-h2r/tiny
     h2r-bench leaderboard build                # writes leaderboard/README.md and leaderboard/index.html
     h2r-bench leaderboard build --check        # exit 1 if the committed board is out of date
+    h2r-bench leaderboard build --human-scores studies/scores.json   # SR / preference from expert studies
 
 ``--board DIR`` points at another leaderboard folder (schema, manifests/, submissions/); the
 default is the repository's ``leaderboard/``.
@@ -33,6 +34,9 @@ def register(subparsers) -> None:
     p.add_argument("--submissions", type=Path, default=None, metavar="DIR", help="default: <board>/submissions")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: <board>")
     p.add_argument("--check", action="store_true", help="write nothing; exit 1 if the files would change")
+    p.add_argument("--human-scores", type=Path, action="append", metavar="FILE",
+                   help="expert-study scores file (`h2r-bench study score`) for SR, preference and embodiment's "
+                   "human component; repeatable (one per split)")
     board_arg(p)
     p.set_defaults(func=run_build)
 
@@ -71,7 +75,8 @@ def run_validate(args) -> int:
 def run_build(args) -> int:
     from h2r_bench.leaderboard.board import build_board
 
-    changed = build_board(args.submissions, args.out, board_dir=args.board, check=args.check)
+    changed = build_board(args.submissions, args.out, board_dir=args.board, check=args.check,
+                          human_scores=args.human_scores)
     for path, did_change in changed.items():
         if args.check:
             print(f"{path}: {'out of date' if did_change else 'up to date'}")

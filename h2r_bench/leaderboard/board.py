@@ -19,6 +19,7 @@ from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, default_board_dir, 
 # Board columns: (metric name, header, decimals).
 COLUMNS: tuple[tuple[str, str, int], ...] = (
     ("sr", "SR", 1),
+    ("preference", "Preference", 1),
     ("fvd", "FVD", 1),
     ("psnr", "PSNR", 2),
     ("ssim", "SSIM", 3),
@@ -29,7 +30,7 @@ RANK_BY: tuple[str, ...] = ("fvd", "psnr")
 MODES: tuple[str, ...] = ("h2r", "hi2r")
 
 # SR is judged by raters, not computed by the evaluator, so the metrics registry does not list it.
-_NOT_IN_REGISTRY_HIGHER_IS_BETTER = {"sr": True}
+_NOT_IN_REGISTRY_HIGHER_IS_BETTER = {"sr": True, "preference": True}
 
 
 def higher_is_better(name: str) -> bool:
@@ -112,7 +113,8 @@ def rank_entries(entries: list[Entry]) -> list[Entry]:
     return entries
 
 
-def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None) -> list[SplitBoard]:
+def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
+            human_scores: list[str | Path] | None = None) -> list[SplitBoard]:
     """Validate every ``*.json`` under ``submissions_dir`` and group them by split.
 
     Raises ``SubmissionError`` (listing every bad file) when any submission is rejected, or when two
@@ -130,7 +132,13 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None)
         except SubmissionError as err:
             problems += [f"{path.relative_to(submissions_dir)}: {p}" for p in err.problems]
             continue
-        entries.append(entry_from_submission(sub, str(path.relative_to(submissions_dir))))
+        entry = entry_from_submission(sub, str(path.relative_to(submissions_dir)))
+        if human_scores:  # expert-study scores files fill SR, preference and embodiment's human component
+            from h2r_bench.study.scores import board_cells
+
+            for name, (value, ci) in board_cells(human_scores, sub).items():
+                entry.cells[name] = Cell(value, ci)
+        entries.append(entry)
     seen: dict[tuple[str, str, str, str], str] = {}
     for e in entries:
         key = (e.method, e.split, e.manifest_hash, e.mode)
@@ -181,7 +189,8 @@ NOTES = (
     "split's clips); it is **not comparable** to the single-digit FVDs published in the Mitty paper.",
     "`value [low, high]`: the 95% bootstrap interval over clips (percentile method, settings recorded in "
     "each submission) for PSNR, SSIM, MSE and embodiment; FVD: a paired bootstrap over clips shifted by its bias "
-    "estimate (resampled sets hold duplicate clips, which inflates FVD); SR as reported.",
+    "estimate (resampled sets hold duplicate clips, which inflates FVD); SR and preference: expert studies "
+    "(`h2r-bench study`), bootstrap over clips / items.",
     "n/a: the metric was not computed; the submission records why. *oracle*: the model read the reference "
     "robot video (a ceiling, not a method).",
 )
@@ -193,6 +202,7 @@ def build_board(
     *,
     board_dir: str | Path | None = None,
     check: bool = False,
+    human_scores: list[str | Path] | None = None,
 ) -> dict[Path, bool]:
     """Write ``README.md`` and ``index.html`` into ``out_dir``; return ``{path: changed}``.
 
@@ -204,7 +214,7 @@ def build_board(
     board_dir = Path(board_dir or default_board_dir())
     submissions_dir = Path(submissions_dir or board_dir / SUBMISSIONS_DIR)
     out_dir = Path(out_dir or board_dir)
-    boards = collect(submissions_dir, board_dir=board_dir)
+    boards = collect(submissions_dir, board_dir=board_dir, human_scores=human_scores)
     outputs = {out_dir / "README.md": render_markdown(boards), out_dir / "index.html": render_html(boards)}
     changed = {}
     for path, text in outputs.items():

@@ -301,7 +301,7 @@ class EmbodimentScorer:
         self,
         clip_dir: Path | None = None,
         dreamsim_dir: Path | None = None,
-        human_scores: Path | None = None,
+        human_scores: Path | Mapping[str, float] | None = None,
         *,
         device: str | torch.device = "cpu",
         num_frames: int | None = DEFAULT_NUM_FRAMES,
@@ -313,8 +313,11 @@ class EmbodimentScorer:
         self._dreamsim = _DreamSimComponent(
             Path(dreamsim_dir) if dreamsim_dir else default_dreamsim_dir(), device, dreamsim_type
         )
-        self._human_path = Path(human_scores) if human_scores else None
-        self._human = load_human_scores(self._human_path) if self._human_path else None
+        if isinstance(human_scores, Mapping):  # already loaded, e.g. from an expert-study scores file
+            self._human_path, self._human = Path("<expert study scores>"), dict(human_scores)
+        else:
+            self._human_path = Path(human_scores) if human_scores else None
+            self._human = load_human_scores(self._human_path) if self._human_path else None
         self._status = {CLIP: self._clip.check(), DREAMSIM: self._dreamsim.check(), HUMAN: self._human_status()}
 
     def _human_status(self) -> ComponentStatus:

@@ -1,0 +1,169 @@
+"""The human-scores file: what expert studies measured, read by ``eval --human-scores`` and ``leaderboard build``.
+
+Format ``h2r-bench.human-scores`` version 1 (one file per split version; ``study score --out FILE``
+merges a new study into an existing file, replacing that study's kind for its methods)::
+
+    {"format": "h2r-bench.human-scores", "format_version": 1,
+     "split": "sim-h2r/test", "manifest_hash": "sha256:...",
+     "studies": [{"study": "study-3f2a...", "kind": "success" | "preference" | "embodiment",
+                  "raters": ["ana", "ben", "eve"], "num_items": 150,
+                  "agreement": {"fleiss_kappa", "randolph_kappa", "raw_agreement", "unanimous", "items",
+                                "raters_per_item", "categories"} | null,
+                  "disagreements": [{"item", "clip_id", "method"?, "votes": {choice: count}, "consensus"?}],
+                  "bootstrap": {"num_samples", "seed", "level", "method"}}],
+     "methods": {"<label>": {"model": "<model name as in metrics.json / the submission's method.name>",
+                             "mode": "h2r" | "hi2r",
+                             "sr": {"value": 0-100, "ci95": [lo, hi], "n": clips, "study": id},          # success
+                             "per_clip_success": {clip_id: 0 | 1},                                          # success
+                             "preference": {"value": 0-100, "ci95": [lo, hi], "n": items, "votes", "study"},# preference
+                             "human_score": {clip_id: 0-1},                                                # embodiment
+                             "human_score_mean": {"value": 0-1, "ci95", "n", "study"}}}}                   # embodiment
+
+A method is matched to a run or a submission by ``(model, mode)`` and the split's manifest hash.
+``sr`` and ``preference`` are set-level aggregates (metrics.json ``aggregates.sr`` / ``.preference``);
+``human_score`` is the per-clip human component of embodiment consistency.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from h2r_bench.atomic import write_json_atomic
+from h2r_bench.errors import ScoreFileError
+
+FORMAT = "h2r-bench.human-scores"
+FORMAT_VERSION = 1
+_KIND_FIELDS = {"success": ("sr", "per_clip_success"), "preference": ("preference",),
+                "embodiment": ("human_score", "human_score_mean")}
+
+
+def is_scores_file(path: str | Path) -> bool:
+    """True for a JSON file of this format (a CSV / ``{clip_id: score}`` file of human scores is not)."""
+    path = Path(path)
+    if path.suffix.lower() != ".json" or not path.is_file():
+        return False
+    try:
+        doc = json.loads(path.read_text())
+    except ValueError:
+        return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def load_scores(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ScoreFileError(path, f"cannot read a human-scores JSON file ({err})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("format_version") != FORMAT_VERSION:
+        raise ScoreFileError(path, f"not a {FORMAT} v{FORMAT_VERSION} file (write one with `h2r-bench study score`)")
+    for key in ("split", "manifest_hash", "studies", "methods"):
+        if key not in doc:
+            raise ScoreFileError(path, f"missing {key!r}")
+    return doc
+
+
+def merge_scores(scored: dict[str, Any], path: str | Path) -> dict[str, Any]:
+    """Fold one ``score_study`` result into the file at ``path`` (created if absent); written atomically."""
+    path = Path(path)
+    if path.exists():
+        doc = load_scores(path)
+        if doc["manifest_hash"] != scored["manifest_hash"]:
+            raise ScoreFileError(path, f"holds scores for {doc['split']} {doc['manifest_hash'][:19]}..., this study "
+                                 f"is on {scored['split']} {scored['manifest_hash'][:19]}...; use another --out")
+    else:
+        doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "split": scored["split"],
+               "manifest_hash": scored["manifest_hash"], "studies": [], "methods": {}}
+    study = scored["study"]
+    doc["studies"] = [s for s in doc["studies"] if s["study"] != study["study"]] + [study]
+    for label, entry in scored["methods"].items():
+        old = doc["methods"].setdefault(label, {"model": entry["model"], "mode": entry["mode"]})
+        if (old["model"], old["mode"]) != (entry["model"], entry["mode"]):
+            raise ScoreFileError(path, f"method {label!r} is {old['model']} ({old['mode']}) there but "
+                                 f"{entry['model']} ({entry['mode']}) in this study; label the run differently")
+        for name in _KIND_FIELDS[study["kind"]]:
+            old.pop(name, None)
+            if name in entry:
+                old[name] = entry[name]
+    write_json_atomic(path, doc)
+    return doc
+
+
+@dataclass(frozen=True)
+class MethodScores:
+    """What a scores file says about one run: set-level aggregates and the per-clip human score."""
+
+    sr: dict[str, Any] | None
+    preference: dict[str, Any] | None
+    human_score: dict[str, float] | None
+    source: dict[str, Any]  # recorded as metrics.json "human_study"
+
+
+def method_scores(path: str | Path, model: str | None, mode: str | None, manifest_hash: str,
+                  clip_ids: list[str] | None = None) -> MethodScores:
+    """The scores of ``(model, mode)`` on the split version ``manifest_hash``; errors say what the file holds."""
+    doc = load_scores(path)
+    if doc["manifest_hash"] != manifest_hash:
+        raise ScoreFileError(path, f"scores are for {doc['split']} {doc['manifest_hash'][:19]}..., the predictions "
+                             f"are evaluated on {manifest_hash[:19]}...")
+    found = [(label, m) for label, m in doc["methods"].items() if m["model"] == model and (mode is None or m["mode"] == mode)]
+    if len(found) != 1:
+        known = ", ".join(f"{m['model']} ({m['mode']})" for m in doc["methods"].values()) or "none"
+        what = "no" if not found else "several"
+        raise ScoreFileError(path, f"{what} method {model!r} in mode {mode!r} here (it holds {known}); "
+                             "pass eval --name/--mode to match one")
+    label, entry = found[0]
+    human = entry.get("human_score")
+    if human is not None and clip_ids is not None:
+        missing = [c for c in clip_ids if c not in human]
+        if missing:
+            raise ScoreFileError(path, f"{label}: the embodiment study rated {len(human)} clips, not "
+                                 f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}; rate every clip")
+    def agg(name):
+        a = entry.get(name)
+        return {"value": a["value"], "ci95": a["ci95"], "n": a["n"],
+                "note": f"expert study {a['study']} (h2r-bench study score)"} if a else None
+
+    studies = [s["study"] for s in doc["studies"] if any(
+        (entry.get(f) or {}).get("study") == s["study"] for f in ("sr", "preference", "human_score_mean"))]
+    source = {"file": str(path), "label": label, "studies": studies,
+              "raters": {s["study"]: len(s["raters"]) for s in doc["studies"] if s["study"] in studies}}
+    return MethodScores(agg("sr"), agg("preference"), human, source)
+
+
+def write_scores(doc: dict[str, Any], path: str | Path) -> Path:
+    return write_json_atomic(path, doc)
+
+
+def board_cells(paths: list[str | Path], sub: dict[str, Any]) -> dict[str, tuple[float, tuple[float, float] | None]]:
+    """Board cells a submission gets from scores files: ``sr``, ``preference`` and ``embodiment`` recomputed
+    with the per-clip human component (the bootstrap settings of the submission), where a file rates it."""
+    import numpy as np
+
+    from h2r_bench.metrics.bootstrap import bootstrap_ci
+
+    m = sub["metrics"]
+    names = {sub["method"]["name"], m["model"]["name"]}
+    cells: dict[str, tuple[float, tuple[float, float] | None]] = {}
+    for path in paths:
+        doc = load_scores(path)
+        if doc["manifest_hash"] != m["manifest_hash"]:
+            continue
+        for entry in doc["methods"].values():
+            if entry["model"] not in names or entry["mode"] != m["mode"]:
+                continue
+            for name in ("sr", "preference"):
+                if entry.get(name):
+                    cells[name] = (float(entry[name]["value"]), tuple(entry[name]["ci95"]))
+            human = entry.get("human_score")
+            if human and all(row["clip_id"] in human for row in m["per_clip"]):
+                used = [c for c in (m["aggregates"].get("embodiment") or {}).get("components", []) if c != "human_score"]
+                values = np.array([100.0 * np.mean([row[c] for c in used] + [human[row["clip_id"]]])
+                                   for row in m["per_clip"]])
+                boot = m["bootstrap"]
+                lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
+                cells["embodiment"] = (float(values.mean()), (lo, hi))
+    return cells
