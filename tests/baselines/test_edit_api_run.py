@@ -18,14 +18,13 @@ KEY = "sk-run-4b1d0c2e-NEVER-WRITTEN"
 @pytest.mark.slow
 def test_edit_api_run_with_faults_resumes_and_never_writes_the_key(tmp_path, monkeypatch, capsys, caplog):
     monkeypatch.setenv("H2R_EDIT_API_KEY", KEY)
-    monkeypatch.setenv("H2R_BENCH_CACHE", str(tmp_path / "cache"))
     caplog.set_level(logging.DEBUG)
     server = MockServer(MockConfig(key=KEY, fail_rate=0.5, seed=3))  # seed 3: 2 of 4 clips fail with one retry
     server.start()
     out = tmp_path / "run"
     argv = ["run", "--model", "edit-api", "--mode", "hi2r", "--split", "sim-h2r/tiny", "--out", str(out),
             "--no-progress", "--model-arg", f"endpoint={server.url}", "--model-arg", "retries=1", "--model-arg", "backoff=0",
-            "--model-arg", "poll_interval=0.02"]
+            "--model-arg", "poll_interval=0.02", "--model-arg", f"cache={tmp_path / 'jobs'}"]
     try:
         assert main(argv) == 2  # some clips failed: listed, the others kept
         err = capsys.readouterr().err

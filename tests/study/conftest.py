@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import select
@@ -52,6 +53,12 @@ def chromium_path() -> str:
     return exe
 
 
+def _high(fd: int) -> int:
+    high = fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10)
+    os.close(fd)
+    return high
+
+
 class Chromium:
     """Headless Chromium over the DevTools protocol on a pipe (``--remote-debugging-pipe``: fd 3 in, fd 4 out)."""
 
@@ -59,12 +66,13 @@ class Chromium:
         self.timeout = timeout
         cmd_r, cmd_w = os.pipe()
         out_r, out_w = os.pipe()
+        cmd_r, out_w = _high(cmd_r), _high(out_w)  # above 4 so that 3<&N 4>&M never closes its own target (bash: dash refuses fds >= 10)
         args = [chromium_path(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--disable-extensions", "--mute-audio", "--remote-debugging-pipe", f"--user-data-dir={profile}",
                 "about:blank"]
         shell = f'exec "$0" "$@" 3<&{cmd_r} 4>&{out_w} {cmd_r}<&- {out_w}>&-'
-        self.proc = subprocess.Popen(["sh", "-c", shell, *args], pass_fds=(cmd_r, out_w),
+        self.proc = subprocess.Popen(["bash", "-c", shell, *args], pass_fds=(cmd_r, out_w),
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         os.close(cmd_r)
         os.close(out_w)
