@@ -57,4 +57,5 @@ def merge_diagnostics(result: dict[str, Any], out: Path) -> None:
             for key, value in values.items():
                 if isinstance(value, (int, float)):
                     totals.setdefault(key, []).append(float(value))
-    result["diagnostics"] = {k: {"sum": sum(v), "mean": sum(v) / len(v), "n": len(v)} for k, v in sorted(totals.items())}
+    result["diagnostics"] = {k: {"sum": sum(v), "mean": sum(v) / len(v), "n": len(v)}
+                             for k, v in sorted(totals.items())}

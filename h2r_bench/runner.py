@@ -92,6 +92,16 @@ def _barrier(world_size: int) -> None:
         dist.barrier()
 
 
+def _failures_anywhere(world_size: int, count: int) -> bool:
+    if world_size == 1:
+        return count > 0
+    import torch.distributed as dist
+
+    counts: list[int] = [0] * world_size
+    dist.all_gather_object(counts, count)
+    return any(counts)
+
+
 def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
     path = out / RUN_FILE
     if not path.is_file():
@@ -142,7 +152,8 @@ def run(config: RunConfig) -> dict[str, Any] | None:
         inputs = ModelInput.from_batch(batch, mode, [clip_seed(config.seed, c) for c in batch.clip_ids],
                                        with_reference=model.uses_reference, with_privileged=model.uses_privileged)
         try:
-            made = dict(zip(batch.clip_ids, model.check_output(model.generate(inputs), inputs).cpu().numpy(), strict=True))
+            videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
+            made = dict(zip(batch.clip_ids, videos, strict=True))
         except ClipsFailedError as err:  # the model made some clips of the batch: keep them, list the rest
             failed.update(err.failures)
             made = {c: err.done[c] for c in batch.clip_ids if c in err.done and c not in err.failures}
@@ -151,10 +162,12 @@ def run(config: RunConfig) -> dict[str, Any] | None:
             write_prediction(pred_dir, clip_id, video)
         bar.update(len(batch))
     bar.close()
-    if failed:
-        raise H2RError(f"{len(failed)} of {len(todo)} clips failed, the others are saved; rerun the same command "
-                       f"with --resume to retry only these:\n  - " + "\n  - ".join(f"{c}: {why}" for c, why in failed.items()))
     _barrier(world)
+    if _failures_anywhere(world, len(failed)):  # every rank stops, not only the one whose clips failed
+        listing = "\n  - ".join(f"{c}: {why}" for c, why in failed.items())
+        where = f" on rank {rank} (each rank lists its own)" if world > 1 else ""
+        raise H2RError(f"{len(failed)} of {len(todo)} clips failed{where}, the others are saved; rerun the same "
+                       f"command with --resume to retry only these:\n  - {listing}")
 
     eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
     result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,

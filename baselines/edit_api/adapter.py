@@ -122,7 +122,8 @@ class EditAPI(VideoModel):
 
     def info(self) -> dict[str, Any]:
         info = super().info()
-        info["api"] = {"endpoint": self.settings["endpoint"], "profile": self.profile.name, "mask": self.settings["mask"],
+        info["api"] = {"endpoint": self.settings["endpoint"], "profile": self.profile.name,
+                       "mask": self.settings["mask"],
                        "auth": f"bearer token from ${KEY_ENV}" if self._key else "none"}
         return info
 
@@ -148,7 +149,8 @@ class EditAPI(VideoModel):
             return hand_masks(human)
         return None
 
-    def _one(self, clip_id: str, human: np.ndarray, first: np.ndarray, mask: np.ndarray | None, task: str) -> np.ndarray:
+    def _one(self, clip_id: str, human: np.ndarray, first: np.ndarray, mask: np.ndarray | None,
+             task: str) -> np.ndarray:
         s = self.settings
         prompt = str(s["prompt"]).replace("{task}", task)
         settings = {"endpoint": str(s["endpoint"]).rstrip("/"), "profile": self.profile.name, "prompt": prompt,
@@ -162,7 +164,8 @@ class EditAPI(VideoModel):
                                           "requests": 0, "conformed": int(record.get("conformed", 0)),
                                           "original_latency_s": float(record.get("latency_s", 0.0))}
             return frames
-        job = self._client().run(video_bytes(human), png_bytes(first), prompt, mask_bytes(mask) if mask is not None else None)
+        mask_mp4 = mask_bytes(mask) if mask is not None else None
+        job = self._client().run(video_bytes(human), png_bytes(first), prompt, mask_mp4)
         frames, conformed = decode_result(job.video, conform=bool(s["conform"]))
         latency = round(time.monotonic() - start, 4)
         record = {"cost": job.cost, "latency_s": latency, "job_id": job.job_id, "conformed": int(conformed)}

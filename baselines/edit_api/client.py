@@ -67,7 +67,8 @@ class JobClient:
             if state == "failed":
                 raise EditAPIError(self.http.redact(f"job {job_id} failed: {error or 'no reason given'}"))
             if self.clock() > deadline:
-                raise EditAPIError(f"job {job_id} still {state} after {self.job_timeout:g} s (model option job_timeout)")
+                raise EditAPIError(f"job {job_id} still {state} after {self.job_timeout:g} s "
+                                   "(model option job_timeout)")
             self.http.sleep(self.poll_interval)
         result_url = urljoin(status_url, result_url)
         r = self.http.request("GET", result_url)

@@ -91,12 +91,12 @@ class HttpClient:
                     raise EditAPIError(self.redact(f"{method} {redact_url(url)}: {type(err).__name__}: {err} "
                                                    f"(after {attempt} attempts)")) from None
                 delay = self.backoff * 2 ** (attempt - 1)
-                log.info("%s %s: %s; retrying in %.1f s", method, redact_url(url), type(err).__name__, delay)
+                log.debug("%s %s: %s; retrying in %.1f s", method, redact_url(url), type(err).__name__, delay)
                 self.sleep(delay)
                 continue
             if response.status in RETRY_STATUSES and attempt <= self.retries:
                 delay = self._retry_delay(response, attempt)
-                log.info("%s %s: HTTP %d; retrying in %.1f s", method, redact_url(url), response.status, delay)
+                log.debug("%s %s: HTTP %d; retrying in %.1f s", method, redact_url(url), response.status, delay)
                 self.sleep(delay)
                 continue
             response.attempts = attempt

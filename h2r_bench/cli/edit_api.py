@@ -48,7 +48,8 @@ def run_mock(args: argparse.Namespace) -> int:
 
     if args.latency < 0:
         raise H2RError(f"--latency must be >= 0, got {args.latency}")
-    config = MockConfig(fail_rate=_rate("fail-rate", args.fail_rate), malformed_rate=_rate("malformed-rate", args.malformed_rate),
+    config = MockConfig(fail_rate=_rate("fail-rate", args.fail_rate),
+                        malformed_rate=_rate("malformed-rate", args.malformed_rate),
                         latency=args.latency, seed=args.seed, profile=args.profile, key=os.environ.get(KEY_ENV) or None)
     try:
         server = MockServer(config, port=args.port)

@@ -22,7 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--resample", action="store_true", help="conform predictions of another length, fps or size")
     parser.add_argument("--clip-weights", type=Path, help="local CLIP model directory (embodiment consistency)")
     parser.add_argument("--dreamsim-weights", type=Path, help="local DreamSim cache directory (embodiment consistency)")
-    parser.add_argument("--human-scores", type=Path, help="CSV/JSON of clip_id -> human embodiment score in [0, 1], or an expert-study scores file (`h2r-bench study score`: also SR and preference)")
+    parser.add_argument("--human-scores", type=Path,
+                        help="CSV/JSON of clip_id -> human embodiment score in [0, 1], or an expert-study scores "
+                        "file (`h2r-bench study score`: SR, preference and per-clip human scores)")
     parser.add_argument("--cache-dir", type=Path, help="I3D feature cache (default ~/.cache/h2r-bench/features)")
     parser.add_argument("--bootstrap", type=int, default=1000, help="bootstrap resamples per metric (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")

@@ -70,8 +70,8 @@ def summary(scored: dict) -> str:
         for name in ("sr", "preference", "human_score_mean"):
             if name in m:
                 a = m[name]
-                lines.append(f"  {label:<20} {name:<16} {a['value']:.4g}  95% CI [{a['ci95'][0]:.4g}, {a['ci95'][1]:.4g}]"
-                             f"  n={a['n']}")
+                lo, hi = a["ci95"]
+                lines.append(f"  {label:<20} {name:<16} {a['value']:.4g}  95% CI [{lo:.4g}, {hi:.4g}]  n={a['n']}")
     ag = s.get("agreement")
     if ag:
         fk = "n/a" if ag["fleiss_kappa"] is None else f"{ag['fleiss_kappa']:.3f}"

@@ -75,7 +75,8 @@ def load_answers(path: str | Path, study: dict[str, Any]) -> RaterAnswers:
             raise AnswersError(path, f"answers[{i}]: item {item} answered twice")
         allowed = study["choices"] if study["kind"] != "preference" else [c["id"] for c in items[item]["candidates"]]
         if choice not in allowed:
-            raise AnswersError(path, f"answers[{i}]: choice {str(choice)[:60]!r} for {item} is none of {', '.join(allowed)}")
+            raise AnswersError(path, f"answers[{i}]: choice {str(choice)[:60]!r} for {item} is none of "
+                               f"{', '.join(allowed)}")
         choices[item] = choice
     return RaterAnswers(rater.strip(), choices, path)
 

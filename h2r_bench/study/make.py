@@ -107,7 +107,10 @@ def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = Non
 
     rng = random.Random(seed)
     dataset = PairedClipDataset(split.root)
-    units = [(c, r) for c in clip_ids for r in rng.sample(refs, len(refs))] if spec.binary else [(c, None) for c in clip_ids]
+    if spec.binary:  # one item per (clip, method), methods in a random order within each clip
+        units = [(c, r) for c in clip_ids for r in rng.sample(refs, len(refs))]
+    else:
+        units = [(c, None) for c in clip_ids]
     demos: dict[str, str] = {}
     made: list[tuple[dict[str, Any], dict[str, Any]]] = []
     # Decode in split order (the clip reader reads forward), then shuffle the items.

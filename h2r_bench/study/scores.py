@@ -109,7 +109,8 @@ def method_scores(path: str | Path, model: str | None, mode: str | None, manifes
     if doc["manifest_hash"] != manifest_hash:
         raise ScoreFileError(path, f"scores are for {doc['split']} {doc['manifest_hash'][:19]}..., the predictions "
                              f"are evaluated on {manifest_hash[:19]}...")
-    found = [(label, m) for label, m in doc["methods"].items() if m["model"] == model and (mode is None or m["mode"] == mode)]
+    found = [(label, m) for label, m in doc["methods"].items()
+             if m["model"] == model and (mode is None or m["mode"] == mode)]
     if len(found) != 1:
         known = ", ".join(f"{m['model']} ({m['mode']})" for m in doc["methods"].values()) or "none"
         what = "no" if not found else "several"
@@ -160,7 +161,8 @@ def board_cells(paths: list[str | Path], sub: dict[str, Any]) -> dict[str, tuple
                     cells[name] = (float(entry[name]["value"]), tuple(entry[name]["ci95"]))
             human = entry.get("human_score")
             if human and all(row["clip_id"] in human for row in m["per_clip"]):
-                used = [c for c in (m["aggregates"].get("embodiment") or {}).get("components", []) if c != "human_score"]
+                components = (m["aggregates"].get("embodiment") or {}).get("components", [])
+                used = [c for c in components if c != "human_score"]
                 values = np.array([100.0 * np.mean([row[c] for c in used] + [human[row["clip_id"]]])
                                    for row in m["per_clip"]])
                 boot = m["bootstrap"]

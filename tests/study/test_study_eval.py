@@ -1,0 +1,40 @@
+"""A success study's scores reach metrics.json through ``eval --human-scores`` and the submission validates."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from h2r_bench.cli.main import main
+from h2r_bench.leaderboard import make_submission, write_submission
+from h2r_bench.leaderboard.validate import validate_file
+from h2r_bench.study.make import make_study
+from h2r_bench.study.score import load_study
+
+
+@pytest.mark.slow
+def test_eval_reads_sr_and_preference_from_the_scores_file(runs, tmp_path):
+    study = tmp_path / "sr"
+    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", study, progress=False)
+    public, key = load_study(study)
+    files = []
+    for rater in ("ana", "ben", "eve"):
+        answers = [{"item": i, "choice": "success" if next(iter(v["candidates"].values())) == "ground-truth" else "failure"}
+                   for i, v in key["items"].items()]
+        files.append(tmp_path / f"{rater}.json")
+        files[-1].write_text(json.dumps({"study": public["study"], "rater": rater, "answers": answers}))
+    scores = tmp_path / "scores.json"
+    assert main(["study", "score", str(study), *map(str, files), "--out", str(scores)]) == 0
+    out = tmp_path / "eval"
+    assert main(["eval", "--pred", str(runs["copy-human"] / "predictions"), "--split", "sim-h2r/tiny", "--out", str(out),
+                 "--name", "copy-human", "--mode", "hi2r", "--human-scores", str(scores), "--bootstrap", "100"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["aggregates"]["sr"]["value"] == 0.0 and metrics["aggregates"]["sr"]["n"] == 4
+    assert metrics["human_study"]["studies"] == [public["study"]]
+    assert "preference" not in metrics["aggregates"]  # no preference study in the file
+    sub = write_submission(make_submission(metrics, {"name": "copy-human", "baseline": True}), tmp_path / "sub.json")
+    validate_file(sub)
+    # a method the file does not hold is an error naming what it holds
+    assert main(["eval", "--pred", str(runs["copy-human"] / "predictions"), "--split", "sim-h2r/tiny",
+                 "--out", str(tmp_path / "e2"), "--name", "mitty", "--mode", "hi2r", "--human-scores", str(scores)]) == 2
