@@ -18,7 +18,7 @@ from h2r_bench.models import ModelInput, load_model
 
 TINY = Path(__file__).parents[2] / "h2r_bench" / "data" / "sim-h2r" / "tiny"
 KEY = "sk-test-7f3c9a1e-DO-NOT-LEAK"
-FAST = {"poll_interval": 0.02, "backoff": 0.0, "timeout": 20}
+FAST = {"poll_interval": 0.02, "backoff": 0.0, "timeout": 20, "job_timeout": 60}
 
 
 @pytest.fixture
@@ -172,3 +172,40 @@ def test_task_style_profile_maps_onto_the_protocol(mock, batch):
         p.status({"data": {"state": "WEIRD"}})
     with pytest.raises(EditAPIError, match="could leave"):
         p.job_id({"data": {"task_id": "../../etc"}})
+
+
+def test_mock_cli_serves_on_loopback_and_stops(tmp_path):
+    import subprocess
+    import sys
+    import urllib.error
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "h2r_bench.cli", "edit-api", "mock", "--port", "0", "--seed", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "H2R_EDIT_API_KEY": ""})
+    try:
+        line = proc.stdout.readline()  # "edit-api mock on http://127.0.0.1:PORT (...)"
+        assert "http://127.0.0.1:" in line, line
+        url = line.split(" on ")[1].split(" ")[0]
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(f"{url}/jobs/job-99999", timeout=10)
+        assert err.value.code == 404 and "no job" in json.loads(err.value.read())["error"]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+
+
+def test_diagnostics_are_checked_and_summed(tmp_path):
+    from h2r_bench.diagnostics import merge_diagnostics, write_clip_diagnostics
+
+    write_clip_diagnostics(tmp_path, "a", {"cost": 0.5, "latency_s": 2.0, "note": "conformed"})
+    write_clip_diagnostics(tmp_path, "b", {"cost": 1.5})
+    write_clip_diagnostics(tmp_path, "c", {})  # nothing to write
+    with pytest.raises(ValueError, match="not finite"):
+        write_clip_diagnostics(tmp_path, "d", {"cost": float("nan")})
+    with pytest.raises(ValueError, match="not allowed"):
+        write_clip_diagnostics(tmp_path, "../x", {"cost": 1.0})
+    result = {"per_clip": [{"clip_id": "a"}, {"clip_id": "b"}, {"clip_id": "c"}]}
+    merge_diagnostics(result, tmp_path)
+    assert result["per_clip"][0]["diagnostics"]["note"] == "conformed" and "diagnostics" not in result["per_clip"][2]
+    assert result["diagnostics"]["cost"] == {"sum": 2.0, "mean": 1.0, "n": 2}
