@@ -209,3 +209,20 @@ def test_diagnostics_are_checked_and_summed(tmp_path):
     merge_diagnostics(result, tmp_path)
     assert result["per_clip"][0]["diagnostics"]["note"] == "conformed" and "diagnostics" not in result["per_clip"][2]
     assert result["diagnostics"]["cost"] == {"sum": 2.0, "mean": 1.0, "n": 2}
+
+
+def test_timeouts_are_retried_with_backoff_then_reported():
+    import socket
+
+    silent = socket.socket()  # accepts connections (kernel backlog) and never answers
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(8)
+    delays = []
+    try:
+        http = HttpClient(f"http://127.0.0.1:{silent.getsockname()[1]}", KEY, timeout=0.2, retries=2, backoff=0.5,
+                          sleep=delays.append)
+        with pytest.raises(EditAPIError, match="after 3 attempts") as err:
+            http.request("GET", http.endpoint + "/jobs/x")
+    finally:
+        silent.close()
+    assert delays == [0.5, 1.0] and KEY not in str(err.value)
