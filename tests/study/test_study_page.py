@@ -65,3 +65,27 @@ def test_raters_answer_by_keyboard_export_and_score(runs, chromium, tmp_path, ca
     assert doc["methods"]["ground-truth"]["sr"]["value"] == 100.0
     assert doc["methods"]["copy-human"]["sr"]["value"] == 0.0
     assert [d["item"] for d in doc["studies"][0]["disagreements"]] == [orders["eve"][0]]
+
+
+def test_preference_page_picks_by_number_keys_and_moves_with_arrows(runs, chromium, tmp_path):
+    study_dir = tmp_path / "pref"
+    make_study([str(runs["ground-truth"]), str(runs["copy-human"]), str(runs["first-frame"])], "preference", study_dir,
+               limit=2, progress=False)
+    public, key = load_study(study_dir)
+    tab = chromium.open((study_dir / "page" / "index.html").resolve().as_uri() + "?rater=ana")
+    tab.wait_for("document.body && document.body.dataset.ready === '1'")
+    assert tab.eval("document.querySelectorAll('video').length") == 4  # the demo and three candidates
+    picked = {}
+    for step in range(len(public["items"])):
+        item = tab.eval("document.body.dataset.item")
+        # the candidate the page shows as "video 3" (its per-rater order), read from the button
+        picked[item] = tab.eval("document.querySelectorAll('#buttons button')[2].dataset.choice")
+        tab.press("3")
+        tab.wait_for(f"document.body.dataset.answered === '{step + 1}'")
+    tab.press("ArrowLeft")
+    assert tab.eval("document.querySelector('figure.picked') !== null")  # the earlier pick is shown
+    tab.press("e")
+    tab.wait_for("document.body.dataset.exported === '1'")
+    exported = json.loads(tab.eval("document.getElementById('export').textContent"))
+    assert {a["item"]: a["choice"] for a in exported["answers"]} == picked
+    assert all(picked[i] in key["items"][i]["candidates"] for i in picked)
