@@ -29,7 +29,8 @@ from tqdm import tqdm
 
 from h2r_bench.atomic import write_json_atomic
 from h2r_bench.dataset.loader import PairedClipLoader
-from h2r_bench.errors import H2RError, ModelError
+from h2r_bench.diagnostics import merge_diagnostics, write_clip_diagnostics
+from h2r_bench.errors import ClipsFailedError, H2RError, ModelError
 from h2r_bench.evaluate import EvalConfig, evaluate
 from h2r_bench.models import MODES, ModelInput, load_model
 from h2r_bench.predictions import finished_clips, write_prediction
@@ -91,6 +92,16 @@ def _barrier(world_size: int) -> None:
         dist.barrier()
 
 
+def _failures_anywhere(world_size: int, count: int) -> bool:
+    if world_size == 1:
+        return count > 0
+    import torch.distributed as dist
+
+    counts: list[int] = [0] * world_size
+    dist.all_gather_object(counts, count)
+    return any(counts)
+
+
 def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
     path = out / RUN_FILE
     if not path.is_file():
@@ -136,15 +147,27 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     loader = PairedClipLoader(split.root, batch_size=config.batch_size, clip_ids=todo, with_labels=model.uses_privileged)
     bar = tqdm(total=len(todo), desc=f"{model.name} on {split.name} ({mode})", unit="clip",
                disable=not config.progress or rank != 0)
+    failed: dict[str, str] = {}
     for batch in loader:
         inputs = ModelInput.from_batch(batch, mode, [clip_seed(config.seed, c) for c in batch.clip_ids],
                                        with_reference=model.uses_reference, with_privileged=model.uses_privileged)
-        videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
-        for clip_id, video in zip(batch.clip_ids, videos, strict=True):
+        try:
+            videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
+            made = dict(zip(batch.clip_ids, videos, strict=True))
+        except ClipsFailedError as err:  # the model made some clips of the batch: keep them, list the rest
+            failed.update(err.failures)
+            made = {c: err.done[c] for c in batch.clip_ids if c in err.done and c not in err.failures}
+        for clip_id, video in made.items():
+            write_clip_diagnostics(out, clip_id, model.diagnostics(clip_id))  # before the prediction marks it done
             write_prediction(pred_dir, clip_id, video)
         bar.update(len(batch))
     bar.close()
     _barrier(world)
+    if _failures_anywhere(world, len(failed)):  # every rank stops, not only the one whose clips failed
+        listing = "\n  - ".join(f"{c}: {why}" for c, why in failed.items())
+        where = f" on rank {rank} (each rank lists its own)" if world > 1 else ""
+        raise H2RError(f"{len(failed)} of {len(todo)} clips failed{where}, the others are saved; rerun the same "
+                       f"command with --resume to retry only these:\n  - {listing}")
 
     eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
     result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,
@@ -152,6 +175,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}
+    merge_diagnostics(result, out)
     write_metrics(result, out)
     _write_submission(result, model, out)
     _write_pictures(result, split, pred_dir, out, config.preview_clips)
