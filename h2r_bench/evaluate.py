@@ -1,10 +1,16 @@
 """The evaluator: a folder of ``<clip_id>.mp4`` predictions against a split -> ``metrics.json``.
 
-Clips are streamed one at a time (decode prediction and reference, per-clip metrics, I3D features),
-so memory stays flat in the number of clips. Per-clip values and features live in a torchmetrics
-state (``dist_reduce_fx="cat"``): under ``torchrun`` every rank evaluates its shard, the states sync
-through torch.distributed, and rank 0 sorts them back into manifest order, so the numbers equal a
+Clips are streamed (:mod:`h2r_bench.scoring`): prefetch workers decode the prediction and the
+reference, compute PSNR / SSIM / MSE and the network inputs of the next clips while the I3D forward
+runs on the current one, so memory stays flat in the number of clips and the run costs little more
+than its forwards. Under ``torchrun`` every rank scores its shard and the per-clip values and
+features are gathered through ``torch.distributed`` (no torchmetrics on this path: it would cost
+~1 GB and ~5 s of imports); rank 0 sorts them back into manifest order, so the numbers equal a
 single-process run. Real-video I3D features are cached per split manifest hash.
+
+The returned dict is ``metrics.json``'s content plus ``"_features"``: ``{"generated", "reference"}``,
+float32 ``(N, 400)`` I3D features in ``per_clip`` order, for the leaderboard's checks; keys that start
+with ``_`` are never written to ``metrics.json``.
 """
 
 from __future__ import annotations
@@ -17,15 +23,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from torchmetrics import Metric
-from torchmetrics.utilities import dim_zero_cat
-from tqdm import tqdm
 
-from h2r_bench.dataset.loader import PairedClipDataset
 from h2r_bench.errors import RankDeficientCovarianceWarning
 from h2r_bench.metrics.bootstrap import bootstrap_ci
-from h2r_bench.predictions import check_predictions, load_prediction
+from h2r_bench.predictions import check_predictions
 from h2r_bench.protocol import PROTOCOL
 from h2r_bench.results import FORMAT, FORMAT_VERSION, environment
 from h2r_bench.splits import LocalSplit, cache_home
@@ -58,33 +59,6 @@ class EvalConfig:
     progress: bool = True
 
 
-class PerClipStore(Metric):
-    """Per-clip metric values and I3D features keyed by the clip's manifest index."""
-
-    full_state_update = False
-    higher_is_better = None
-
-    def __init__(self, num_columns: int, **kwargs):
-        super().__init__(**kwargs)
-        self.num_columns = num_columns
-        for name in ("index", "values", "real", "fake"):
-            self.add_state(name, default=[], dist_reduce_fx="cat")
-
-    def update(self, index: int, values: np.ndarray, real: np.ndarray, fake: np.ndarray) -> None:
-        self.index.append(torch.tensor([index], dtype=torch.int64))
-        self.values.append(torch.as_tensor(values, dtype=torch.float64).reshape(1, self.num_columns))
-        self.real.append(torch.as_tensor(real, dtype=torch.float64).reshape(1, -1))
-        self.fake.append(torch.as_tensor(fake, dtype=torch.float64).reshape(1, -1))
-
-    def compute(self) -> dict[str, np.ndarray]:
-        index = dim_zero_cat(self.index).numpy()
-        order = np.argsort(index, kind="stable")
-        out = {"index": index[order]}
-        for name in ("values", "real", "fake"):
-            out[name] = dim_zero_cat(getattr(self, name)).numpy()[order]
-        return out
-
-
 def _aggregate(values: np.ndarray, config: EvalConfig) -> dict[str, Any]:
     lo, hi = bootstrap_ci(values, num_samples=config.bootstrap_samples, seed=config.seed, level=config.level)
     return {"value": float(values.mean()), "ci95": [lo, hi], "n": int(len(values))}
@@ -100,29 +74,33 @@ def _why_unavailable(status: dict[str, Any]) -> str:
 
 
 def _score_shard(pred_dir: Path, split: LocalSplit, shard: list[str], position: dict[str, int], config: EvalConfig,
-                 scorer, columns: list[str]) -> PerClipStore:
-    """Per-clip values and I3D features of this rank's clips, streamed one clip at a time."""
+                 scorer, columns: list[str]):
+    """Per-clip values and I3D features of this rank's clips (:func:`h2r_bench.scoring.score_shard`)."""
+    import torch
+
     from h2r_bench.metrics.feature_cache import FeatureCache
     from h2r_bench.metrics.fvd import I3DFeatureExtractor
-    from h2r_bench.metrics.pixel import pixel_metrics
+    from h2r_bench.scoring import score_shard, thread_budget
 
-    extractor = I3DFeatureExtractor(device=config.device)
+    budget = thread_budget(config.device, torch.get_num_threads())
+    extractor = I3DFeatureExtractor(device=config.device, batch_size=1 if budget.torch_threads > 1 else 2)
     cache = FeatureCache(config.cache_dir or default_cache_dir())
-    cache_key = split.manifest_hash.replace(":", "-")
-    dataset = PairedClipDataset(split.root)
-    store = PerClipStore(len(columns))
-    for clip_id in tqdm(shard, desc=f"evaluating {split.name}", unit="clip", disable=not config.progress):
-        pred = load_prediction(pred_dir, clip_id, resample=config.resample)
-        ref = dataset.video(clip_id)
-        real = cache.get(cache_key, clip_id)
-        if real is None:
-            real = extractor(ref[None])[0]
-            cache.put(cache_key, clip_id, real)
-        fake = extractor(pred[None])[0]
-        row = pixel_metrics(pred, ref)
-        row.update(scorer.score(pred, ref, clip_id))
-        store.update(position[clip_id], np.array([row[c] for c in columns]), real, fake)
-    return store
+    return score_shard(pred_dir, split, shard, position, extractor=extractor, cache=cache,
+                       cache_key=split.manifest_hash.replace(":", "-"), scorer=scorer, columns=columns,
+                       budget=budget, resample=config.resample, progress=config.progress)
+
+
+def _per_clip_rows(clip_ids: list[str], columns: list[str], values: np.ndarray, components: list[str]) -> list[dict]:
+    """The ``per_clip`` rows of metrics.json, in manifest order: the one place a row is assembled."""
+    from h2r_bench.metrics.embodiment import embodiment_score
+
+    rows = []
+    for i, clip_id in enumerate(clip_ids):
+        row = {"clip_id": clip_id, **{c: float(values[i, j]) for j, c in enumerate(columns)}}
+        if components:
+            row["embodiment"] = embodiment_score({c: row[c] for c in components}).value
+        rows.append(row)
+    return rows
 
 
 def _fvd_aggregate(real: np.ndarray, fake: np.ndarray, config: EvalConfig):
@@ -156,9 +134,10 @@ def evaluate(
     rank: int = 0,
     world_size: int = 1,
 ) -> dict[str, Any] | None:
-    """Evaluate predictions; returns the metrics.json dict on rank 0 (None on other ranks)."""
-    from h2r_bench.metrics.embodiment import EmbodimentScorer, embodiment_score
+    """Evaluate predictions; returns the metrics.json dict (+ ``_features``) on rank 0 (None on other ranks)."""
+    from h2r_bench.metrics.embodiment import EmbodimentScorer
     from h2r_bench.metrics.pixel import PSNR_CAP_DB
+    from h2r_bench.scoring import gather_shards
 
     config = config or EvalConfig()
     all_ids = list(clip_ids) if clip_ids is not None else split.clip_ids
@@ -172,23 +151,17 @@ def evaluate(
     position = {cid: i for i, cid in enumerate(all_ids)}
     shard_config = config if rank == 0 else replace(config, progress=False)  # one progress bar
 
-    store = _score_shard(pred_dir, split, shard, position, shard_config, scorer, columns)
-    result = store.compute()  # syncs the states across ranks when torch.distributed is initialised
+    scores = gather_shards(_score_shard(pred_dir, split, shard, position, shard_config, scorer, columns), config.device)
     if rank != 0:
         return None
-    if len(result["index"]) != len(all_ids) or np.any(result["index"] != np.arange(len(all_ids))):
-        raise RuntimeError(f"gathered {len(result['index'])} clips, expected {len(all_ids)}: a rank lost clips")
-
-    values = result["values"]
-    per_clip = []
-    for i, clip_id in enumerate(all_ids):
-        row = {"clip_id": clip_id, **{c: float(values[i, j]) for j, c in enumerate(columns)}}
-        if components:
-            row["embodiment"] = embodiment_score({c: row[c] for c in components}).value
-        per_clip.append(row)
+    order = np.argsort(scores.positions, kind="stable")
+    if len(order) != len(all_ids) or np.any(scores.positions[order] != np.arange(len(all_ids))):
+        raise RuntimeError(f"gathered {len(order)} clips, expected {len(all_ids)}: a rank lost clips")
+    values, real, fake = scores.values[order], scores.real[order], scores.fake[order]
+    per_clip = _per_clip_rows(all_ids, columns, values, components)
 
     aggregates: dict[str, Any] = {c: _aggregate(values[:, j], config) for j, c in enumerate(columns)}
-    aggregates["fvd"], fvd = _fvd_aggregate(result["real"], result["fake"], config)
+    aggregates["fvd"], fvd = _fvd_aggregate(real, fake, config)
     unavailable = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
     if components:
         emb = np.array([r["embodiment"] for r in per_clip])
@@ -218,4 +191,5 @@ def evaluate(
         "fvd": fvd.to_dict(),
         "environment": environment(config.device, world_size),
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "_features": {"generated": fake.astype(np.float32), "reference": real.astype(np.float32)},
     }

@@ -92,10 +92,11 @@ def check_predictions(
         raise PredictionError(pred_dir, problems)
 
 
-def load_prediction(pred_dir: Path, clip_id: str, spec: ClipSpec = PROTOCOL, resample: bool = False) -> np.ndarray:
+def load_prediction(pred_dir: Path, clip_id: str, spec: ClipSpec = PROTOCOL, resample: bool = False,
+                    threads: int | None = None) -> np.ndarray:
     """One prediction as (T, H, W, 3) uint8 RGB, conformed to the protocol when ``resample``."""
     path = prediction_path(pred_dir, clip_id)
-    frames, timestamps = read_video(path)
+    frames, timestamps = read_video(path, threads=threads)
     if frames.shape == spec.clip_shape:
         return frames
     if not resample:

@@ -47,8 +47,10 @@ def _finite(obj: Any, where: str = "metrics") -> None:
 
 
 def write_metrics(result: dict[str, Any], out_dir: Path) -> Path:
+    """Write ``metrics.json`` and ``per_clip.jsonl``; keys starting with ``_`` (e.g. ``_features``) stay in memory."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    result = {k: v for k, v in result.items() if not k.startswith("_")}
     _finite(result)
     write_text_atomic(out_dir / PER_CLIP_FILE, "".join(json.dumps(row, allow_nan=False) + "\n" for row in result["per_clip"]))
     path = out_dir / METRICS_FILE

@@ -62,9 +62,9 @@ def probe_video(path: str | Path) -> VideoInfo:
         return VideoInfo(Path(path), int(frames), float(rate), stream.width, stream.height, stream.codec_context.name)
 
 
-def iter_frames(path: str | Path) -> Iterator[tuple[float, np.ndarray]]:
+def iter_frames(path: str | Path, threads: int | None = None) -> Iterator[tuple[float, np.ndarray]]:
     """Yield ``(timestamp_s, rgb_frame)`` of every frame, in presentation order."""
-    with RangeReader(path) as reader:
+    with RangeReader(path, threads=threads) as reader:
         yield from reader.frames_from(0.0)
 
 
@@ -77,11 +77,15 @@ class RangeReader:
 
     SEEK_AHEAD_S = 2.0
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, threads: int | None = None):
+        """``threads``: decoder threads (``None``: FFmpeg's choice, one per core; the evaluator's
+        prefetch workers pass 1 so that decoding keeps to its share of the cores)."""
         self.path = Path(path)
         self._container = _open(self.path)
         self._stream = self._container.streams.video[0]
         self._stream.thread_type = "AUTO"
+        if threads:
+            self._stream.codec_context.thread_count = int(threads)
         self._frames: Iterator[tuple[float, np.ndarray]] | None = None
         self._pending: tuple[float, np.ndarray] | None = None
         self._position = 0.0
@@ -128,12 +132,12 @@ class RangeReader:
         self.close()
 
 
-def read_video(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+def read_video(path: str | Path, threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """All frames (T, H, W, 3) uint8 RGB and their timestamps (T,) in seconds."""
     path = Path(path)
     declared = probe_video(path).num_frames
     times, frames = [], []
-    for t, frame in iter_frames(path):
+    for t, frame in iter_frames(path, threads=threads):
         times.append(t)
         frames.append(frame)
     if not frames:

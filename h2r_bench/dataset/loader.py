@@ -81,10 +81,12 @@ class PairedClipDataset:
     ``with_labels`` also reads per-frame state, action, hand keypoints and the per-clip extras.
     """
 
-    def __init__(self, root: str | Path, spec: ClipSpec = PROTOCOL, with_labels: bool = False):
+    def __init__(self, root: str | Path, spec: ClipSpec = PROTOCOL, with_labels: bool = False,
+                 decode_threads: int | None = None):
         self.root = Path(root)
         self.spec = spec
         self.with_labels = with_labels
+        self.decode_threads = decode_threads  # per decoder; None: FFmpeg's choice
         if not (self.root / layout.LEROBOT_INFO_PATH).is_file():
             raise DatasetError(f"{self.root}: not a LeRobot dataset (no {layout.LEROBOT_INFO_PATH})")
         self.info = layout.load_info(self.root)
@@ -97,7 +99,7 @@ class PairedClipDataset:
         if path not in self._readers:
             for other in [p for p in self._readers if p.parent == path.parent]:
                 self._readers.pop(other).close()
-            self._readers[path] = RangeReader(path)
+            self._readers[path] = RangeReader(path, threads=self.decode_threads)
         return self._readers[path]
 
     def close(self) -> None:

@@ -45,7 +45,7 @@ def make_submission(metrics: dict[str, Any], method: dict[str, Any]) -> dict[str
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "method": {"name": method["name"], **{k: method.get(k, v) for k, v in _METHOD_DEFAULTS.items()}},
-        "metrics": metrics,
+        "metrics": {k: v for k, v in metrics.items() if not k.startswith("_")},  # `_features` etc. stay in memory
     }
 
 

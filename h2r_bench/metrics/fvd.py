@@ -1,7 +1,7 @@
 """Fréchet Video Distance, the standard recipe (Unterthiner et al. 2018) on the Kinetics-400 I3D.
 
-* **features**: every frame resized to 224 x 224 with bilinear interpolation (``torch`` ``bilinear``,
-  ``align_corners=False``, i.e. half-pixel centres as OpenCV's ``INTER_LINEAR`` and
+* **features**: every frame resized to 224 x 224 with bilinear interpolation (OpenCV ``INTER_LINEAR``
+  on float32, ``torch`` ``bilinear, align_corners=False`` on accelerators: half-pixel centres, as
   ``jax.image.resize``; no anti-aliasing, as the original's TF1 ``tf.image.resize_bilinear``, whose
   legacy corner mapping differs by up to half a source pixel), scaled to [-1, 1] as
   ``2 * x / 255 - 1``, fed to :class:`~h2r_bench.metrics.i3d.InceptionI3d`; the feature is the 400-d
@@ -24,8 +24,8 @@
   ``sqrtm`` per resample (a test checks both forms agree).
 
 :class:`FVD` (a ``torchmetrics.Metric`` whose state is the concatenated features, so it syncs across
-processes with ``dist_reduce_fx="cat"``) and :func:`fvd` share :func:`fvd_report` /
-:func:`frechet_distance`.
+processes with ``dist_reduce_fx="cat"``; in :mod:`h2r_bench.metrics.metric_classes`, imported only
+when asked for) and :func:`fvd` share :func:`fvd_report` / :func:`frechet_distance`.
 """
 
 from __future__ import annotations
@@ -34,12 +34,10 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 
+import cv2
 import numpy as np
-import scipy.linalg
 import torch
 import torch.nn.functional as F
-from torchmetrics import Metric
-from torchmetrics.utilities import dim_zero_cat
 
 from h2r_bench.errors import RankDeficientCovarianceWarning
 from h2r_bench.metrics.bootstrap import bootstrap_indices, percentile_interval
@@ -69,14 +67,49 @@ Videos = torch.Tensor | np.ndarray
 # Features
 
 
+def i3d_input(frames: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """uint8 ``(T, H, W, 3)`` -> float32 ``(T, 224, 224, 3)`` in [-1, 1]: bilinear resize, then ``2 x / 255 - 1``.
+
+    OpenCV ``INTER_LINEAR`` on float32 frames (half-pixel centres, no anti-aliasing: the same map as
+    ``torch`` ``bilinear, align_corners=False``; a test holds the two within 2e-4). numpy + OpenCV
+    only, so the evaluator's prefetch thread prepares the next clip while the network runs. The
+    ``(T, 224, 224, 3)`` layout *is* the network's ``channels_last_3d`` input: see :func:`as_network_input`.
+    """
+    t, h, w, _ = frames.shape
+    out = np.empty((t, INPUT_SIZE, INPUT_SIZE, 3), np.float32) if out is None else out
+    frame = np.empty((h, w, 3), np.float32)
+    for i in range(t):
+        frame[...] = frames[i]
+        if (h, w) == (INPUT_SIZE, INPUT_SIZE):
+            out[i] = frame
+        else:
+            cv2.resize(frame, (INPUT_SIZE, INPUT_SIZE), dst=out[i], interpolation=cv2.INTER_LINEAR)
+    out *= np.float32(2.0 / 255.0)
+    out -= np.float32(1.0)
+    return out
+
+
+def as_network_input(inputs: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """``(B, T, 224, 224, 3)`` float32 -> the ``(B, 3, T, 224, 224)`` ``channels_last_3d`` view (no copy)."""
+    tensor = torch.from_numpy(inputs) if isinstance(inputs, np.ndarray) else inputs
+    return tensor.permute(0, 4, 1, 2, 3)
+
+
 def preprocess_videos(videos: torch.Tensor) -> torch.Tensor:
-    """uint8 ``(B, T, H, W, 3)`` -> float32 ``(B, 3, T, 224, 224)`` in [-1, 1] (bilinear resize)."""
+    """uint8 ``(B, T, H, W, 3)`` -> float32 ``(B, 3, T, 224, 224)`` in [-1, 1] (bilinear resize).
+
+    CPU tensors go through :func:`i3d_input` (OpenCV); tensors on an accelerator are resized there by
+    ``F.interpolate`` (``bilinear``, ``align_corners=False``: the same map).
+    """
     b, t, h, w, _ = videos.shape
+    if videos.device.type == "cpu":
+        return as_network_input(np.stack([i3d_input(v) for v in videos.numpy()]))
     frames = videos.reshape(b * t, h, w, 3).permute(0, 3, 1, 2).to(torch.float32)
     if (h, w) != (INPUT_SIZE, INPUT_SIZE):
         frames = F.interpolate(frames, size=(INPUT_SIZE, INPUT_SIZE), mode="bilinear", align_corners=False)
     frames = frames * (2.0 / 255.0) - 1.0
-    return frames.reshape(b, t, 3, INPUT_SIZE, INPUT_SIZE).permute(0, 2, 1, 3, 4)
+    return frames.reshape(b, t, 3, INPUT_SIZE, INPUT_SIZE).permute(0, 2, 1, 3, 4).contiguous(
+        memory_format=torch.channels_last_3d)
 
 
 def _as_video_batch(videos: Videos, name: str = "videos") -> torch.Tensor:
@@ -110,10 +143,15 @@ class I3DFeatureExtractor:
         videos = _as_video_batch(videos)
         out = []
         for start in range(0, len(videos), self.batch_size):
-            chunk = videos[start : start + self.batch_size].to(self.device)
-            x = preprocess_videos(chunk).contiguous(memory_format=torch.channels_last_3d)
-            out.append(self.model(x).to("cpu", torch.float64).numpy())
+            chunk = videos[start : start + self.batch_size]
+            out.append(self.forward(preprocess_videos(chunk)))
         return np.concatenate(out) if out else np.zeros((0, self.feature_dim))
+
+    @torch.inference_mode()
+    def forward(self, x: torch.Tensor) -> np.ndarray:
+        """Features ``(B, 400)`` float64 of network inputs ``(B, 3, T, 224, 224)`` (see :func:`as_network_input`)."""
+        x = x.to(self.device, non_blocking=True).contiguous(memory_format=torch.channels_last_3d)
+        return self.model(x).to("cpu", torch.float64).numpy()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -131,6 +169,8 @@ def _check_features(feats: np.ndarray, name: str) -> np.ndarray:
 
 def _frechet(a: np.ndarray, b: np.ndarray) -> float:
     """Fréchet distance of two validated float64 feature sets (N - 1 covariances, sqrtm real part)."""
+    import scipy.linalg  # here, not at import: start-up of `h2r-bench eval` stays short
+
     mu_a, mu_b = a.mean(axis=0), b.mean(axis=0)
     cov_a, cov_b = np.cov(a, rowvar=False, ddof=1), np.cov(b, rowvar=False, ddof=1)
     with warnings.catch_warnings():
@@ -249,77 +289,7 @@ def fvd_report(
 
 
 # --------------------------------------------------------------------------------------------------
-# Metric and functional forms
-
-
-class FVD(Metric):
-    """Standard FVD as a torchmetrics ``Metric``; the state is the concatenated features of both sets.
-
-    ``update(videos, real=True)`` / ``update(videos, real=False)``, or ``update(real=..., fake=...)``.
-    A 5-D uint8 input ``(B, T, H, W, 3)`` is a batch of videos; a 2-D input ``(B, D)`` is features
-    already extracted (e.g. from a :class:`FeatureCache`). For a paired bootstrap, add real and fake
-    clips in the same order (across processes too: ``cat`` keeps rank order).
-    """
-
-    is_differentiable = False
-    higher_is_better = False
-    full_state_update = False
-    plot_lower_bound = 0.0
-
-    def __init__(self, extractor: Callable[[Videos], np.ndarray] | None = None, **kwargs):
-        super().__init__(**kwargs)
-        self._extractor = extractor
-        self.add_state("real_features", default=[], dist_reduce_fx="cat")
-        self.add_state("fake_features", default=[], dist_reduce_fx="cat")
-
-    @property
-    def extractor(self) -> Callable[[Videos], np.ndarray]:
-        if self._extractor is None:
-            self._extractor = I3DFeatureExtractor(device=self.device)
-        return self._extractor
-
-    def update(self, videos: Videos | None = None, real: bool | Videos | None = None, fake: Videos | None = None):
-        if videos is not None:
-            if not isinstance(real, bool) or fake is not None:
-                raise ValueError("FVD.update(videos, real=...) needs real=True or real=False (and no fake=)")
-            self._add(videos, real)
-            return
-        if real is None and fake is None:
-            raise ValueError("FVD.update() needs videos with real=True/False, or real= and/or fake= batches")
-        if real is not None:
-            self._add(real, True)
-        if fake is not None:
-            self._add(fake, False)
-
-    def _add(self, batch: Videos | bool, is_real: bool) -> None:
-        if isinstance(batch, bool):
-            raise TypeError("FVD.update(real=...) with no videos: pass update(videos, real=True)")
-        ndim = batch.ndim
-        if ndim == 2:
-            feats = torch.as_tensor(np.asarray(batch, dtype=np.float64) if isinstance(batch, np.ndarray) else batch)
-        elif ndim == 5:
-            feats = torch.from_numpy(self.extractor(batch))
-        else:
-            shape = tuple(batch.shape)
-            raise ValueError(f"FVD.update: expected videos (B, T, H, W, 3) or features (B, D), got {shape}")
-        (self.real_features if is_real else self.fake_features).append(feats.to(self.device, torch.float64))
-
-    def _features(self) -> tuple[np.ndarray, np.ndarray]:
-        for name, state in (("real", self.real_features), ("fake", self.fake_features)):
-            if isinstance(state, list) and not state:
-                raise ValueError(f"FVD: no {name} clips were added; call update(videos, real={name == 'real'}) first")
-        real, fake = dim_zero_cat(self.real_features), dim_zero_cat(self.fake_features)
-        return real.cpu().numpy(), fake.cpu().numpy()
-
-    def compute(self) -> torch.Tensor:
-        real, fake = self._features()
-        return torch.tensor(fvd_report(real, fake, num_bootstrap=0).value, dtype=torch.float64)
-
-    def report(self, *, num_bootstrap: int = DEFAULT_FVD_BOOTSTRAP, seed: int = 0, level: float = 0.95) -> FVDReport:
-        """FVD with clip counts and bootstrap interval, over the states synced across processes."""
-        with self.sync_context():
-            real, fake = self._features()
-        return fvd_report(real, fake, num_bootstrap=num_bootstrap, seed=seed, level=level)
+# Functional forms (the torchmetrics class FVD lives in h2r_bench.metrics.metric_classes)
 
 
 def extract_features(
@@ -345,3 +315,11 @@ def fvd(
     real = extract_features(real_videos, extractor)
     fake = extract_features(fake_videos, extractor)
     return fvd_report(real, fake, num_bootstrap=0).value
+
+
+def __getattr__(name: str):
+    if name == "FVD":  # the torchmetrics class: imported only by those who ask for it
+        from h2r_bench.metrics.metric_classes import FVD
+
+        return FVD
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

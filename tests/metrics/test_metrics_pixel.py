@@ -1,4 +1,4 @@
-"""PSNR / SSIM / MSE against scikit-image, the PSNR cap, and Metric vs functional."""
+"""PSNR / SSIM / MSE against scikit-image (SSIM to 1e-6 relative, MSE exact), the PSNR cap, the device path, Metric vs functional."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from skimage.metrics import mean_squared_error as sk_mse
 from skimage.metrics import peak_signal_noise_ratio as sk_psnr
 from skimage.metrics import structural_similarity as sk_ssim
 
-from h2r_bench.metrics.pixel import PSNR_CAP_DB, PixelMetrics, frame_metrics, pixel_metrics
+from h2r_bench.metrics.pixel import PSNR_CAP_DB, PixelMetrics, frame_metrics, pixel_metrics, pixel_metrics_torch, sse_frames
 
 # Settings under which scikit-image computes torchmetrics' SSIM window (Gaussian 11 x 11, sigma 1.5,
 # population covariances); scikit-image leaves out the 5-pixel border, as h2r-bench does.
@@ -38,11 +38,42 @@ def _sk_frames(pred, ref):
 @pytest.mark.parametrize(("height", "width", "seed"), [(64, 96, 0), (224, 416, 1)], ids=["small", "protocol-size"])
 def test_frames_agree_with_scikit_image(make_clip, height, width, seed):
     pred, ref = _pair(make_clip, 3, height, width, seed)
-    ours = frame_metrics(torch.from_numpy(pred), torch.from_numpy(ref))
+    ours = frame_metrics(torch.from_numpy(pred), torch.from_numpy(ref))  # torch or numpy input
     ref_values = _sk_frames(pred, ref)
-    np.testing.assert_allclose(ours["mse"].numpy(), ref_values["mse"], rtol=1e-12)
-    np.testing.assert_allclose(ours["psnr"].numpy(), ref_values["psnr"], atol=1e-5)  # torchmetrics: float32 log(10)
-    np.testing.assert_allclose(ours["ssim"].numpy(), ref_values["ssim"], atol=5e-5)  # float32 SSIM vs float64
+    np.testing.assert_allclose(ours["mse"], ref_values["mse"], rtol=1e-12)
+    np.testing.assert_allclose(ours["psnr"], ref_values["psnr"], rtol=1e-12)
+    np.testing.assert_allclose(ours["ssim"], ref_values["ssim"], rtol=1e-6)  # the goal; measured ~1e-14
+    assert np.max(np.abs(ours["ssim"] - ref_values["ssim"]) / np.abs(ref_values["ssim"])) < 1e-10
+
+
+def test_ssim_near_zero_and_negative_still_matches(make_clip):
+    rng = np.random.default_rng(7)
+    ref = rng.integers(0, 256, size=(2, 48, 64, 3), dtype=np.uint8)
+    pred = (255 - ref).astype(np.uint8)  # anti-correlated: SSIM < 0
+    pred[1] = rng.integers(0, 256, size=pred[1].shape, dtype=np.uint8)  # independent noise: SSIM ~ 0
+    ours = frame_metrics(pred, ref)["ssim"]
+    ref_values = _sk_frames(pred, ref)["ssim"]
+    assert ours[0] < 0
+    np.testing.assert_allclose(ours, ref_values, rtol=1e-9, atol=1e-12)
+
+
+def test_mse_is_exact_integer_arithmetic():
+    rng = np.random.default_rng(8)
+    pred, ref = (rng.integers(0, 256, size=(3, 224, 416, 3), dtype=np.uint8) for _ in range(2))
+    sse = sse_frames(pred, ref)
+    exact = ((pred.astype(np.int64) - ref.astype(np.int64)) ** 2).reshape(3, -1).sum(axis=1)
+    np.testing.assert_array_equal(sse, exact)
+    assert sse.dtype == np.int64
+    np.testing.assert_array_equal(frame_metrics(pred, ref)["mse"], exact / (255.0**2 * 224 * 416 * 3))
+
+
+def test_device_path_gives_the_same_numbers(make_clip):
+    pred, ref = _pair(make_clip, 3, 64, 96, seed=9)
+    pred[1] = ref[1]  # an identical frame scores SSIM 1 on both paths
+    ours = pixel_metrics(pred, ref)
+    dev = pixel_metrics_torch(torch.from_numpy(pred), torch.from_numpy(ref), frames_per_chunk=2)
+    assert dev["mse"] == ours["mse"] and dev["psnr"] == pytest.approx(ours["psnr"], rel=1e-14)
+    assert dev["ssim"] == pytest.approx(ours["ssim"], rel=1e-12)
 
 
 def test_clip_is_mean_over_frames_and_split_mean_over_clips(make_clip):
@@ -51,7 +82,7 @@ def test_clip_is_mean_over_frames_and_split_mean_over_clips(make_clip):
     for (p, r), values in zip(clips, per_clip):
         sk = _sk_frames(p, r)
         for name in ("psnr", "ssim", "mse"):
-            assert values[name] == pytest.approx(sk[name].mean(), abs=5e-5)
+            assert values[name] == pytest.approx(sk[name].mean(), rel=1e-6)
 
     metric = PixelMetrics()
     for p, r in clips:
@@ -88,7 +119,7 @@ def test_psnr_cap_is_a_floor_on_frame_mse(make_clip):
     assert frames["psnr"].tolist() == [PSNR_CAP_DB, PSNR_CAP_DB]
     pred[0, :10] = 0  # a real error stays below the cap and matches scikit-image
     frames = frame_metrics(torch.from_numpy(pred), torch.from_numpy(ref))
-    assert frames["psnr"][0] == pytest.approx(sk_psnr(ref[0] / 255.0, pred[0] / 255.0, data_range=1.0), abs=1e-5)
+    assert frames["psnr"][0] == pytest.approx(sk_psnr(ref[0] / 255.0, pred[0] / 255.0, data_range=1.0), rel=1e-12)
 
 
 def test_ssim_is_per_frame_not_volumetric(make_clip):
@@ -96,7 +127,7 @@ def test_ssim_is_per_frame_not_volumetric(make_clip):
     shuffled = [2, 0, 3, 1]
     forward = frame_metrics(torch.from_numpy(pred), torch.from_numpy(ref))["ssim"]
     permuted = frame_metrics(torch.from_numpy(pred[shuffled]), torch.from_numpy(ref[shuffled]))["ssim"]
-    np.testing.assert_array_equal(forward[shuffled].numpy(), permuted.numpy())
+    np.testing.assert_array_equal(forward[shuffled], permuted)
 
 
 def test_input_checks():
