@@ -148,7 +148,7 @@ def score_shard(
     writes: list[Future] = []
     try:
         with ThreadPoolExecutor(budget.workers, thread_name_prefix="h2r-prefetch") as pool:
-            works = ordered_prefetch(pool, prepare, shard, depth=budget.workers + 1)
+            works = ordered_prefetch(pool, prepare, shard, depth=budget.workers)  # + the one in the forward
             for i, work in enumerate(tqdm(works, total=n, desc=f"evaluating {split.name}", unit="clip",
                                           disable=not progress)):
                 if budget.pixel_on_device:

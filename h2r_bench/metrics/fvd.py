@@ -149,9 +149,13 @@ class I3DFeatureExtractor:
 
     @torch.inference_mode()
     def forward(self, x: torch.Tensor) -> np.ndarray:
-        """Features ``(B, 400)`` float64 of network inputs ``(B, 3, T, 224, 224)`` (see :func:`as_network_input`)."""
-        x = x.to(self.device, non_blocking=True).contiguous(memory_format=torch.channels_last_3d)
-        return self.model(x).to("cpu", torch.float64).numpy()
+        """Features ``(B, 400)`` float64 of network inputs ``(B, 3, T, 224, 224)`` (see :func:`as_network_input`),
+        ``batch_size`` clips per forward (a clip's features then do not depend on what it was batched with)."""
+        out = []
+        for start in range(0, len(x), self.batch_size):
+            chunk = x[start : start + self.batch_size].to(self.device, non_blocking=True)
+            out.append(self.model(chunk.contiguous(memory_format=torch.channels_last_3d)).to("cpu", torch.float64))
+        return torch.cat(out).numpy()
 
 
 # --------------------------------------------------------------------------------------------------

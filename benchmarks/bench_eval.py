@@ -1,0 +1,305 @@
+"""The real evaluator (`h2r-bench eval`) against its floor, the bare I3D forwards, interleaved in one run.
+
+For each clip count N (the first N clips of the split, predictions = the human videos, i.e.
+``copy-human``), in this order, each in a fresh process:
+
+1. floor, cold: the I3D forwards of the 2N videos (generated + reference) a cold evaluation needs;
+   the process decodes and resizes each clip outside the timed region and times only ``model(x)``;
+2. ``h2r-bench eval`` with an empty feature cache (wall time from process start to exit);
+3. floor, warm: the N forwards of the generated videos;
+4. ``h2r-bench eval`` again on the cache the cold run filled.
+
+Ratios eval / floor are the figures (the machine is shared: compare ratios inside one run). Each row
+also gives the peak RSS of the process (``wait4``), the time from process start to the evaluator's
+first clip (the progress bar's first appearance on stderr) and the load average. With
+``--device cuda`` the evaluator runs on the GPU and nvidia-smi is sampled for utilisation; clips/s
+are reported. ``--ssim`` times the SSIM candidates on one clip against scikit-image.
+
+    .venv/bin/python benchmarks/bench_eval.py --clips 12 50          # sim-h2r/test, CPU
+    .venv/bin/python benchmarks/bench_eval.py --clips 12 --device cuda
+    .venv/bin/python benchmarks/bench_eval.py --ssim                 # SSIM libraries, one clip
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+EVAL = [sys.executable, "-m", "h2r_bench.cli", "eval"]
+
+
+def _load() -> str:
+    return "/".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def make_predictions(split_name: str, clip_ids: list[str], folder: Path) -> None:
+    """copy-human predictions (the human video of each clip), written once."""
+    from h2r_bench.dataset.layout import HUMAN_KEY
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.predictions import prediction_path, write_prediction
+    from h2r_bench.splits import resolve_split
+
+    split = resolve_split(split_name)
+    dataset = PairedClipDataset(split.root)
+    for clip_id in clip_ids:
+        if not prediction_path(folder, clip_id).is_file():
+            write_prediction(folder, clip_id, dataset.video(clip_id, HUMAN_KEY))
+
+
+def _subset(all_preds: Path, clip_ids: list[str], folder: Path) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    for clip_id in clip_ids:
+        link = folder / f"{clip_id}.mp4"
+        if not link.exists():
+            link.symlink_to(all_preds / f"{clip_id}.mp4")
+    return folder
+
+
+def floor_child(split_name: str, pred_dir: Path, count: int, with_reference: bool, device: str) -> dict:
+    """In this fresh process: time only the I3D forwards of the clips (inputs prepared untimed)."""
+    import torch
+
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.metrics.fvd import I3DFeatureExtractor, as_network_input, i3d_input
+    from h2r_bench.predictions import load_prediction
+    from h2r_bench.splits import resolve_split
+
+    split = resolve_split(split_name)
+    dataset = PairedClipDataset(split.root)
+    extractor = I3DFeatureExtractor(device=device)
+    forward = 0.0
+    for clip_id in split.clip_ids[:count]:
+        videos = [load_prediction(pred_dir, clip_id)] + ([dataset.video(clip_id)] if with_reference else [])
+        for video in videos:
+            x = as_network_input(i3d_input(video)[None])
+            if device != "cpu":
+                torch.cuda.synchronize()
+            t0 = time.perf_counter()
+            extractor.forward(x)
+            if device != "cpu":
+                torch.cuda.synchronize()
+            forward += time.perf_counter() - t0
+    return {"forward_s": forward, "forwards": count * (2 if with_reference else 1), "threads": torch.get_num_threads()}
+
+
+class _GpuSampler:
+    """nvidia-smi utilisation samples every 200 ms while a measurement runs."""
+
+    def __init__(self):
+        self.samples: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.is_set():
+            out = subprocess.run(["nvidia-smi", "--query-gpu=utilization.gpu", "--format=csv,noheader,nounits", "-i", "0"],
+                                 capture_output=True, text=True)
+            if out.returncode == 0 and out.stdout.strip():
+                self.samples.append(float(out.stdout.split()[0]))
+            self._stop.wait(0.2)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
+def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False) -> dict:
+    """Run ``cmd``; wall time, peak RSS (wait4) and the time until ``marker`` first appears on stderr."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen: dict[str, float] = {}
+    stderr_tail = bytearray()
+
+    def watch():
+        buffer = b""
+        while chunk := proc.stderr.read1(4096):
+            buffer = (buffer + chunk)[-4096:]
+            stderr_tail.extend(chunk)
+            del stderr_tail[:-20000]
+            if marker and "first" not in seen and marker.encode() in buffer:
+                seen["first"] = time.perf_counter() - start
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    sampler = _GpuSampler() if gpu else None
+    if sampler:
+        sampler.__enter__()
+    stdout = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    if sampler:
+        sampler.__exit__()
+    watcher.join()
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{stderr_tail.decode(errors='replace')[-3000:]}")
+    out = {"wall_s": wall, "peak_rss_mb": usage.ru_maxrss / 1024.0, "first_clip_s": seen.get("first"),
+           "stdout": stdout.decode(errors="replace")}
+    if sampler:
+        out["gpu_util_mean"] = sum(sampler.samples) / len(sampler.samples) if sampler.samples else None
+    return out
+
+
+def bench(args) -> None:
+    from h2r_bench.splits import resolve_split
+
+    split = resolve_split(args.split)
+    work = Path(args.workdir or tempfile.mkdtemp(prefix="bench_eval_"))
+    all_preds = work / "predictions-all"
+    biggest = max(args.clips)
+    if biggest > len(split.clip_ids):
+        sys.exit(f"--clips {biggest}: {split.name} has {len(split.clip_ids)} clips")
+    t0 = time.perf_counter()
+    make_predictions(split.name, split.clip_ids[:biggest], all_preds)
+    print(f"copy-human predictions for {biggest} clips of {split.name} in {time.perf_counter() - t0:.0f} s; "
+          f"device {args.device}; {os.cpu_count()} CPUs; load {_load()} (1/5/15 min)")
+    gpu = args.device.startswith("cuda")
+    if gpu and shutil.which("nvidia-smi") is None:
+        print("no nvidia-smi: GPU utilisation stays open")
+    rows = []
+    for count in args.clips:
+        for rep in range(args.repeats):
+            pred_dir = _subset(all_preds, split.clip_ids[:count], work / f"n{count}" / "predictions")
+            cache = work / f"n{count}" / f"cache-{rep}"
+            shutil.rmtree(cache, ignore_errors=True)
+            result = {}
+            for phase, with_ref in (("cold", True), ("warm", False)):
+                load_before = _load()
+                floor_cmd = [sys.executable, __file__, "--floor", str(count), "--split", split.name, "--pred",
+                             str(pred_dir), "--device", args.device] + (["--with-reference"] if with_ref else [])
+                floor = _measure(floor_cmd)
+                floor.update(json.loads(floor.pop("stdout").strip().splitlines()[-1]))
+                eval_cmd = EVAL + ["--pred", str(pred_dir), "--split", split.name, "--out", str(work / f"n{count}"),
+                                   "--cache-dir", str(cache), "--device", args.device]
+                evaluation = _measure(eval_cmd, marker=f"evaluating {split.name}", gpu=gpu)
+                evaluation.pop("stdout")
+                result[phase] = {"floor": floor, "eval": evaluation, "load": f"{load_before} -> {_load()}"}
+                ratio = evaluation["wall_s"] / floor["forward_s"]
+                line = (f"N={count:>3} {phase}: eval {evaluation['wall_s']:7.1f} s / floor {floor['forward_s']:7.1f} s "
+                        f"({floor['forwards']} forwards) = {ratio:.3f}x; first clip after "
+                        f"{evaluation['first_clip_s'] or float('nan'):.2f} s; peak RSS eval {evaluation['peak_rss_mb']:.0f} "
+                        f"MB, floor {floor['peak_rss_mb']:.0f} MB; clips/s {count / evaluation['wall_s']:.3f}; "
+                        f"load {result[phase]['load']}")
+                if gpu:
+                    util = evaluation.get("gpu_util_mean")
+                    line += f"; GPU util {util:.0f}%" if util is not None else "; GPU util open"
+                print(line, flush=True)
+            rows.append({"clips": count, "repeat": rep, **result})
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    print("\nratio = wall time of `h2r-bench eval` (process start to exit) / the I3D forwards alone "
+          "(the floor; its process start, model load and decoding are not counted).")
+    if not gpu:
+        print("GPU figures (--device cuda: GPU utilisation, clips/s) are open: run with --device cuda on a GPU machine.")
+
+
+def ssim_candidates() -> None:
+    """SSIM libraries on one sim-h2r/test clip (copy-human vs reference): CPU seconds and error vs scikit-image."""
+    import numpy as np
+    from skimage.metrics import structural_similarity
+
+    from h2r_bench.dataset.layout import HUMAN_KEY
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.metrics.pixel import ssim_frames
+    from h2r_bench.splits import resolve_split
+
+    from h2r_bench.errors import H2RError
+
+    try:
+        split = resolve_split("sim-h2r/test")
+    except H2RError:
+        split = resolve_split("sim-h2r/tiny")
+    dataset = PairedClipDataset(split.root)
+    clip_id = split.clip_ids[0]
+    ref, pred = dataset.video(clip_id), dataset.video(clip_id, HUMAN_KEY)
+    sk = np.array([structural_similarity(ref[t] / 255.0, pred[t] / 255.0, channel_axis=-1, data_range=1.0,
+                                         gaussian_weights=True, sigma=1.5, use_sample_covariance=False)
+                   for t in range(len(ref))])
+
+    def timed(name, fn):
+        times = []
+        for _ in range(3):
+            t0 = time.thread_time()
+            values = np.asarray(fn(), dtype=np.float64)
+            times.append(time.thread_time() - t0)
+        err = float(np.max(np.abs(values - sk) / np.abs(sk)))
+        print(f"  {name:<44} {min(times):6.2f} CPU-s/clip   max rel. diff to scikit-image {err:.1e}")
+
+    import cv2
+    import torch
+
+    cv2.setNumThreads(1)
+    torch.set_num_threads(1)
+    print(f"SSIM of one {ref.shape} clip, single thread, best of 3 ({split.name}, load {_load()})")
+    timed("h2r-bench (OpenCV sepFilter2D, float64)", lambda: ssim_frames(pred, ref))
+
+    def opencv_f32():
+        k = cv2.getGaussianKernel(11, 1.5, cv2.CV_32F)
+        out = []
+        for x, y in zip(pred.astype(np.float32) / 255, ref.astype(np.float32) / 255):
+            f = lambda a: cv2.sepFilter2D(a, -1, k, k, borderType=cv2.BORDER_REFLECT)  # noqa: E731
+            ux, uy, uxx, uyy, uxy = f(x), f(y), f(x * x), f(y * y), f(x * y)
+            c1, c2 = 1e-4, 9e-4
+            s = ((2 * ux * uy + c1) * (2 * (uxy - ux * uy) + c2)) / ((ux * ux + uy * uy + c1) * (uxx - ux * ux + uyy - uy * uy + c2))
+            out.append(s[5:-5, 5:-5].mean(dtype=np.float64))
+        return out
+
+    timed("OpenCV sepFilter2D, float32", opencv_f32)
+    x = torch.from_numpy(pred).permute(0, 3, 1, 2).float() / 255
+    y = torch.from_numpy(ref).permute(0, 3, 1, 2).float() / 255
+    try:
+        import pytorch_msssim
+
+        timed("pytorch-msssim 1.0 (separable conv, float32)",
+              lambda: pytorch_msssim.ssim(x, y, data_range=1.0, size_average=False).double().numpy())
+    except ImportError:
+        print("  pytorch-msssim not installed (pip install pytorch-msssim==1.0.0 to time it)")
+    try:
+        from torchmetrics.functional.image import structural_similarity_index_measure as tm_ssim
+
+        def torchmetrics_valid():
+            _, full = tm_ssim(x, y, gaussian_kernel=True, sigma=1.5, data_range=1.0, reduction="none",
+                              return_full_image=True)
+            return full[..., 5:-5, 5:-5].mean(dim=(1, 2, 3)).double().numpy()
+
+        timed("torchmetrics 11x11 conv2d, float32 (before)", torchmetrics_valid)
+    except ImportError:
+        print("  torchmetrics not installed")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--split", default="sim-h2r/test")
+    parser.add_argument("--clips", type=int, nargs="+", default=[12, 50])
+    parser.add_argument("--repeats", type=int, default=1, help="measurement rounds per clip count")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--workdir", type=Path, help="keep predictions and caches here (default: a temp dir)")
+    parser.add_argument("--json", type=Path, help="also write the rows as JSON")
+    parser.add_argument("--ssim", action="store_true", help="time the SSIM candidates instead")
+    parser.add_argument("--floor", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--pred", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--with-reference", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.floor is not None:
+        print(json.dumps(floor_child(args.split, args.pred, args.floor, args.with_reference, args.device)))
+    elif args.ssim:
+        ssim_candidates()
+    else:
+        bench(args)
+
+
+if __name__ == "__main__":
+    main()
