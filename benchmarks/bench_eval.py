@@ -165,7 +165,7 @@ def bench(args) -> None:
     t0 = time.perf_counter()
     make_predictions(split.name, split.clip_ids[:biggest], all_preds)
     print(f"copy-human predictions for {biggest} clips of {split.name} in {time.perf_counter() - t0:.0f} s; "
-          f"device {args.device}; {os.cpu_count()} CPUs; load {_load()} (1/5/15 min)")
+          f"device {args.device}; {os.cpu_count()} CPUs; load {_load()} (1/5/15 min)", flush=True)
     gpu = args.device.startswith("cuda")
     if gpu and shutil.which("nvidia-smi") is None:
         print("no nvidia-smi: GPU utilisation stays open")
@@ -182,7 +182,8 @@ def bench(args) -> None:
                              str(pred_dir), "--device", args.device] + (["--with-reference"] if with_ref else [])
                 floor = _measure(floor_cmd)
                 floor.update(json.loads(floor.pop("stdout").strip().splitlines()[-1]))
-                eval_cmd = EVAL + ["--pred", str(pred_dir), "--split", split.name, "--out", str(work / f"n{count}"),
+                eval_cmd = EVAL + ["--pred", str(pred_dir), "--split", split.name, "--limit", str(count),
+                                   "--out", str(work / f"n{count}"),
                                    "--cache-dir", str(cache), "--device", args.device]
                 evaluation = _measure(eval_cmd, marker=f"evaluating {split.name}", gpu=gpu)
                 evaluation.pop("stdout")

@@ -90,37 +90,61 @@ class RangeReader:
         self._pending: tuple[float, np.ndarray] | None = None
         self._position = 0.0
 
-    def frames_from(self, start_s: float) -> Iterator[tuple[float, np.ndarray]]:
-        """Decode forward from the keyframe at or before ``start_s`` (one sequential pass)."""
+    def _decoded(self, start_s: float) -> Iterator[tuple[float, av.VideoFrame]]:
+        """Decoded frames (not yet converted to RGB) from the keyframe at or before ``start_s``."""
         if start_s > 0:
             self._container.seek(int(start_s / self._stream.time_base), stream=self._stream, backward=True, any_frame=False)
+        time_base = float(self._stream.time_base)  # float arithmetic, not Fractions, per frame
         try:
             for frame in self._container.decode(self._stream):
                 if frame.pts is not None:
-                    yield float(frame.pts * self._stream.time_base), frame.to_ndarray(format="rgb24")
+                    yield frame.pts * time_base, frame
         except av.error.FFmpegError as err:
             raise VideoError(self.path, f"decoding failed ({err})") from err
 
-    def read(self, start_s: float, end_s: float) -> list[np.ndarray]:
-        """Frames with timestamps in [start_s, end_s]."""
+    def frames_from(self, start_s: float) -> Iterator[tuple[float, np.ndarray]]:
+        """Decode forward from the keyframe at or before ``start_s`` (one sequential pass)."""
+        for t, frame in self._decoded(start_s):
+            yield t, frame.to_ndarray(format="rgb24")
+
+    def _in_range(self, start_s: float, end_s: float) -> Iterator[av.VideoFrame]:
         eps = 1e-4
         if self._frames is None or start_s < self._position - eps or start_s > self._position + self.SEEK_AHEAD_S:
-            self._frames, self._pending = self.frames_from(start_s), None
-        out = []
+            self._frames, self._pending = self._decoded(start_s), None
         while True:
             item = self._pending or next(self._frames, None)
             self._pending = None
             if item is None:
-                break
+                return
             t, frame = item
             self._position = t
             if t < start_s - eps:
-                continue
+                continue  # frames before the range are decoded but never converted to RGB
             if t > end_s + eps:
                 self._pending = item
-                break
-            out.append(frame)
-        return out
+                return
+            yield frame
+
+    def read(self, start_s: float, end_s: float) -> list[np.ndarray]:
+        """Frames with timestamps in [start_s, end_s]."""
+        return [frame.to_ndarray(format="rgb24") for frame in self._in_range(start_s, end_s)]
+
+    def read_array(self, start_s: float, end_s: float, capacity: int) -> tuple[np.ndarray, int]:
+        """Frames in [start_s, end_s] converted straight into one ``(n, H, W, 3)`` array (no list, no stack).
+
+        At most ``capacity`` frames are kept; returns the array and how many frames the range held.
+        """
+        out, count = None, 0
+        for frame in self._in_range(start_s, end_s):
+            if count < capacity:
+                rgb = frame.to_ndarray(format="rgb24")
+                if out is None:
+                    out = np.empty((capacity, *rgb.shape), np.uint8)
+                out[count] = rgb
+            count += 1
+        if out is None:
+            return np.zeros((0, self._stream.height, self._stream.width, 3), np.uint8), 0
+        return out[: min(count, capacity)], count
 
     def close(self) -> None:
         self._container.close()

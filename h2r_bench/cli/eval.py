@@ -3,6 +3,7 @@
     $ h2r-bench eval --pred runs/mine/predictions --split sim-h2r/tiny --out runs/mine
     $ h2r-bench eval --pred preds/ --split /data/my-split --resample      # conform fps / length / size
     $ h2r-bench eval --pred preds/ --split h2r/test --clip-weights ~/weights/clip-vit-b32 --human-scores scores.csv
+    $ h2r-bench eval --pred preds12/ --split sim-h2r/test --limit 12                 # only the first 12 clips
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, help="where metrics.json goes (default: the --pred folder's parent)")
     parser.add_argument("--mode", choices=("h2r", "hi2r"), help="mode the predictions were made in (recorded)")
     parser.add_argument("--name", help="model name recorded in metrics.json (default: the --pred folder's parent name)")
+    parser.add_argument("--limit", type=int, help="only the first N clips of the split (as `run --limit`)")
     parser.add_argument("--resample", action="store_true", help="conform predictions of another length, fps or size")
     parser.add_argument("--clip-weights", type=Path, help="local CLIP model directory (embodiment consistency)")
     parser.add_argument("--dreamsim-weights", type=Path, help="local DreamSim cache directory (embodiment consistency)")
@@ -32,17 +34,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from h2r_bench.cli.run import summary
+    from h2r_bench.errors import H2RError
     from h2r_bench.evaluate import EvalConfig, evaluate
     from h2r_bench.results import write_metrics
     from h2r_bench.splits import resolve_split
 
     split = resolve_split(args.split)
+    if args.limit is not None and args.limit < 1:
+        raise H2RError(f"--limit must be >= 1, got {args.limit}")
     config = EvalConfig(resample=args.resample, cache_dir=args.cache_dir, clip_weights=args.clip_weights,
                         dreamsim_weights=args.dreamsim_weights, human_scores=args.human_scores,
                         bootstrap_samples=args.bootstrap, seed=args.seed, device=args.device)
     out = args.out or args.pred.resolve().parent
     name = args.name or out.resolve().name
-    result = evaluate(args.pred, split, config=config, mode=args.mode,
+    clip_ids = split.clip_ids[: args.limit] if args.limit else None
+    result = evaluate(args.pred, split, config=config, mode=args.mode, clip_ids=clip_ids,
                       model_info={"name": name, "description": f"predictions in {args.pred}", "weights": None})
     path = write_metrics(result, out)
     print(summary(result))

@@ -128,10 +128,10 @@ class PairedClipDataset:
         path = self.root / where["file"]
         start = where["from_timestamp"]
         end = start + (self.spec.num_frames - 0.5) / self.spec.fps
-        frames = self._reader(path).read(start, end)
-        if len(frames) != self.spec.num_frames:
-            raise VideoError(path, f"clip {row['clip_id']}: decoded {len(frames)} frames for {key}, expected {self.spec.num_frames}")
-        return np.stack(frames)
+        frames, count = self._reader(path).read_array(start, end, self.spec.num_frames)
+        if count != self.spec.num_frames:
+            raise VideoError(path, f"clip {row['clip_id']}: decoded {count} frames for {key}, expected {self.spec.num_frames}")
+        return frames
 
     def _labels(self, episode_index: int) -> dict[str, np.ndarray]:
         import pyarrow.parquet as pq
