@@ -18,6 +18,7 @@ are reported. ``--ssim`` times the SSIM candidates on one clip against scikit-im
     .venv/bin/python benchmarks/bench_eval.py --clips 12 50          # sim-h2r/test, CPU
     .venv/bin/python benchmarks/bench_eval.py --clips 12 --device cuda
     .venv/bin/python benchmarks/bench_eval.py --ssim                 # SSIM libraries, one clip
+    .venv/bin/python benchmarks/bench_eval.py --clips 4 --phases warm --seed-cache CACHE  # warm only
 """
 
 from __future__ import annotations
@@ -76,19 +77,20 @@ def floor_child(split_name: str, pred_dir: Path, count: int, with_reference: boo
     split = resolve_split(split_name)
     dataset = PairedClipDataset(split.root)
     extractor = I3DFeatureExtractor(device=device)
-    forward = 0.0
+    forward = forward_cpu = 0.0
     for clip_id in split.clip_ids[:count]:
         videos = [load_prediction(pred_dir, clip_id)] + ([dataset.video(clip_id)] if with_reference else [])
         for video in videos:
             x = as_network_input(i3d_input(video)[None])
             if device != "cpu":
                 torch.cuda.synchronize()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             extractor.forward(x)
             if device != "cpu":
                 torch.cuda.synchronize()
             forward += time.perf_counter() - t0
-    return {"forward_s": forward, "forwards": count * (2 if with_reference else 1), "threads": torch.get_num_threads()}
+            forward_cpu += time.process_time() - c0
+    return {"forward_s": forward, "forward_cpu_s": forward_cpu, "forwards": count * (2 if with_reference else 1), "threads": torch.get_num_threads()}
 
 
 class _GpuSampler:
@@ -116,6 +118,15 @@ class _GpuSampler:
         self._thread.join()
 
 
+def _cpu_seconds(pid: int) -> float | None:
+    """CPU time (user + system, all threads) a running process has used so far (Linux /proc)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False) -> dict:
     """Run ``cmd``; wall time, peak RSS (wait4) and the time until ``marker`` first appears on stderr."""
     start = time.perf_counter()
@@ -131,6 +142,7 @@ def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False) -> di
             del stderr_tail[:-20000]
             if marker and "first" not in seen and marker.encode() in buffer:
                 seen["first"] = time.perf_counter() - start
+                seen["first_cpu"] = _cpu_seconds(proc.pid)
 
     watcher = threading.Thread(target=watch, daemon=True)
     watcher.start()
@@ -147,6 +159,7 @@ def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False) -> di
     if proc.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{stderr_tail.decode(errors='replace')[-3000:]}")
     out = {"wall_s": wall, "peak_rss_mb": usage.ru_maxrss / 1024.0, "first_clip_s": seen.get("first"),
+           "first_clip_cpu_s": seen.get("first_cpu"), "cpu_s": usage.ru_utime + usage.ru_stime,
            "stdout": stdout.decode(errors="replace")}
     if sampler:
         out["gpu_util_mean"] = sum(sampler.samples) / len(sampler.samples) if sampler.samples else None
@@ -175,8 +188,14 @@ def bench(args) -> None:
             pred_dir = _subset(all_preds, split.clip_ids[:count], work / f"n{count}" / "predictions")
             cache = work / f"n{count}" / f"cache-{rep}"
             shutil.rmtree(cache, ignore_errors=True)
+            if "cold" not in args.phases:
+                if not args.seed_cache:
+                    sys.exit("--phases warm alone needs --seed-cache DIR (a feature cache holding these clips)")
+                shutil.copytree(args.seed_cache, cache)
             result = {}
             for phase, with_ref in (("cold", True), ("warm", False)):
+                if phase not in args.phases:
+                    continue
                 load_before = _load()
                 floor_cmd = [sys.executable, __file__, "--floor", str(count), "--split", split.name, "--pred",
                              str(pred_dir), "--device", args.device] + (["--with-reference"] if with_ref else [])
@@ -189,9 +208,11 @@ def bench(args) -> None:
                 evaluation.pop("stdout")
                 result[phase] = {"floor": floor, "eval": evaluation, "load": f"{load_before} -> {_load()}"}
                 ratio = evaluation["wall_s"] / floor["forward_s"]
+                cpu_ratio = evaluation["cpu_s"] / floor["forward_cpu_s"]
                 line = (f"N={count:>3} {phase}: eval {evaluation['wall_s']:7.1f} s / floor {floor['forward_s']:7.1f} s "
-                        f"({floor['forwards']} forwards) = {ratio:.3f}x; first clip after "
-                        f"{evaluation['first_clip_s'] or float('nan'):.2f} s; peak RSS eval {evaluation['peak_rss_mb']:.0f} "
+                        f"({floor['forwards']} forwards) = {ratio:.3f}x (CPU time {cpu_ratio:.3f}x); first clip after "
+                        f"{evaluation['first_clip_s'] or float('nan'):.2f} s ({evaluation['first_clip_cpu_s'] or float('nan'):.2f} "
+                        f"CPU-s); peak RSS eval {evaluation['peak_rss_mb']:.0f} "
                         f"MB, floor {floor['peak_rss_mb']:.0f} MB; clips/s {count / evaluation['wall_s']:.3f}; "
                         f"load {result[phase]['load']}")
                 if gpu:
@@ -202,7 +223,8 @@ def bench(args) -> None:
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     print("\nratio = wall time of `h2r-bench eval` (process start to exit) / the I3D forwards alone "
-          "(the floor; its process start, model load and decoding are not counted).")
+          "(the floor; its process start, model load and decoding are not counted). CPU time: the same with "
+          "CPU seconds (all threads) instead of wall seconds, less sensitive to other users of the machine.")
     if not gpu:
         print("GPU figures (--device cuda: GPU utilisation, clips/s) are open: run with --device cuda on a GPU machine.")
 
@@ -289,6 +311,8 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--workdir", type=Path, help="keep predictions and caches here (default: a temp dir)")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
+    parser.add_argument("--phases", nargs="+", choices=("cold", "warm"), default=["cold", "warm"])
+    parser.add_argument("--seed-cache", type=Path, help="with --phases warm: copy this feature cache in first")
     parser.add_argument("--ssim", action="store_true", help="time the SSIM candidates instead")
     parser.add_argument("--floor", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--pred", type=Path, help=argparse.SUPPRESS)
