@@ -60,10 +60,11 @@ from h2r_bench.evaluate import EvalConfig, evaluate
 from h2r_bench.predictions import write_prediction
 from h2r_bench.splits import resolve_split
 split = resolve_split("sim-h2r/tiny")
-ids = split.clip_ids[:1]
+ids = split.clip_ids[:2]  # FVD needs two
 dataset = PairedClipDataset(split.root)
 out = Path(sys.argv[1])
-write_prediction(out / "pred", ids[0], dataset.clip(ids[0]).human)
+for clip_id in ids:
+    write_prediction(out / "pred", clip_id, dataset.clip(clip_id).human)
 result = evaluate(out / "pred", split, config=EvalConfig(cache_dir=out / "cache", progress=False,
                   bootstrap_samples=10, fvd_bootstrap_samples=0), clip_ids=ids)
 feats = result["_features"]
@@ -76,7 +77,7 @@ print(json.dumps({
 
 
 def test_eval_path_imports_no_heavy_libraries_and_returns_features(tmp_path):
-    """One clip through the real evaluator in a fresh interpreter (~2 I3D forwards)."""
+    """Two clips through the real evaluator in a fresh interpreter (4 I3D forwards)."""
     from h2r_bench.results import load_metrics, write_metrics
 
     proc = subprocess.run([sys.executable, "-c", _EVAL_IN_A_FRESH_PROCESS, str(tmp_path)], capture_output=True,
@@ -84,7 +85,7 @@ def test_eval_path_imports_no_heavy_libraries_and_returns_features(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert report["heavy"] == []  # no torchmetrics / matplotlib / transformers on the evaluation path
-    assert report["shapes"] == {"generated": [1, 400], "reference": [1, 400]} and report["dtypes"] == ["float32"]
+    assert report["shapes"] == {"generated": [2, 400], "reference": [2, 400]} and report["dtypes"] == ["float32"]
     assert 0 < report["ssim"] < 1
     # `_features` never reaches metrics.json
     write_metrics({"format": "h2r-bench.metrics", "per_clip": [], "_features": {"generated": np.zeros((1, 400))}},

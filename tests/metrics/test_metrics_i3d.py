@@ -185,3 +185,13 @@ def test_logits_and_endpoints_match_jax(jax_i3d, torch_i3d, make_clip, kind, num
     assert ours["Logits"].shape == (1, 400)
     assert err <= MAX_ABS_ERR
     assert np.abs(ours["Mixed_5c"] - ref_ends["Mixed_5c"]).max() <= MAX_ABS_ERR
+
+
+def test_folded_batch_norm_matches_the_unfolded_network():
+    unfolded = load_kinetics_i3d(fold_batch_norm=False)
+    folded = load_kinetics_i3d()
+    assert all(unit.bn is None for unit in folded.modules() if hasattr(unit, "bn"))
+    video = torch.from_numpy(_random(9, 224, seed=5)).permute(0, 4, 1, 2, 3)
+    with torch.inference_mode():
+        a, b = unfolded(video), folded(video)
+    assert (a - b).abs().max() <= 2e-5  # float32 re-association only; the JAX tests above run the folded one
