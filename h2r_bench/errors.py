@@ -21,6 +21,14 @@ class VideoError(H2RError):
         super().__init__(f"{path}: {reason}")
 
 
+class ArgumentError(H2RError):
+    """A command-line argument (or its API twin) is out of range or names an unusable path."""
+
+
+class FolderBusyError(H2RError):
+    """Another process holds the lock of a run folder."""
+
+
 class SourceError(H2RError):
     """A source episode (HDF5, folder pair) is malformed."""
 
@@ -53,14 +61,12 @@ class ModelError(H2RError):
 class PredictionError(H2RError):
     """A folder of predictions does not match the split it is evaluated against."""
 
-    def __init__(self, folder: str | Path, problems: list[str]):
+    def __init__(self, folder: str | Path, problems: list[str], hint: str | None = None):
         self.folder = Path(folder)
         self.problems = problems
+        self.hint = hint
         listing = "\n  - ".join(problems)
-        super().__init__(
-            f"{folder}: predictions do not match the split:\n  - {listing}\n"
-            "Fix the files, or pass --resample to conform frame count, fps and size."
-        )
+        super().__init__(f"{folder}: predictions do not match the split:\n  - {listing}" + (f"\n{hint}" if hint else ""))
 
 
 class SubmissionError(H2RError):

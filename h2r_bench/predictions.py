@@ -7,6 +7,7 @@ the protocol (nearest-timestamp resampling, resize + center crop) instead of rej
 
 from __future__ import annotations
 
+import logging
 from collections import defaultdict
 from pathlib import Path
 
@@ -17,7 +18,9 @@ from h2r_bench.errors import PredictionError, TooShortError, VideoError
 from h2r_bench.protocol import PROTOCOL, ClipSpec, clip_starts, conform_clip
 from h2r_bench.video import probe_video, read_video, write_video
 
+log = logging.getLogger(__name__)
 PREDICTION_SUFFIX = ".mp4"
+RESAMPLE_HINT = "Fix the files, or pass --resample to conform frame count, fps and size."
 _VIDEO_SUFFIXES = {".mp4", ".mov", ".mkv", ".avi", ".webm"}
 
 
@@ -39,6 +42,37 @@ def finished_clips(pred_dir: Path) -> set[str]:
     return {p.stem for p in pred_dir.glob(f"*{PREDICTION_SUFFIX}") if not p.name.startswith(".")}
 
 
+def prediction_problem(path: Path, spec: ClipSpec = PROTOCOL) -> str | None:
+    """Why the file at ``path`` is not a protocol clip (decoded in full), or None when it is one."""
+    try:
+        frames, timestamps = read_video(path)
+    except VideoError as err:
+        return err.reason
+    if frames.shape != spec.clip_shape:
+        return f"decodes to {frames.shape}, expected {spec.clip_shape}"
+    if not _at_protocol_rate(timestamps, spec):
+        return f"timestamps are not {spec.fps} fps"
+    return None
+
+
+def check_finished(pred_dir: Path, clip_ids: list[str], spec: ClipSpec = PROTOCOL) -> dict[str, str]:
+    """``{clip_id: problem}`` for finished predictions that do not decode to the protocol (a truncated
+    or foreign file); ``--resume`` moves those aside and generates them again."""
+    done = finished_clips(pred_dir)
+    problems = {}
+    for clip_id in clip_ids:
+        if clip_id in done:
+            why = prediction_problem(prediction_path(pred_dir, clip_id), spec)
+            if why is not None:
+                problems[clip_id] = why
+    return problems
+
+
+def _at_protocol_rate(timestamps: np.ndarray, spec: ClipSpec) -> bool:
+    t = np.asarray(timestamps, dtype=np.float64) - timestamps[0]
+    return bool(np.allclose(t, np.arange(len(t)) / spec.fps, atol=0.25 / spec.fps))
+
+
 def check_predictions(
     pred_dir: Path, clip_ids: list[str], spec: ClipSpec = PROTOCOL, resample: bool = False,
     split_ids: list[str] | None = None,
@@ -55,7 +89,8 @@ def check_predictions(
     for p in sorted(pred_dir.iterdir()):
         if p.is_file() and p.suffix.lower() in _VIDEO_SUFFIXES and not p.name.startswith("."):
             by_stem[p.stem.lower()].append(p.name)
-    problems = []
+    problems: list[str] = []
+    fixable = False  # a problem --resample can repair (length, rate, size of a decodable file)
     wanted = {c.lower(): c for c in clip_ids}
     known = wanted | {c.lower(): c for c in split_ids or ()}
     for stem, names in sorted(by_stem.items()):
@@ -69,34 +104,41 @@ def check_predictions(
         problems.append(f"{len(missing)} missing: {', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}")
     if extra:
         problems.append(f"{len(extra)} not in the split: {', '.join(extra[:10])}{' ...' if len(extra) > 10 else ''}")
-    if not resample:
-        for clip_id in clip_ids:
-            path = prediction_path(pred_dir, clip_id)
-            if not path.is_file():
-                continue
-            try:
-                info = probe_video(path)
-            except VideoError as err:
-                problems.append(str(err))
-                continue
-            wrong = []
-            if info.num_frames != spec.num_frames:
-                wrong.append(f"{info.num_frames} frames (expected {spec.num_frames})")
-            if round(info.fps, 3) != spec.fps:
-                wrong.append(f"{info.fps:g} fps (expected {spec.fps})")
-            if (info.width, info.height) != (spec.width, spec.height):
-                wrong.append(f"{info.width}x{info.height} (expected {spec.width}x{spec.height})")
-            if wrong:
-                problems.append(f"{path.name}: {', '.join(wrong)}")
+    for clip_id in clip_ids:
+        path = prediction_path(pred_dir, clip_id)
+        if not path.is_file():
+            continue
+        try:
+            info = probe_video(path)
+        except VideoError as err:
+            problems.append(str(err))
+            continue
+        if resample:
+            duration = info.num_frames / info.fps if info.fps else 0.0
+            if duration < spec.num_frames / spec.fps - 0.5 / spec.fps:
+                problems.append(f"{path.name}: lasts {duration:.2f} s ({info.num_frames} frames at {info.fps:g} fps), "
+                                f"too short for {spec.num_frames} frames at {spec.fps} fps "
+                                f"({spec.num_frames / spec.fps:.2f} s)")
+            continue
+        wrong = []
+        if info.num_frames != spec.num_frames:
+            wrong.append(f"{info.num_frames} frames (expected {spec.num_frames})")
+        if round(info.fps, 3) != spec.fps:
+            wrong.append(f"{info.fps:g} fps (expected {spec.fps})")
+        if (info.width, info.height) != (spec.width, spec.height):
+            wrong.append(f"{info.width}x{info.height} (expected {spec.width}x{spec.height})")
+        if wrong:
+            fixable = True
+            problems.append(f"{path.name}: {', '.join(wrong)}")
     if problems:
-        raise PredictionError(pred_dir, problems)
+        raise PredictionError(pred_dir, problems, hint=RESAMPLE_HINT if fixable else None)
 
 
 def load_prediction(pred_dir: Path, clip_id: str, spec: ClipSpec = PROTOCOL, resample: bool = False) -> np.ndarray:
     """One prediction as (T, H, W, 3) uint8 RGB, conformed to the protocol when ``resample``."""
     path = prediction_path(pred_dir, clip_id)
     frames, timestamps = read_video(path)
-    if frames.shape == spec.clip_shape:
+    if frames.shape == spec.clip_shape and _at_protocol_rate(timestamps, spec):
         return frames
     if not resample:
         raise VideoError(path, f"shape {frames.shape}, expected {spec.clip_shape}; pass --resample to conform it")

@@ -10,8 +10,11 @@ Layout of a run folder::
     ├── preview.mp4         human | generated | reference, for a few clips
     └── metrics.png         per-clip metric distributions
 
-A finished clip is one whose prediction file exists, so ``--resume`` after any interruption
-(SIGKILL included) generates only the rest and ends with the same numbers. Under ``torchrun`` each
+A finished clip is one whose prediction file exists and decodes to the protocol, so ``--resume``
+after any interruption (SIGKILL included) generates only the rest (and any truncated file again) and
+ends with the same numbers. Arguments are checked before any work; rank 0 holds a lock on ``OUT``
+for the whole run (a second run into it is refused, naming the holder) and removes what killed
+runs left behind (temporary files of dead processes). Under ``torchrun`` each
 rank generates every ``world_size``-th clip and the metrics are gathered through torch.distributed.
 """
 
@@ -27,12 +30,13 @@ from typing import Any
 
 from tqdm import tqdm
 
-from h2r_bench.atomic import write_json_atomic
+from h2r_bench.atomic import FolderLock, clean_stale, write_json_atomic
+from h2r_bench.checks import at_least, enough_clips_for_fvd, writable_folder
 from h2r_bench.dataset.loader import PairedClipLoader
-from h2r_bench.errors import H2RError, ModelError
+from h2r_bench.errors import H2RError, ModelError, PredictionError
 from h2r_bench.evaluate import EvalConfig, evaluate
 from h2r_bench.models import MODES, ModelInput, load_model
-from h2r_bench.predictions import finished_clips, write_prediction
+from h2r_bench.predictions import check_finished, finished_clips, prediction_path, write_prediction
 from h2r_bench.results import write_metrics
 from h2r_bench.splits import DEFAULT_SPLIT, resolve_split
 
@@ -54,6 +58,15 @@ class RunConfig:
     device: str = "cpu"
     preview_clips: int = 3
     progress: bool = True
+
+    def check(self) -> None:
+        """Refuse out-of-range numbers before anything is loaded or written (``ArgumentError``)."""
+        at_least("--limit", self.limit, 1, why=" (omit it for every clip)")
+        at_least("--batch-size", self.batch_size, 1)
+        at_least("--seed", self.seed, 0, maximum=2**32 - 1)
+        at_least("--preview-clips", self.preview_clips, 0)
+        if self.out is not None:
+            writable_folder(self.out)
 
 
 def clip_seed(seed: int, clip_id: str) -> int:
@@ -94,8 +107,10 @@ def _barrier(world_size: int) -> None:
 def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
     path = out / RUN_FILE
     if not path.is_file():
-        if resume and (out / "predictions").is_dir():
-            raise H2RError(f"{out}: has predictions but no {RUN_FILE}; cannot tell what produced them")
+        pred_dir = out / "predictions"
+        if pred_dir.is_dir() and any(not p.name.startswith(".") for p in pred_dir.iterdir()):
+            raise H2RError(f"{out}: has predictions but no {RUN_FILE}, so they were not made by a run of h2r-bench; "
+                           "evaluate them with `h2r-bench eval --pred` or choose another --out")
         return
     previous = json.loads(path.read_text())
     if not resume:
@@ -108,28 +123,44 @@ def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
 
 def run(config: RunConfig) -> dict[str, Any] | None:
     """Generate, evaluate and write a run; returns metrics.json's dict on rank 0."""
+    config.check()
+    split = resolve_split(config.split)
+    clip_ids = split.clip_ids[: config.limit] if config.limit else split.clip_ids
+    enough_clips_for_fvd(len(clip_ids), f"{split.name}" + (f" with --limit {config.limit}" if config.limit else ""))
     rank, world = _distributed()
     device = _rank_device(config.device)
-    split = resolve_split(config.split)
     model = load_model(config.model, device=device, **config.model_args)
     mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
     if mode not in MODES:
         raise ModelError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
     if mode not in model.modes:
         raise ModelError(f"model {model.name} does not support mode {mode!r}; it supports {', '.join(sorted(model.modes))}")
-    clip_ids = split.clip_ids[: config.limit] if config.limit else split.clip_ids
     out = Path(config.out or default_out(split.name, model.name, mode))
-    pred_dir = out / "predictions"
+    writable_folder(out)
     record = {"model": model.name, "model_args": config.model_args, "split": split.name,
               "manifest_hash": split.manifest_hash, "mode": mode, "seed": config.seed, "limit": config.limit}
+    if rank != 0:
+        return _run_in(out, config, split, model, mode, clip_ids, record, rank, world, device)
+    with FolderLock(out, f"h2r-bench run --model {model.name}"):
+        return _run_in(out, config, split, model, mode, clip_ids, record, rank, world, device)
+
+
+def _run_in(out: Path, config: RunConfig, split, model, mode: str, clip_ids: list[str], record: dict[str, Any],
+            rank: int, world: int, device: str) -> dict[str, Any] | None:
+    pred_dir = out / "predictions"
     if rank == 0:
         _check_run_file(out, record, config.resume)
-        out.mkdir(parents=True, exist_ok=True)
+        for stale in clean_stale(out) + clean_stale(pred_dir):
+            log.info("removed %s (left by a process that is gone)", stale)
         write_json_atomic(out / RUN_FILE, record)
     _barrier(world)
 
-    done = finished_clips(pred_dir)
     shard = clip_ids[rank::world]
+    broken = check_finished(pred_dir, shard)
+    for clip_id, why in broken.items():
+        log.warning("%s: %s; generating it again", prediction_path(pred_dir, clip_id), why)
+        prediction_path(pred_dir, clip_id).unlink(missing_ok=True)
+    done = finished_clips(pred_dir)
     todo = [c for c in shard if c not in done]
     if rank == 0 and len(todo) < len(shard):
         log.info("resuming: %d of %d clips already generated", len(shard) - len(todo), len(shard))
@@ -147,8 +178,12 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     _barrier(world)
 
     eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
-    result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,
-                      rank=rank, world_size=world)
+    try:
+        result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,
+                          rank=rank, world_size=world)
+    except PredictionError as err:  # the run wrote these files itself: --resample is no remedy
+        raise PredictionError(err.folder, err.problems, hint=f"delete the files named above and rerun with --resume "
+                              f"to generate them again") from None
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}

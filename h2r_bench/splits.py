@@ -141,6 +141,10 @@ def resolve_split(name_or_path: str | Path) -> LocalSplit:
         return LocalSplit(layout.load_info(path).split, path)
     if str(name_or_path) not in SPLITS and path.exists():
         raise DatasetError(f"{path}: not an h2r-bench split (no {layout.INFO_PATH}); write one with `h2r-bench data ...`")
+    text = str(name_or_path)
+    if text not in SPLITS and (path.is_absolute() or text.startswith((".", "~")) or text.count("/") > 1):
+        raise DatasetError(f"{path}: no such folder (neither a split root nor a registered split name; "
+                           "`h2r-bench splits` lists the names)")
     spec = split_spec(str(name_or_path))
     root = spec.default_root()
     if not is_split_root(root):

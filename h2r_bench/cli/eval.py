@@ -16,10 +16,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--pred", type=Path, required=True, help="folder of <clip_id>.mp4 predictions")
     parser.add_argument("--split", required=True, help="split name (e.g. sim-h2r/tiny) or path of a split root")
-    parser.add_argument("--out", type=Path, help="where metrics.json goes (default: the --pred folder's parent)")
+    parser.add_argument("--out", type=Path, help="where metrics.json goes (default: the --pred folder's parent); "
+                        "an existing metrics.json is replaced only with --force")
+    parser.add_argument("--force", action="store_true", help="replace an existing metrics.json in --out")
     parser.add_argument("--mode", choices=("h2r", "hi2r"), help="mode the predictions were made in (recorded)")
-    parser.add_argument("--name", help="model name recorded in metrics.json (default: the --pred folder's parent name)")
-    parser.add_argument("--resample", action="store_true", help="conform predictions of another length, fps or size")
+    parser.add_argument("--name", help="model name recorded in metrics.json (default: the name of the --pred folder's "
+                        "parent, e.g. `mine` for runs/mine/predictions)")
+    parser.add_argument("--resample", action="store_true",
+                        help="conform predictions of another length, fps or size (by timestamps: a video must last "
+                        "the clip's 5 s)")
     parser.add_argument("--clip-weights", type=Path, help="local CLIP model directory (embodiment consistency)")
     parser.add_argument("--dreamsim-weights", type=Path, help="local DreamSim cache directory (embodiment consistency)")
     parser.add_argument("--human-scores", type=Path, help="CSV/JSON of clip_id -> human embodiment score in [0, 1]")
@@ -31,17 +36,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from h2r_bench.checks import MAX_BOOTSTRAP, at_least, enough_clips_for_fvd, writable_folder
     from h2r_bench.cli.run import summary
+    from h2r_bench.errors import ArgumentError
     from h2r_bench.evaluate import EvalConfig, evaluate
-    from h2r_bench.results import write_metrics
+    from h2r_bench.results import METRICS_FILE, write_metrics
     from h2r_bench.splits import resolve_split
 
+    at_least("--bootstrap", args.bootstrap, 1, maximum=MAX_BOOTSTRAP)
+    at_least("--seed", args.seed, 0, maximum=2**32 - 1)
+    out = args.out or args.pred.resolve().parent
+    writable_folder(out)
+    if (out / METRICS_FILE).exists() and not args.force:
+        raise ArgumentError(f"{out / METRICS_FILE}: already exists (a run's results?); pass --force to replace it "
+                            "or --out to write elsewhere")
+    name = args.name or args.pred.resolve().parent.name
     split = resolve_split(args.split)
+    enough_clips_for_fvd(len(split.clip_ids), split.name)
     config = EvalConfig(resample=args.resample, cache_dir=args.cache_dir, clip_weights=args.clip_weights,
                         dreamsim_weights=args.dreamsim_weights, human_scores=args.human_scores,
                         bootstrap_samples=args.bootstrap, seed=args.seed, device=args.device)
-    out = args.out or args.pred.resolve().parent
-    name = args.name or out.resolve().name
     result = evaluate(args.pred, split, config=config, mode=args.mode,
                       model_info={"name": name, "description": f"predictions in {args.pred}", "weights": None})
     path = write_metrics(result, out)

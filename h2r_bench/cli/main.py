@@ -46,6 +46,10 @@ def main(argv: list[str] | None = None) -> int:
     except H2RError as err:
         print(f"h2r-bench {args.verb}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        hint = "; rerun with --resume" if args.verb == "run" else ""
+        print(f"h2r-bench {args.verb}: interrupted{hint}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

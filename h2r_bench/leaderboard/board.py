@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from h2r_bench.errors import SubmissionError
+from h2r_bench.errors import H2RError, SubmissionError
 from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, default_board_dir, known_manifests
 
 # Board columns: (metric name, header, decimals).
@@ -204,6 +204,8 @@ def build_board(
     board_dir = Path(board_dir or default_board_dir())
     submissions_dir = Path(submissions_dir or board_dir / SUBMISSIONS_DIR)
     out_dir = Path(out_dir or board_dir)
+    if not submissions_dir.is_dir():
+        raise H2RError(f"--submissions {submissions_dir}: does not exist or is not a folder; nothing was built")
     boards = collect(submissions_dir, board_dir=board_dir)
     outputs = {out_dir / "README.md": render_markdown(boards), out_dir / "index.html": render_html(boards)}
     changed = {}
