@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     h2r.add_argument("--overwrite", action="store_true", help="replace existing splits (only once all is written)")
     h2r.set_defaults(func=_convert_h2r)
 
-    folders = sources.add_parser("folders", help="human/robot video folders paired by sorted name -> OUT")
+    folders = sources.add_parser("folders", help="human/robot video folders paired by file stem -> OUT")
     folders.add_argument("--human", type=Path, required=True, help="folder of human videos")
     folders.add_argument("--robot", type=Path, required=True, help="folder of robot videos (+ <stem>.txt captions)")
     folders.add_argument("--first", type=Path, help="folder of first robot frame images (optional)")
@@ -68,13 +68,15 @@ def _convert_h2r(args: argparse.Namespace) -> int:
 
 
 def _convert_folders(args: argparse.Namespace) -> int:
-    from h2r_bench.convert.folders import folder_clips, pair_files
-    from h2r_bench.dataset.writer import write_paired_dataset
+    from h2r_bench.convert.folders import folder_clips, plan_pairs
+    from h2r_bench.dataset.writer import check_out, write_paired_dataset
 
     name = args.name or args.out.name
-    total = len(pair_files(args.human, args.robot, args.first))
+    inputs = [p for p in (args.human, args.robot, args.first) if p is not None]
+    check_out(args.out, overwrite=args.overwrite, inputs=inputs)  # before the sources are even listed
+    total = len(plan_pairs(args.human, args.robot, args.first, prefix=args.out.name))
     write_paired_dataset(args.out, folder_clips(args.human, args.robot, args.first, prefix=args.out.name), repo_id=f"h2r-bench/{name}",
-                         split=name, source="folders", expected=total, overwrite=args.overwrite)
+                         split=name, source="folders", expected=total, overwrite=args.overwrite, inputs=inputs)
     print(f"wrote {total} clips to {args.out}")
     return 0
 
@@ -87,11 +89,17 @@ def _build_sim(args: argparse.Namespace) -> int:
     from h2r_bench.errors import SplitNotFoundError
     from h2r_bench.splits import split_spec
 
+    from h2r_bench.checks import at_least
+    from h2r_bench.dataset.writer import check_out
+
     spec = split_spec(args.split)
     if args.split not in SIM_SPLITS:
         raise SplitNotFoundError(f"{args.split} is not a simulated split; choose one of {', '.join(SIM_SPLITS)}")
+    at_least("--num-clips", args.num_clips, 1)
+    at_least("--seed", args.seed, 0)
     num = args.num_clips or SIM_SPLITS[args.split].num_clips
     out = args.out or spec.default_root()
+    check_out(out, overwrite=args.overwrite)  # before any rendering
     counts = {"kept": 0, "dropped": 0}
     bar = tqdm(total=num, desc=f"rendering {args.split}", unit="clip")
 

@@ -192,6 +192,10 @@ def convert_h2r(
 
     from h2r_bench.dataset.writer import write_paired_dataset
 
+    from h2r_bench.dataset.writer import check_out
+
+    for split in ("test", "train"):
+        check_out(Path(out) / split, overwrite=overwrite, inputs=[src])
     episodes = find_episodes(src)
     report = ConversionReport(episodes=len(episodes))
     counts: dict[int, int] = {}
@@ -227,6 +231,7 @@ def convert_h2r(
         write_paired_dataset(
             Path(out) / split, clips(indices, limit), repo_id=f"h2r-bench/h2r-{split}", split=f"h2r/{split}",
             source="h2r", spec=spec, progress=progress, expected=total, overwrite=overwrite, extra_info=info,
+            inputs=[src],
         )
     return report
 

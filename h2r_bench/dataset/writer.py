@@ -2,7 +2,8 @@
 
 The dataset is built under a temporary name beside ``root`` and renamed into place only when
 every clip is written, so a failure half-way (a corrupt source, Ctrl-C) never leaves a partial
-split and never touches one that is already there.
+split and never touches one that is already there. ``overwrite`` replaces only a folder that is
+an h2r-bench split and holds none of the inputs; temporary folders of killed writers are removed.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from h2r_bench.atomic import clean_stale
 from h2r_bench.dataset import layout
 from h2r_bench.dataset.record import PairedClip
 from h2r_bench.errors import DatasetError
@@ -99,17 +101,19 @@ def write_paired_dataset(
     expected: int | None = None,
     overwrite: bool = False,
     extra_info: dict[str, Any] | None = None,
+    inputs: Iterable[str | Path] = (),
 ) -> Path:
     """Write ``clips`` as one LeRobot dataset at ``root`` (one episode per clip) and return ``root``.
 
     ``repo_id`` is the LeRobot repo id recorded in the metadata; ``split`` names the split in the
-    manifest (defaults to ``repo_id``). ``expected`` sizes the progress bar.
+    manifest (defaults to ``repo_id``). ``expected`` sizes the progress bar. ``inputs`` are the
+    source folders/files: ``root`` may not be or contain one of them.
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root)
-    if root.exists() and not overwrite:
-        raise DatasetError(f"{root}: already exists; choose another --out or pass --overwrite to replace it")
+    check_out(root, overwrite=overwrite, inputs=inputs)
+    clean_stale(root.parent)
     clips = iter(clips)
     try:
         first = next(clips)
@@ -173,6 +177,27 @@ def write_paired_dataset(
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
     return root
+
+
+def check_out(root: str | Path, *, overwrite: bool = False, inputs: Iterable[str | Path] = ()) -> None:
+    """Refuse an ``--out`` that would lose something: an existing folder without ``overwrite``, a
+    folder that is not an h2r-bench split, or one that is (or holds) an input."""
+    from h2r_bench.splits import is_split_root
+
+    root = Path(root)
+    resolved = root.resolve()
+    for source in inputs:
+        src = Path(source).resolve()
+        if src == resolved or resolved in src.parents:
+            raise DatasetError(f"--out {root}: holds an input ({source}); writing there would replace the sources; "
+                               "choose another --out")
+    if not root.exists():
+        return
+    if not overwrite:
+        raise DatasetError(f"{root}: already exists; choose another --out or pass --overwrite to replace it")
+    if not root.is_dir() or not is_split_root(root):
+        raise DatasetError(f"{root}: is not an h2r-bench split (no {layout.INFO_PATH}); --overwrite only replaces "
+                           "a split, never another folder; choose another --out")
 
 
 def _check_frame_counts(tmp_root: Path, rows: list[dict[str, Any]], spec: ClipSpec) -> None:

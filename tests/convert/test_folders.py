@@ -36,7 +36,7 @@ def test_folder_pairs(folders):
 def test_mismatched_counts_and_bad_video(folders, tmp_path):
     human, robot, first = folders
     (robot / "002.mp4").write_bytes(b"not a video")
-    with pytest.raises(SourceError, match="2 human videos but 3 robot videos"):
+    with pytest.raises(SourceError, match="robot/002.mp4: no human video with the stem '002'"):
         pair_files(human, robot)
     (human / "002.mp4").write_bytes(b"not a video")
     out = tmp_path / "out"
