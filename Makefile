@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all system-deps bench clean
+.PHONY: demo test test-all system-deps bench clean board
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,6 +18,9 @@ system-deps:
 
 demo: $(STAMP) system-deps
 	$(BIN)/h2r-bench run --model copy-human
+
+board: $(STAMP)  ## regenerate, verify and rebuild every committed leaderboard submission
+	scripts/board_runs.sh
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -n 2 -m "not slow"

@@ -218,4 +218,6 @@ def evaluate(
         "fvd": fvd.to_dict(),
         "environment": environment(config.device, world_size),
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        # In memory only (write_metrics drops "_" keys): the I3D features, per_clip order, for submissions.
+        "_features": {"generated": result["fake"].astype(np.float32), "reference": result["real"].astype(np.float32)},
     }

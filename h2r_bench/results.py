@@ -47,6 +47,9 @@ def _finite(obj: Any, where: str = "metrics") -> None:
 
 
 def write_metrics(result: dict[str, Any], out_dir: Path) -> Path:
+    """Write ``metrics.json`` and ``per_clip.jsonl``; keys starting with ``_`` (the evaluator's
+    in-memory ``_features``) are not written."""
+    result = {k: v for k, v in result.items() if not k.startswith("_")}
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _finite(result)

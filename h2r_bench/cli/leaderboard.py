@@ -1,12 +1,17 @@
 """``h2r-bench leaderboard``: validate submissions, register split manifests, build the board.
 
     h2r-bench leaderboard validate runs/copy-human/submission.json
-    h2r-bench leaderboard add-manifest --split sim-h2r/tiny
+    h2r-bench leaderboard verify --pred runs/sim-h2r_tiny/copy-human-h2r/predictions \
+        runs/sim-h2r_tiny/copy-human-h2r/submission.json --out leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json
+    h2r-bench leaderboard add-manifest --split sim-h2r/tiny     # with the reference videos' I3D features
     h2r-bench leaderboard build                # writes leaderboard/README.md and leaderboard/index.html
     h2r-bench leaderboard build --check        # exit 1 if the committed board is out of date
 
 ``--board DIR`` points at another leaderboard folder (schema, manifests/, submissions/); the
-default is the repository's ``leaderboard/``.
+default is the repository's ``leaderboard/`` in a clone, else the copy installed with the package.
+``validate`` checks a submission against itself and the board (rows, intervals, FVD from the
+features, oracles from the data): tier *self-reported*. ``verify`` recomputes every number from the
+prediction videos and records their sha256: tier *verified*.
 """
 
 from __future__ import annotations
@@ -28,6 +33,19 @@ def register(subparsers) -> None:
     p.add_argument("files", nargs="+", type=Path, metavar="FILE")
     board_arg(p)
     p.set_defaults(func=run_validate)
+
+    p = actions.add_parser("verify", help="recompute a submission from its prediction videos and record it (tier verified)")
+    p.add_argument("submission", type=Path, metavar="SUBMISSION")
+    p.add_argument("--pred", type=Path, required=True, metavar="DIR", help="the folder of <clip_id>.mp4 predictions")
+    p.add_argument("--split", help="split name or root holding the reference videos (default: the submission's split)")
+    p.add_argument("--out", type=Path, help="where the verified submission goes (default: replace SUBMISSION)")
+    p.add_argument("--rerun", action="store_true",
+                   help="also run the run record's registered model again in the claimed mode (proves the mode)")
+    p.add_argument("--device", default="cpu", help="torch device for I3D (default cpu)")
+    p.add_argument("--clip-weights", type=Path, help="local CLIP weights, when the submission has CLIP similarity")
+    p.add_argument("--dreamsim-weights", type=Path, help="local DreamSim weights, when the submission has DreamSim")
+    board_arg(p)
+    p.set_defaults(func=run_verify)
 
     p = actions.add_parser("build", help="write README.md and index.html from the submissions")
     p.add_argument("--submissions", type=Path, default=None, metavar="DIR", help="default: <board>/submissions")
@@ -59,12 +77,31 @@ def run_validate(args) -> int:
             failures.append(err)
             continue
         m = sub["metrics"]
-        print(f"{path}: ok ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips)")
+        tier = "verified" if sub.get("verification") else "self-reported"
+        print(f"{path}: ok ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, {tier})")
     if len(failures) == 1:
         raise failures[0]
     if failures:
         raise SubmissionError(f"{len(failures)} of {len(args.files)} files",
                               [f"{err.path}: {p}" for err in failures for p in err.problems])
+    return 0
+
+
+def run_verify(args) -> int:
+    from h2r_bench.checks import writable_folder
+    from h2r_bench.leaderboard.submission import write_submission
+    from h2r_bench.leaderboard.verify import verify_submission
+
+    out = args.out or args.submission
+    writable_folder(out.parent, "--out")
+    sub = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board, rerun=args.rerun,
+                            device=args.device, clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights)
+    write_submission(sub, out)
+    m, v = sub["metrics"], sub["verification"]
+    print(f"{out}: verified ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, "
+          f"{len(v['predictions'])} prediction hashes)")
+    for line in v["mode"]["evidence"]:
+        print(f"  mode evidence: {line}")
     return 0
 
 

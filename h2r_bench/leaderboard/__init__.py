@@ -4,10 +4,12 @@
 
 Modules: ``safejson`` (bounded, strict JSON parsing), ``manifests`` (the splits the board knows),
 ``submission`` (the file format and its schema), ``validate`` (recomputing the numbers),
-``board`` (ranking), ``markdown`` and ``page`` (rendering).
+``table`` (columns, entries, ranking), ``board`` (collecting and building), ``markdown`` and ``page``
+(rendering the table).
 """
 
-from h2r_bench.leaderboard.board import build_board, higher_is_better
+from h2r_bench.leaderboard.board import build_board
+from h2r_bench.leaderboard.table import higher_is_better
 from h2r_bench.leaderboard.manifests import default_board_dir, known_manifests, register_manifest
 from h2r_bench.leaderboard.submission import load_submission, make_submission, write_submission
 from h2r_bench.leaderboard.validate import check_submission, validate_file

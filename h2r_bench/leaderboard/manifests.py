@@ -1,8 +1,13 @@
 """The split manifests the leaderboard knows: ``leaderboard/manifests/<task>__<split>.json``.
 
-Each file holds ``{"split": "sim-h2r/tiny", "manifest_hash": "sha256:<64 hex>", "clip_ids": [...]}``.
-A submission is only accepted when its ``manifest_hash`` is one of these, its split name is the
-manifest's and its per-clip ids are exactly the manifest's clip ids.
+Each file holds ``{"split": "sim-h2r/tiny", "manifest_hash": "sha256:<64 hex>", "clip_ids": [...],
+"features": <the reference robot videos' I3D features, see ``features``>}``. A submission is only
+accepted when its ``manifest_hash`` is one of these, its split name is the manifest's and its
+per-clip ids are exactly the manifest's clip ids; its FVD is recomputed against ``features``.
+
+The schema and the manifests ship inside the installed package (``h2r_bench.leaderboard_files``,
+mapped from the repository's ``leaderboard/`` folder), so ``validate`` and ``verify`` work outside a
+clone; ``--board DIR`` names another folder.
 
     leaderboard/
       submission.schema.json
@@ -30,8 +35,22 @@ _SPLIT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
 def default_board_dir() -> Path:
-    """The repository's ``leaderboard/`` folder (next to the ``h2r_bench`` package)."""
-    return Path(h2r_bench.__file__).resolve().parents[1] / "leaderboard"
+    """The repository's ``leaderboard/`` folder in a clone; else the copy installed with the package."""
+    repo = Path(h2r_bench.__file__).resolve().parents[1] / "leaderboard"
+    if (repo / SCHEMA_FILE).is_file():
+        return repo
+    return installed_board_dir()
+
+
+def installed_board_dir() -> Path:
+    """The schema and manifests installed with the package (``h2r_bench.leaderboard_files``)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("h2r_bench.leaderboard_files")
+    if spec is None or not spec.submission_search_locations:
+        raise SubmissionError("h2r_bench.leaderboard_files", ["the installed package lacks the leaderboard files; "
+                                                              "reinstall h2r-bench or pass --board DIR"])
+    return Path(list(spec.submission_search_locations)[0])
 
 
 def manifest_filename(split: str) -> str:
@@ -51,6 +70,11 @@ def check_manifest(data: object) -> list[str]:
         problems.append(f"manifest_hash: {digest!r} is not 'sha256:' followed by 64 lowercase hex digits")
     if not isinstance(ids, list) or not ids or not all(isinstance(i, str) and i for i in ids):
         problems.append("clip_ids: must be a non-empty list of non-empty strings")
+        return problems
+    if data.get("features") is not None:
+        from h2r_bench.leaderboard.features import decode_features
+
+        problems += decode_features(data["features"], len(ids), "features")[1]
     elif len(set(ids)) != len(ids):
         seen: set[str] = set()
         dups = sorted({i for i in ids if i in seen or seen.add(i)})
@@ -74,17 +98,26 @@ def known_manifests(board_dir: str | Path | None = None) -> dict[str, dict]:
         if problems:
             raise SubmissionError(path, problems)
         digest = data["manifest_hash"]
-        entry = {"split": data["split"], "clip_ids": list(data["clip_ids"])}
+        entry = {"split": data["split"], "clip_ids": list(data["clip_ids"]), "features": data.get("features")}
         if digest in known and known[digest] != entry:
             raise SubmissionError(path, [f"manifest_hash: {digest} is also registered for a different split/clips"])
         known[digest] = entry
     return known
 
 
-def register_manifest(split: str, manifest_hash: str, clip_ids: list[str], board_dir: str | Path | None = None) -> Path:
-    """Write ``<board_dir>/manifests/<task>__<split>.json`` (atomically) and return its path."""
+def register_manifest(split: str, manifest_hash: str, clip_ids: list[str], board_dir: str | Path | None = None,
+                      features=None) -> Path:
+    """Write ``<board_dir>/manifests/<task>__<split>.json`` (atomically) and return its path.
+
+    ``features``: the reference videos' I3D features, (N, 400) in ``clip_ids`` order (or their encoded
+    record); without them no FVD on this split can be checked, so no submission on it is accepted.
+    """
+    from h2r_bench.leaderboard.features import encode_features
+
     record = {"split": split, "manifest_hash": manifest_hash,
               "clip_ids": list(clip_ids) if isinstance(clip_ids, (list, tuple)) else clip_ids}
+    if features is not None:
+        record["features"] = features if isinstance(features, dict) else encode_features(features)
     folder = Path(board_dir or default_board_dir()) / MANIFESTS_DIR
     problems = check_manifest(record)
     if problems:
@@ -121,4 +154,30 @@ def register_split(name_or_root: str | Path, board_dir: str | Path | None = None
 
     local = resolve_split(name_or_root)
     record = manifest_record(local.manifest)
-    return register_manifest(local.name, record["manifest_hash"], record["clip_ids"], board_dir)
+    features = reference_features(local, record["clip_ids"])
+    return register_manifest(local.name, record["manifest_hash"], record["clip_ids"], board_dir, features=features)
+
+
+def reference_features(split, clip_ids: list[str], device: str = "cpu"):
+    """(N, 400) I3D features of the split's reference robot videos, through the evaluator's feature cache."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.evaluate import default_cache_dir
+    from h2r_bench.metrics.feature_cache import FeatureCache
+    from h2r_bench.metrics.fvd import I3DFeatureExtractor
+
+    cache = FeatureCache(default_cache_dir())
+    key = split.manifest_hash.replace(":", "-")
+    dataset = PairedClipDataset(split.root)
+    extractor = None
+    rows = []
+    for clip_id in tqdm(clip_ids, desc=f"reference features of {split.name}", unit="clip"):
+        real = cache.get(key, clip_id)
+        if real is None:
+            extractor = extractor or I3DFeatureExtractor(device=device)
+            real = extractor(dataset.video(clip_id)[None])[0]
+            cache.put(key, clip_id, real)
+        rows.append(real)
+    return np.stack(rows)

@@ -4,22 +4,21 @@ from __future__ import annotations
 
 import re
 
-from h2r_bench.leaderboard.board import COLUMNS, NOTES, Entry, SplitBoard, arrow, fmt_cell, ranking_rule
+from h2r_bench.leaderboard.table import COLUMNS, NOTES, Entry, SplitBoard, arrow, fmt_cell, ranking_rule
 
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]<>|#!~])")
 
 
 def md_escape(text: str) -> str:
-    """Text safe inside a Markdown table cell (no markup, no HTML, no column breaks)."""
-    return _MD_SPECIAL.sub(r"\\\1", " ".join(text.split()))
+    """Text safe inside a Markdown table cell (no markup, no HTML, no entities, no column breaks)."""
+    return _MD_SPECIAL.sub(r"\\\1", " ".join(text.split()).replace("&", "&amp;"))
 
 
 def _method_cell(e: Entry) -> str:
     name = md_escape(e.method)
     if e.url:  # the schema allows only http(s) URLs without spaces, quotes or angle brackets
         name = f"[{name}](<{e.url.replace(')', '%29')}>)"
-    tags = [t for t, on in (("baseline", e.baseline), ("oracle", e.oracle)) if on]
-    return name + (f" *({', '.join(tags)})*" if tags else "")
+    return name + f" *({', '.join(e.tags)})*"
 
 
 def render_markdown(boards: list[SplitBoard]) -> str:
@@ -54,7 +53,7 @@ def render_markdown(boards: list[SplitBoard]) -> str:
             "|" + "|".join(["---:", "---", "---", *("---:" for _ in COLUMNS)]) + "|",
         ]
         for e in b.entries:
-            cells = [str(e.rank), _method_cell(e), e.mode, *(fmt_cell(e.cells[n], d) for n, _, d in COLUMNS)]
+            cells = ["–" if e.rank is None else str(e.rank), _method_cell(e), e.mode, *(fmt_cell(e.cells[n], d) for n, _, d in COLUMNS)]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from html import escape
 
-from h2r_bench.leaderboard.board import COLUMNS, NOTES, SplitBoard, fmt_cell, higher_is_better, ranking_rule
+from h2r_bench.leaderboard.table import COLUMNS, NOTES, SplitBoard, fmt_cell, higher_is_better, ranking_rule
 
 _CSS = """
 body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",sans-serif;margin:2rem auto;max-width:72rem;padding:0 1rem;
@@ -144,11 +144,11 @@ def _panel(b: SplitBoard) -> str:
         method = escape(e.method)
         if e.url:
             method = f'<a href="{escape(e.url, quote=True)}" rel="nofollow noopener">{method}</a>'
-        for tag, on in (("baseline", e.baseline), ("oracle", e.oracle)):
-            if on:
-                method += f' <span class="tag">{tag}</span>'
+        for tag in e.tags:
+            method += f' <span class="tag">{escape(tag)}</span>'
+        rank = "" if e.rank is None else str(e.rank)
         cells = [
-            f'<td data-value="{e.rank}">{e.rank}</td>',
+            f'<td data-value="{rank}">{rank or "–"}</td>',
             f'<td data-value="{escape(e.method.lower(), quote=True)}">{method}</td>',
             f'<td data-value="{escape(e.mode)}">{escape(e.mode)}</td>',
             *(_num_td(e.cells[name], decimals) for name, _, decimals in COLUMNS),

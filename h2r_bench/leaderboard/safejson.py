@@ -151,14 +151,23 @@ def loads(data: bytes, *, max_depth_allowed: int = MAX_DEPTH, max_values: int = 
 
 
 def read_capped(path: str | Path, limit: int = MAX_BYTES) -> bytes:
-    """Read at most ``limit`` bytes of ``path``; raise ``JSONProblems`` if it is larger (checked first by stat)."""
+    """Read at most ``limit`` bytes of the regular file ``path``; raise ``JSONProblems`` if it is larger
+    (checked first by stat) or not a regular file (a FIFO or device would block or never end)."""
+    import stat
+
     path = Path(path)
-    size = os.stat(path).st_size
-    if size > limit:
-        raise JSONProblems([f"(file): {size} bytes is over the {limit // 2**20} MiB limit (checked before parsing)"])
-    with open(path, "rb") as f:
-        data = f.read(limit + 1)
-    if len(data) > limit:  # grew since stat, or not a regular file
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # opening a FIFO does not wait for a writer
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise JSONProblems(["(file): not a regular file (a FIFO, device or folder); only regular files are read"])
+        if info.st_size > limit:
+            raise JSONProblems([f"(file): {info.st_size} bytes is over the {limit // 2**20} MiB limit (checked before parsing)"])
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(limit + 1)
+    finally:
+        os.close(fd)
+    if len(data) > limit:  # grew since stat
         raise JSONProblems([f"(file): more than {limit} bytes, over the {limit // 2**20} MiB limit"])
     return data
 

@@ -1,8 +1,11 @@
 """``submission.json``: the evaluator's ``metrics.json`` wrapped with a description of the method.
 
-    {"format": "h2r-bench.submission", "format_version": 1,
+    {"format": "h2r-bench.submission", "format_version": 2,
      "method": {"name": str, "description": str, "url": str | null, "authors": [str] | null, "baseline": bool},
-     "metrics": <metrics.json object>}
+     "metrics": <metrics.json object>,
+     "features": <each clip's I3D features, see ``features``>,
+     "study": null | <an expert study's scores file: the only source of SR, preference, human scores>,
+     "verification": null | <written by ``h2r-bench leaderboard verify``>}
 
 ``write_submission`` / ``load_submission`` are a matched pair; ``load_submission`` parses with the
 limits of ``safejson`` and checks the JSON Schema in ``leaderboard/submission.schema.json``. The
@@ -22,16 +25,19 @@ from h2r_bench.atomic import write_json_atomic
 from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
 
 FORMAT = "h2r-bench.submission"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: each clip's I3D features, study attach point, verification record
 METRICS_FORMAT = "h2r-bench.metrics"
 MAX_PROBLEMS = 50
 
 _METHOD_DEFAULTS = {"description": "", "url": None, "authors": None, "baseline": False}
 
 
-def make_submission(metrics: dict[str, Any], method: dict[str, Any]) -> dict[str, Any]:
+def make_submission(metrics: dict[str, Any], method: dict[str, Any], features=None) -> dict[str, Any]:
     """Wrap a ``metrics.json`` object; ``method`` needs ``name``, the other fields default
-    (description "", url None, authors None, baseline False)."""
+    (description "", url None, authors None, baseline False). ``features``: the generated clips' I3D
+    features (N, 400) in ``per_clip`` order; default: the evaluator's ``metrics["_features"]["generated"]``."""
+    from h2r_bench.leaderboard.features import encode_features
+
     if not isinstance(metrics, dict) or metrics.get("format") != METRICS_FORMAT:
         got = metrics.get("format") if isinstance(metrics, dict) else type(metrics).__name__
         raise SubmissionError("(metrics)", [f"metrics.format: {got!r}, expected {METRICS_FORMAT!r}"])
@@ -41,11 +47,19 @@ def make_submission(metrics: dict[str, Any], method: dict[str, Any]) -> dict[str
         if not method.get("name"):
             problems.append("method.name: missing required field")
         raise SubmissionError("(method)", problems)
+    if features is None:
+        features = (metrics.get("_features") or {}).get("generated")
+    if features is None:
+        raise SubmissionError("(metrics)", ["features: the evaluator's per-clip I3D features are missing "
+                                            "(metrics['_features']); pass features= explicitly"])
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "method": {"name": method["name"], **{k: method.get(k, v) for k, v in _METHOD_DEFAULTS.items()}},
-        "metrics": metrics,
+        "metrics": {k: v for k, v in metrics.items() if not k.startswith("_")},
+        "features": features if isinstance(features, dict) else encode_features(features),
+        "study": None,
+        "verification": None,
     }
 
 

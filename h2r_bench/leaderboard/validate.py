@@ -1,5 +1,9 @@
 """Check that a submission's numbers are what its per-clip rows say, on a split the board knows.
 
+Cheap refusals come first (``cheap_problems``, before the schema and any bootstrap): the format
+version, the manifest and clip ids, row and bootstrap counts, integers that must be integers, and
+every text field (bounded length, no control, bidi or other format characters such as U+202E).
+
 After the schema (``submission.load_submission``), ``check_submission`` recomputes:
 
 * every per-clip aggregate: value = mean of the rows (relative tolerance 1e-6), ``n`` = rows, and
@@ -9,22 +13,36 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
 * set-level metrics (FVD, SR): the interval brackets the value, ``n`` fits the split; the
   informational ``fvd`` report and ``run`` record agree with the numbers;
 * the clip protocol (frames, fps, size) is the benchmark's; PSNR rows do not exceed ``psnr_cap_db``;
-* per-clip ``embodiment`` = 100 x mean of the aggregate's listed ``components``.
+* per-clip ``embodiment`` = 100 x mean of the aggregate's listed ``components``;
+* FVD and its bootstrap interval from the submission's I3D features against the manifest's reference
+  features (``features``);
+* SR, preference and human scores: refused unless a study scores file is attached
+  (``check_study_claims`` / ``validate_study_scores``).
+
+``submission_facts`` then reads what the data shows: an *oracle* (features equal to the reference, or
+PSNR at its cap on every clip; whatever the submission says), and the tier: *verified* when a
+``verification`` record of ``h2r-bench leaderboard verify`` matches the numbers, else *self-reported*.
 
     >>> validate_file("leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json")  # doctest: +SKIP
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import unicodedata
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from h2r_bench.errors import H2RError, SubmissionError
+from h2r_bench.leaderboard import safejson
+from h2r_bench.leaderboard.features import ORACLE_ATOL, decode_features
 from h2r_bench.leaderboard.manifests import known_manifests
-from h2r_bench.leaderboard.submission import load_submission
+from h2r_bench.leaderboard.submission import FORMAT_VERSION, load_schema, schema_problems
 from h2r_bench.metrics import METRICS  # the registry alone; it imports no torch
 
 REL_TOL = 1e-6
@@ -32,6 +50,25 @@ ABS_TOL = 1e-12
 ROW_METRICS = tuple(name for name, info in METRICS.items() if info.per_clip)
 SET_METRICS = ("fvd", "sr")
 _LIST_AT_MOST = 10
+MAX_ROWS = 10_000
+MAX_BOOTSTRAP = 10_000  # per-clip metrics: the cost is rows x samples, both bounded
+MAX_FVD_BOOTSTRAP = 1_000
+MAX_TEXT = 1_000  # characters of any one string (the features' base64 excepted)
+MAX_RECORD_BYTES = 16_384  # free-form records: metrics.model, run, environment, embodiment_status, fvd
+FVD_REL_TOL = 1e-3  # I3D features agree to float32 rounding across machines; FVD to about this
+FVD_ABS_TOL = 1e-2
+# Unicode categories refused in text: controls, format characters (bidi overrides like U+202E,
+# zero-width joiners), private use, surrogates, line and paragraph separators.
+_BAD_CATEGORIES = {"Cc", "Cf", "Co", "Cs", "Zl", "Zp"}
+STUDY_CLAIMS = ("sr", "preference", "human_score")
+
+
+@dataclass(frozen=True)
+class Facts:
+    """What a valid submission's data shows, whatever it says about itself."""
+
+    oracle: bool
+    tier: str  # "verified" or "self-reported"
 
 
 def _fmt(x: float) -> str:
@@ -211,15 +248,230 @@ def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: lis
                         f"of {', '.join(components)} ({_fmt(expected[i])})")
 
 
+def _bad_text(text: str) -> str | None:
+    if len(text) > MAX_TEXT:
+        return f"{len(text)} characters, more than {MAX_TEXT}"
+    for ch in text:
+        if unicodedata.category(ch) in _BAD_CATEGORIES:
+            return f"holds the character U+{ord(ch):04X} ({unicodedata.name(ch, 'unnamed')}); control and format characters are not allowed"
+    return None
+
+
+def _text_problems(tree: Any, path: str, problems: list[str]) -> None:
+    if len(problems) >= _LIST_AT_MOST:
+        return
+    if isinstance(tree, str):
+        why = _bad_text(tree)
+        if why:
+            problems.append(f"{path or '(top level)'}: {why}")
+    elif isinstance(tree, dict):
+        for key, value in tree.items():
+            sub = safejson.join_path(path, key) if isinstance(key, str) else path
+            why = _bad_text(key) if isinstance(key, str) else None
+            if why:
+                problems.append(f"{sub}: the key {why}")
+            if sub != "features.data":
+                _text_problems(value, sub, problems)
+    elif isinstance(tree, list):
+        for i, value in enumerate(tree):
+            _text_problems(value, safejson.join_path(path, i), problems)
+
+
+def _is_int(x: Any) -> bool:
+    return type(x) is int
+
+
+def cheap_problems(sub: Any, manifests: dict[str, dict]) -> list[str]:
+    """What can be refused before the schema and any bootstrap: format version, sizes, integers, the
+    manifest and clip ids, text. Defensive about types (runs on unchecked input)."""
+    if not isinstance(sub, dict) or not isinstance(sub.get("metrics"), dict):
+        return []  # the schema names what is missing
+    problems: list[str] = []
+    if sub.get("format_version") != FORMAT_VERSION:
+        problems.append(f"format_version: {sub.get('format_version')!r}, expected {FORMAT_VERSION}; submissions now carry "
+                        "each clip's I3D features: regenerate with `h2r-bench run` (or `h2r-bench eval`)")
+        return problems
+    _text_problems(sub, "", problems)
+    m = sub["metrics"]
+    rows = m.get("per_clip")
+    if not _is_int(m.get("num_clips")):
+        problems.append(f"metrics.num_clips: {m.get('num_clips')!r} is not an integer")
+    if not isinstance(rows, list) or len(rows) > MAX_ROWS:
+        problems.append(f"metrics.per_clip: must be a list of at most {MAX_ROWS} rows"
+                        + (f", got {len(rows)}" if isinstance(rows, list) else ""))
+        return problems
+    for name in ("model", "run", "environment", "embodiment_status", "fvd"):
+        if name in m and len(json.dumps(m[name], default=str)) > MAX_RECORD_BYTES:
+            problems.append(f"metrics.{name}: more than {MAX_RECORD_BYTES} bytes of free-form record")
+    boot = m.get("bootstrap") if isinstance(m.get("bootstrap"), dict) else {}
+    for key, cap in (("num_samples", MAX_BOOTSTRAP), ("fvd_num_samples", MAX_FVD_BOOTSTRAP), ("seed", 2**32 - 1)):
+        if key in boot and not (_is_int(boot[key]) and 0 <= boot[key] <= cap):
+            problems.append(f"metrics.bootstrap.{key}: {boot[key]!r} is not an integer in [0, {cap}]")
+    entry = manifests.get(m.get("manifest_hash"))
+    if entry is None:
+        known = ", ".join(f"{v['split']} ({k[:15]}...)" for k, v in sorted(manifests.items())) or "none"
+        problems.append(f"metrics.manifest_hash: {str(m.get('manifest_hash'))[:80]} is not a known split manifest "
+                        f"(known: {known}); evaluate on a registered split or register it with "
+                        "`h2r-bench leaderboard add-manifest`")
+        return problems
+    if m.get("split") != entry["split"]:
+        problems.append(f"metrics.split: {str(m.get('split'))[:100]!r} but manifest {m['manifest_hash'][:15]}... is "
+                        f"split {entry['split']!r}")
+    ids = [r.get("clip_id") if isinstance(r, dict) else None for r in rows]
+    seen: dict[Any, int] = {}
+    for i, cid in enumerate(ids):
+        if not isinstance(cid, str):
+            problems.append(f"metrics.per_clip[{i}].clip_id: missing or not a string")
+        elif cid in seen:
+            problems.append(f"metrics.per_clip[{i}].clip_id: duplicate clip id {cid[:80]!r} (also at per_clip[{seen[cid]}])")
+        else:
+            seen[cid] = i
+        if len(problems) >= _LIST_AT_MOST:
+            return problems
+    wanted = set(entry["clip_ids"])
+    missing = [c for c in entry["clip_ids"] if c not in seen]
+    extra = [c[:80] for c in seen if c not in wanted]
+    if missing:
+        problems.append(f"metrics.per_clip: {len(missing)} clip ids of split {entry['split']} missing: {_ids(missing)}")
+    if extra:
+        problems.append(f"metrics.per_clip: {len(extra)} clip ids not in split {entry['split']}: {_ids(extra)}")
+    return problems
+
+
+def _aggregate_integers(m: dict[str, Any], problems: list[str]) -> None:
+    for name, agg in m["aggregates"].items():
+        if agg and "n" in agg and not _is_int(agg["n"]):
+            problems.append(f"metrics.aggregates.{name}.n: {agg['n']!r} is not an integer")
+    for key, value in m["protocol"].items():
+        if not _is_int(value):
+            problems.append(f"metrics.protocol.{key}: {value!r} is not an integer")
+
+
+def check_study_claims(sub: dict[str, Any]) -> list[str]:
+    """SR, preference and human embodiment scores come only from an expert study: refused unless
+    ``sub["study"]`` holds a study scores file that ``validate_study_scores`` accepts."""
+    m = sub["metrics"]
+    claims = [f"metrics.aggregates.{name}" for name in STUDY_CLAIMS
+              if (m["aggregates"].get(name) or {}).get("value") is not None]
+    if any("human_score" in row for row in m["per_clip"]):
+        claims.append("metrics.per_clip[].human_score")
+    if "human_score" in ((m["aggregates"].get("embodiment") or {}).get("components") or []):
+        claims.append("metrics.aggregates.embodiment.components (human_score)")
+    if not claims:
+        return []
+    study = sub.get("study")
+    if study is None:
+        return [f"{c}: claimed, but no study scores file is attached (submission.study); SR, preference and human "
+                "scores come only from an expert study (`h2r-bench study`), never from the submitter" for c in claims]
+    return validate_study_scores(study, m)
+
+
+def validate_study_scores(study: dict[str, Any], metrics: dict[str, Any]) -> list[str]:
+    """Problems with an attached study scores file against the metrics it supports (empty when it checks out).
+
+    The file format belongs to the study tools (``h2r_bench.study``); until their checker is wired in
+    here, an attached file cannot be checked and is refused rather than trusted.
+    """
+    try:
+        from h2r_bench.study.scores import check_submission_scores  # type: ignore[import-not-found]
+    except ImportError:
+        return [f"study: a {str(study.get('format'))[:60]!r} scores file is attached, but this h2r-bench cannot check "
+                "study scores yet (h2r_bench.study.scores.check_submission_scores is missing); nothing unchecked is accepted"]
+    return list(check_submission_scores(study, metrics))
+
+
+def _ordered_reference(entry: dict, ids: list[str]) -> np.ndarray | None:
+    ref, problems = decode_features(entry.get("features"), len(entry["clip_ids"]), "manifest.features")
+    if ref is None:
+        return None
+    where = {c: i for i, c in enumerate(entry["clip_ids"])}
+    return ref[[where[c] for c in ids]]
+
+
+def _check_fvd(sub: dict[str, Any], entry: dict, problems: list[str]) -> None:
+    """FVD and its interval recomputed from the features: the submission's against the board's reference."""
+    from h2r_bench.metrics.fvd import fvd_report
+
+    m = sub["metrics"]
+    ids = [row["clip_id"] for row in m["per_clip"]]
+    fake, errs = decode_features(sub.get("features"), len(ids), "features")
+    problems += errs
+    real = _ordered_reference(entry, ids)
+    if real is None:
+        problems.append(f"metrics.manifest_hash: the board holds no reference features for split {entry['split']}, so "
+                        "no FVD on it can be checked; register it with `h2r-bench leaderboard add-manifest --split`")
+    if fake is None or real is None:
+        return
+    boot = m["bootstrap"]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        report = fvd_report(real, fake, num_bootstrap=boot.get("fvd_num_samples", 200), seed=boot["seed"],
+                            level=boot["level"])
+    agg = m["aggregates"]["fvd"]
+    if agg.get("value") is None:
+        problems.append(f"metrics.aggregates.fvd.value: null, but the features give FVD {_fmt(report.value)}")
+        return
+
+    def close(a: float, b: float) -> bool:
+        return math.isclose(a, b, rel_tol=FVD_REL_TOL, abs_tol=FVD_ABS_TOL)
+
+    if not close(agg["value"], report.value):
+        problems.append(f"metrics.aggregates.fvd.value: {_fmt(agg['value'])}, but the submission's features against "
+                        f"the split's reference features give {_fmt(report.value)}")
+    ci = agg.get("ci95")
+    if report.ci_low is not None and (ci is None or not (close(ci[0], report.ci_low) and close(ci[1], report.ci_high))):
+        problems.append(f"metrics.aggregates.fvd.ci95: {ci}, but the bootstrap of the features gives "
+                        f"[{_fmt(report.ci_low)}, {_fmt(report.ci_high)}]")
+
+
+def numbers_digest(sub: dict[str, Any]) -> str:
+    """sha256 of the metrics and features (canonical JSON): what ``verify`` saw and binds itself to."""
+    text = json.dumps({"metrics": sub["metrics"], "features": sub["features"]}, sort_keys=True,
+                      separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
+
+
+def _check_verification(sub: dict[str, Any], problems: list[str]) -> None:
+    v = sub.get("verification")
+    if v is None:
+        return
+    if v["numbers_sha256"] != numbers_digest(sub):
+        problems.append("verification.numbers_sha256: the metrics or features changed after `h2r-bench leaderboard "
+                        "verify` recomputed them; verify again or drop the verification record")
+    ids = {row["clip_id"] for row in sub["metrics"]["per_clip"]}
+    if set(v["predictions"]) != ids:
+        problems.append("verification.predictions: does not list exactly the submission's clip ids")
+    if v["mode"]["claimed"] != sub["metrics"]["mode"]:
+        problems.append(f"verification.mode.claimed: {v['mode']['claimed']!r} but metrics.mode is {sub['metrics']['mode']!r}")
+
+
+def submission_facts(sub: dict[str, Any], manifests: dict[str, dict]) -> Facts:
+    """Oracle (from the data) and tier of a submission that ``check_submission`` accepted."""
+    m = sub["metrics"]
+    rows = m["per_clip"]
+    capped = bool(rows) and all(row.get("psnr") is not None and row["psnr"] >= m["psnr_cap_db"] for row in rows)
+    ids = [row["clip_id"] for row in rows]
+    fake, _ = decode_features(sub.get("features"), len(ids), "features")
+    real = _ordered_reference(manifests[m["manifest_hash"]], ids)
+    equal = fake is not None and real is not None and bool(np.allclose(fake, real, rtol=0, atol=ORACLE_ATOL))
+    return Facts(oracle=capped or equal, tier="verified" if sub.get("verification") else "self-reported")
+
+
 def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[str]:
     """Problems with the numbers of a schema-valid submission (empty when it checks out).
 
     ``manifests`` is ``known_manifests(board_dir)``: ``{manifest_hash: {"split", "clip_ids"}}``.
     """
     m = sub["metrics"]
-    problems: list[str] = []
+    problems: list[str] = cheap_problems(sub, manifests)
+    if problems:
+        return problems
+    _aggregate_integers(m, problems)
     _check_clip_ids(m, manifests, problems)
     _check_protocol(m, problems)
+    problems += check_study_claims(sub)
     columns = _row_metric_values(m, problems)
     complete = {k: v for k, v in columns.items() if v is not None}
     _check_row_aggregates(m, columns, problems)
@@ -230,15 +482,37 @@ def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[st
         if agg and agg.get("ci95") and agg["ci95"][0] > agg["ci95"][1]:
             problems.append(f"metrics.aggregates.{name}.ci95: lower bound {_fmt(agg['ci95'][0])} is above "
                             f"the upper bound {_fmt(agg['ci95'][1])}")
+    if not problems:  # the costly recomputation only for what is otherwise consistent
+        _check_fvd(sub, manifests[m["manifest_hash"]], problems)
+        _check_verification(sub, problems)
     return problems
 
 
 def validate_file(
     path: str | Path, *, board_dir: str | Path | None = None, manifests: dict[str, dict] | None = None
 ) -> dict[str, Any]:
-    """Load, schema-check and number-check one submission; return it or raise ``SubmissionError``."""
-    sub = load_submission(path, board_dir=board_dir)
-    problems = check_submission(sub, known_manifests(board_dir) if manifests is None else manifests)
+    """Load, check (cheap refusals, schema, numbers) one submission; return it or raise ``SubmissionError``."""
+    return validate_entry(path, board_dir=board_dir, manifests=manifests)[0]
+
+
+def validate_entry(
+    path: str | Path, *, board_dir: str | Path | None = None, manifests: dict[str, dict] | None = None
+) -> tuple[dict[str, Any], Facts]:
+    """`validate_file` plus what the data shows (`Facts`: oracle, tier)."""
+    manifests = known_manifests(board_dir) if manifests is None else manifests
+    try:
+        sub = safejson.load_path(path)
+    except safejson.JSONProblems as err:
+        raise SubmissionError(path, err.problems) from None
+    except OSError as err:
+        raise SubmissionError(path, [f"(file): cannot read: {err.strerror}"]) from None
+    problems = cheap_problems(sub, manifests)  # before the schema and any bootstrap
     if problems:
         raise SubmissionError(path, problems)
-    return sub
+    problems = schema_problems(sub, load_schema(board_dir))
+    if problems:
+        raise SubmissionError(path, problems)
+    problems = check_submission(sub, manifests)
+    if problems:
+        raise SubmissionError(path, problems)
+    return sub, submission_facts(sub, manifests)

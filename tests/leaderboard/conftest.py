@@ -27,6 +27,12 @@ def clip_ids(split: str, n: int) -> list[str]:
     return [f"{split.replace('/', '-')}-{i:06d}" for i in range(n)]
 
 
+def reference_features(split: str, n: int = 4) -> np.ndarray:
+    """The board's reference I3D features of a synthetic split (float32-representable)."""
+    rng = np.random.default_rng(int(hashlib.sha256(split.encode()).hexdigest()[:8], 16))
+    return (rng.normal(size=(n, 400)) * 3.0 + 1.0).astype(np.float32).astype(np.float64)
+
+
 def _agg(values: np.ndarray, boot: dict, **extra) -> dict:
     lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
     return {"value": float(values.mean()), "ci95": [lo, hi], "n": len(values), **extra}
@@ -61,16 +67,22 @@ def build_metrics(
         }
     cols["embodiment"] = 100.0 * (cols["clip_similarity"] + cols["dreamsim_similarity"]) / 2
     rows = [{"clip_id": cid, **{k: float(v[i]) for k, v in cols.items()}} for i, cid in enumerate(ids)]
-    fvd_agg = (
-        {"value": None, "reason": "I3D weights not found"}
-        if fvd is None
-        else {"value": fvd, "ci95": [fvd * 0.9, fvd * 1.1], "n": n, "note": "standard FVD: Kinetics-400 I3D logits"}
-    )
-    fvd_report = None if fvd is None else {
-        "value": fvd, "num_real": n, "num_fake": n, "feature_dim": 400,
-        "covariance": "unbiased sample covariance (N - 1)", "rank_deficient": True, "ci_low": fvd_agg["ci95"][0], "ci_high": fvd_agg["ci95"][1], "ci_level": 0.95,
-        "bootstrap_samples": 200, "bootstrap_seed": 0, "paired": True, "features": "i3d-kinetics400-bilinear224-v1",
-    }
+    # Generated features: the reference shifted by a constant, so that FVD = |shift|^2 = ``fvd`` exactly.
+    ref = reference_features(split, n)
+    fake = ref if perfect or not fvd else (ref + np.float32(np.sqrt(fvd / 400.0))).astype(np.float32).astype(np.float64)
+    if fvd is None:
+        fvd_agg, fvd_report = {"value": None, "reason": "I3D weights not found"}, None
+    else:
+        import warnings
+
+        from h2r_bench.metrics.fvd import fvd_report as compute
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            report = compute(ref, fake, num_bootstrap=200, seed=boot["seed"], level=boot["level"])
+        fvd_agg = {"value": report.value, "ci95": [report.ci_low, report.ci_high], "n": n,
+                   "note": "standard FVD: Kinetics-400 I3D logits"}
+        fvd_report = report.to_dict()
     return {
         "format": "h2r-bench.metrics",
         "format_version": 1,
@@ -99,6 +111,7 @@ def build_metrics(
         "created_utc": "2026-12-12T06:00:00Z",
         "run": {"model": model, "split": split, "manifest_hash": fake_hash(split), "mode": mode, "seed": 0,
                 "limit": None, "batch_size": 1, "world_size": 1},
+        "_features": {"generated": fake.astype(np.float32), "reference": ref.astype(np.float32)},
     }
 
 
@@ -115,7 +128,7 @@ def board(tmp_path) -> Path:
     (root / "submissions").mkdir(parents=True)
     shutil.copy(default_board_dir() / SCHEMA_FILE, root / SCHEMA_FILE)
     for split in (SPLIT, "sim-epic/tiny"):
-        register_manifest(split, fake_hash(split), clip_ids(split, 4), root)
+        register_manifest(split, fake_hash(split), clip_ids(split, 4), root, features=reference_features(split))
     return root
 
 
@@ -149,4 +162,5 @@ def synth():
     from types import SimpleNamespace
 
     return SimpleNamespace(SPLIT=SPLIT, BOOT=BOOT, fake_hash=fake_hash, clip_ids=clip_ids, metrics=build_metrics,
+                           reference_features=reference_features,
                            submission=build_submission, write_raw=write_raw, dumps=dumps)

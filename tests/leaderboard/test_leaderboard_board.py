@@ -16,7 +16,7 @@ def filled(board, put, synth):
     put(synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0), "copy.json")
     put(synth.submission("ground-truth", perfect=True, fvd=0.0), "gt.json")
     put(synth.submission("tie-low-psnr", seed=2, fvd=812.4, psnr=17.0), "tie.json")
-    put(synth.submission("no-fvd", seed=3, fvd=None, psnr=30.0), "nofvd.json")
+    put(synth.submission("worse-fvd", seed=3, fvd=900.0, psnr=30.0), "worse.json")
     put(synth.submission("copy-human", seed=4, mode="hi2r", fvd=500.0), "copy-hi2r.json")
     put(synth.submission("copy-human", split="sim-epic/tiny", seed=5), "epic.json")
     return board
@@ -32,10 +32,10 @@ def test_rank_by_fvd_then_psnr_within_split_and_mode(filled):
     assert list(boards) == ["sim-epic/tiny", "sim-h2r/tiny"]
     rows = [(e.rank, e.method, e.mode) for e in boards["sim-h2r/tiny"].entries]
     assert rows == [
-        (1, "ground-truth", "h2r"),
-        (2, "copy-human", "h2r"),  # same FVD as tie-low-psnr, higher PSNR
-        (3, "tie-low-psnr", "h2r"),
-        (4, "no-fvd", "h2r"),  # no FVD ranks last despite the best PSNR
+        (None, "ground-truth", "h2r"),  # an oracle (recognised from its data): the ceiling, unranked
+        (1, "copy-human", "h2r"),  # same FVD as tie-low-psnr, higher PSNR
+        (2, "tie-low-psnr", "h2r"),
+        (3, "worse-fvd", "h2r"),  # a worse FVD ranks below despite the best PSNR
         (1, "copy-human", "hi2r"),
     ]
 
@@ -56,10 +56,11 @@ def test_readme_tables_intervals_and_header(filled):
     assert "not comparable** to the single-digit FVDs" in md
     assert md.count("| # | Method | Mode | SR ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ | Embodiment ↑ |") == 2
     gt = next(line for line in md.splitlines() if "ground-truth" in line)
-    assert gt.startswith("| 1 | ground-truth *(baseline, oracle)* | h2r | n/a | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
-    assert re.search(r"\| 2 \| copy-human \*\(baseline\)\* \| h2r \| n/a \| 812\.4 \[731\.2, 893\.6\] \| 19\.00 "
-                     r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
-    assert "| 4 | no-fvd *(baseline)* | h2r | n/a | n/a | 30.00" in md
+    assert gt.startswith("| – | ground-truth *(baseline, oracle, self-reported)* | h2r | n/a | 0.0 [0.0, 0.0] | "
+                         "100.00 [100.00, 100.00] |")
+    assert re.search(r"\| 1 \| copy-human \*\(baseline, self-reported\)\* \| h2r \| n/a \| 812\.4 \[812\.4, 812\.4\] "
+                     r"\| 19\.00 \[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
+    assert "| 3 | worse-fvd *(baseline, self-reported)* | h2r | n/a | 900.0" in md
     html = (filled / "index.html").read_text()
     assert "ground-truth" in html and 'data-split="sim-h2r/tiny"' in html
     assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # nothing to fetch

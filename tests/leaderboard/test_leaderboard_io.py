@@ -48,7 +48,9 @@ def test_write_submission_refuses_nan_and_keeps_the_old_file(tmp_path, synth):
 
 def test_known_manifests_and_register(board, synth):
     known = known_manifests(board)
-    assert known[synth.fake_hash(synth.SPLIT)] == {"split": synth.SPLIT, "clip_ids": synth.clip_ids(synth.SPLIT, 4)}
+    entry = known[synth.fake_hash(synth.SPLIT)]
+    assert {k: entry[k] for k in ("split", "clip_ids")} == {"split": synth.SPLIT, "clip_ids": synth.clip_ids(synth.SPLIT, 4)}
+    assert entry["features"]["clips"] == 4 and entry["features"]["dim"] == 400  # the reference I3D features
     assert (board / "manifests" / "sim-h2r__tiny.json").is_file()
     with pytest.raises(SubmissionError, match="manifest_hash"):
         register_manifest("sim-h2r/test", "sha256:nothex", ["a"], board)

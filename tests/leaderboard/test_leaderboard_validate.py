@@ -187,6 +187,51 @@ def t_fvd_report(sub, s):
     sub["metrics"]["aggregates"]["fvd"]["ci95"] = [5.0, 15.0]
 
 
+def t_submission_v1(sub, s):
+    sub["format_version"] = 1
+    del sub["features"]
+
+
+def t_fvd_zero(sub, s):  # FVD 0 would rank first; the features say otherwise
+    sub["metrics"]["aggregates"]["fvd"].update(value=0.0, ci95=[0.0, 0.0])
+    sub["metrics"]["fvd"].update(value=0.0, ci_low=0.0, ci_high=0.0)
+
+
+def t_fvd_interval(sub, s):
+    lo, hi = sub["metrics"]["aggregates"]["fvd"]["ci95"]
+    sub["metrics"]["aggregates"]["fvd"]["ci95"] = [lo - 50.0, hi + 50.0]
+    sub["metrics"]["fvd"].update(ci_low=lo - 50.0, ci_high=hi + 50.0)
+
+
+def t_features_missing(sub, s):
+    del sub["features"]
+
+
+def t_sr_claim(sub, s):
+    sub["metrics"]["aggregates"]["sr"] = {"value": 100.0, "ci95": [100.0, 100.0], "n": 4}
+
+
+def t_study_unchecked(sub, s):
+    t_sr_claim(sub, s)
+    sub["study"] = {"format": "h2r-bench.study-scores", "format_version": 1}
+
+
+def t_num_clips_float(sub, s):
+    sub["metrics"]["num_clips"] = 4.0
+
+
+def t_bidi_name(sub, s):
+    sub["method"]["name"] = "good\u202eevil"
+
+
+def t_long_text(sub, s):
+    sub["metrics"]["model"]["config"] = {"notes": "x" * 5000}
+
+
+def t_big_bootstrap(sub, s):
+    sub["metrics"]["bootstrap"]["num_samples"] = 100_000
+
+
 def t_run_record(sub, s):
     sub["metrics"]["run"]["split"] = "sim-h2r/test"
 
@@ -219,6 +264,16 @@ TAMPERINGS = [
     (t_extra_row_field, "metrics.per_clip[0].lpips: unexpected field", ""),
     (t_wrong_format, "format: 'h2r-bench.metrics' must be 'h2r-bench.submission'", ""),
     (t_wrong_version, "metrics.format_version: 2 must be 1", ""),
+    (t_submission_v1, "format_version: 1, expected 2", "regenerate with `h2r-bench run`"),
+    (t_fvd_zero, "metrics.aggregates.fvd.value: 0, but the submission's features", "give 812."),
+    (t_fvd_interval, "metrics.aggregates.fvd.ci95: ", "bootstrap of the features gives"),
+    (t_features_missing, "features: missing required field", ""),
+    (t_sr_claim, "metrics.aggregates.sr: claimed, but no study scores file is attached", ""),
+    (t_study_unchecked, "study: a 'h2r-bench.study-scores' scores file is attached, but", "cannot check"),
+    (t_num_clips_float, "metrics.num_clips: 4.0 is not an integer", ""),
+    (t_bidi_name, "method.name: holds the character U+202E (RIGHT-TO-LEFT OVERRIDE)", ""),
+    (t_long_text, "metrics.model.config.notes: 5000 characters, more than 1000", ""),
+    (t_big_bootstrap, "metrics.bootstrap.num_samples: 100000 is not an integer in [0, 10000]", ""),
     (t_negative_mse, "metrics.per_clip[2].mse: -0.01", "minimum"),
     (t_ssim_above_one, "metrics.per_clip[0].ssim: 1.2", "maximum"),
     (t_num_clips, "metrics.num_clips: 5 but per_clip has 4 rows", ""),
@@ -236,7 +291,7 @@ TAMPERINGS = [
     (t_embodiment_row, "metrics.per_clip[1].embodiment: 99", "clip_similarity, dreamsim_similarity"),
     (t_ci_reversed, "metrics.aggregates.fvd.ci95: ", "lower bound"),
     (t_bootstrap_seed, "metrics.aggregates.psnr.ci95: ", "seed=7"),
-    (t_fvd_report, "metrics.fvd.value: 812.4 but aggregates.fvd says 10.0", ""),
+    (t_fvd_report, "metrics.fvd.value: 812.4", "but aggregates.fvd says 10.0"),
     (t_run_record, "metrics.run.split: 'sim-h2r/test' but metrics.split is 'sim-h2r/tiny'", ""),
     (t_row_ci_null, "metrics.aggregates.psnr.ci95: null", "bootstrap interval"),
     (t_top_array, "(top level): a JSON array, expected object", ""),
@@ -248,13 +303,15 @@ def test_untampered_submission_is_valid(board, put, submission):
     assert sub["metrics"]["per_clip"] == submission["metrics"]["per_clip"]
 
 
-def test_ground_truth_and_null_metrics_are_valid(board, put, synth):
+def test_ground_truth_is_valid_and_fvd_is_never_null(board, put, synth):
     validate_file(put(synth.submission("ground-truth", perfect=True, fvd=0.0)), board_dir=board)
-    validate_file(put(synth.submission("no-fvd", fvd=None)), board_dir=board)
+    with pytest.raises(SubmissionError, match="fvd.value: null, but the features give FVD"):
+        validate_file(put(synth.submission("no-fvd", fvd=None)), board_dir=board)
     no_ci = synth.submission("fvd-without-interval")
     no_ci["metrics"]["aggregates"]["fvd"]["ci95"] = None
     no_ci["metrics"]["fvd"].update(ci_low=None, ci_high=None)
-    validate_file(put(no_ci), board_dir=board)
+    with pytest.raises(SubmissionError, match="fvd.ci95: None, but the bootstrap"):
+        validate_file(put(no_ci), board_dir=board)
 
 
 @pytest.mark.parametrize("tamper, field, detail", TAMPERINGS, ids=[t[0].__name__[2:] for t in TAMPERINGS])
@@ -350,4 +407,5 @@ def test_every_problem_is_listed(board, submission):
     with pytest.raises(SubmissionError) as info:
         validate_file(path, board_dir=board)
     text = "\n".join(info.value.problems)
-    assert "metrics.aggregates.psnr.value" in text and "clip ids not in split" in text and "missing" in text
+    # a clip-id mismatch is a cheap refusal: the numbers are not even looked at
+    assert "clip ids not in split" in text and "missing" in text and "psnr" not in text

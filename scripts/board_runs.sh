@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Regenerate every committed leaderboard submission from `h2r-bench run`, verify each one against its
+# prediction videos (tier "verified"), register the split manifests with their reference features, and
+# rebuild the board.  Usage:  scripts/board_runs.sh            (or: make board)
+#
+# Each board entry is one line of RUNS below: "<model> <split> <mode> [--model-arg k=v ...]".
+# Add yours there (the lead merges them); the submission lands in
+# leaderboard/submissions/<model>__<task>__<split>__<mode>.json.
+# Work happens under $BOARD_RUNS (default runs/board), a scratch folder this script owns and replaces.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+H2R=${H2R:-.venv/bin/h2r-bench}
+OUT=${BOARD_RUNS:-runs/board}
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+
+RUNS=(
+  "ground-truth sim-h2r/tiny h2r"
+  "copy-human sim-h2r/tiny h2r"
+  "first-frame sim-h2r/tiny hi2r"
+  "ground-truth sim-epic/tiny h2r"
+  "copy-human sim-epic/tiny h2r"
+  "first-frame sim-epic/tiny hi2r"
+)
+
+rm -rf "$OUT"
+mkdir -p "$OUT"
+splits=()
+for line in "${RUNS[@]}"; do
+  read -r model split mode extra <<<"$line"
+  name="${model}__${split/\//__}__${mode}"
+  echo "== $name"
+  # shellcheck disable=SC2086
+  "$H2R" run --model "$model" --split "$split" --mode "$mode" --out "$OUT/$name" --no-progress ${extra:-} >"$OUT/$name.log"
+  [[ " ${splits[*]} " == *" $split "* ]] || splits+=("$split")
+done
+for split in "${splits[@]}"; do
+  "$H2R" leaderboard add-manifest --split "$split"          # clip ids + reference I3D features
+done
+for line in "${RUNS[@]}"; do
+  read -r model split mode extra <<<"$line"
+  name="${model}__${split/\//__}__${mode}"
+  "$H2R" leaderboard verify --rerun --pred "$OUT/$name/predictions" "$OUT/$name/submission.json" \
+    --out "leaderboard/submissions/$name.json"
+done
+"$H2R" leaderboard build
