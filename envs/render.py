@@ -20,11 +20,16 @@ class PairRenderer:
     """One offscreen context per process; ``render(world, embodiment)`` -> (rgb (H, W, 3) uint8, mask (H, W) bool)."""
 
     def __init__(self, world: World, width: int = PROTOCOL.width, height: int = PROTOCOL.height):
+        import atexit
+
         import mujoco
 
         self.mj = mujoco
         self.width, self.height = width, height
         self.gl = mujoco.GLContext(width, height)
+        # Free the contexts before the interpreter tears EGL down; otherwise GLContext.__del__ prints
+        # tracebacks at exit (the renderer is process-wide and never closed by its users).
+        atexit.register(self.close)
         self.gl.make_current()
         self.context = mujoco.MjrContext(world.model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
@@ -81,5 +86,10 @@ class PairRenderer:
         return rgb, is_label[np.minimum(segid, len(is_label) - 1)]
 
     def close(self) -> None:
-        self.context.free()
-        self.gl.free()
+        """Free the MuJoCo and GL contexts (idempotent; also run at interpreter exit)."""
+        context, gl = getattr(self, "context", None), getattr(self, "gl", None)
+        self.context = self.gl = None
+        if context is not None:
+            context.free()
+        if gl is not None:
+            gl.free()

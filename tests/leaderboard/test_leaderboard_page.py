@@ -68,7 +68,7 @@ def page(board, synth) -> Path:
         "gt.json": synth.submission("ground-truth", perfect=True, fvd=0.0),
         "copy.json": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0),
         "first.json": synth.submission("first-frame", seed=2, fvd=900.0, psnr=18.0),
-        "nofvd.json": synth.submission("mystery", seed=3, fvd=None, psnr=21.0, baseline=False),
+        "mystery.json": synth.submission("mystery", seed=3, fvd=950.0, psnr=21.0, baseline=False),
         "epic.json": synth.submission("copy-human", split="sim-epic/tiny", seed=4),
         "epic-gt.json": synth.submission("ground-truth", split="sim-epic/tiny", perfect=True, fvd=0.0),
     }
@@ -98,13 +98,15 @@ def test_page_renders_ranked_rows_and_first_tab(page, tmp_path):
          ("psnr", "descending")),
         ("#tab=sim-h2r/tiny&sort=psnr&dir=asc", ["first-frame", "copy-human", "mystery", "ground-truth"],
          ("psnr", "ascending")),
-        # n/a (mystery has no FVD) sorts last in both directions
-        ("#tab=sim-h2r/tiny&sort=fvd&dir=desc", ["first-frame", "copy-human", "ground-truth", "mystery"],
+        ("#tab=sim-h2r/tiny&sort=fvd&dir=desc", ["mystery", "first-frame", "copy-human", "ground-truth"],
          ("fvd", "descending")),
+        # n/a (the oracle has no rank) sorts last in both directions
+        ("#tab=sim-h2r/tiny&sort=rank&dir=desc", ["mystery", "first-frame", "copy-human", "ground-truth"],
+         ("rank", "descending")),
         ("#tab=sim-h2r/tiny&sort=method", ["copy-human", "first-frame", "ground-truth", "mystery"],
          ("method", "ascending")),
     ],
-    ids=["psnr-desc", "psnr-asc", "fvd-desc-na-last", "method-default-dir"],
+    ids=["psnr-desc", "psnr-asc", "fvd-desc", "rank-desc-na-last", "method-default-dir"],
 )
 def test_sort_from_url_fragment(page, tmp_path, fragment, order, sorted_by):
     dom = render(page, fragment, tmp_path)
