@@ -136,6 +136,7 @@ def run_add_manifest(args) -> int:
             raise SubmissionError(args.file, err.problems) from None
         if not isinstance(record, dict):
             raise SubmissionError(args.file, ["(top level): a manifest is a JSON object"])
-        path = register_manifest(record.get("split"), record.get("manifest_hash"), record.get("clip_ids"), args.board)
+        path = register_manifest(record.get("split"), record.get("manifest_hash"), record.get("clip_ids"), args.board,
+                                 features=record.get("features"))
     print(f"{path}: registered")
     return 0

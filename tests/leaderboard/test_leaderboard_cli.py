@@ -11,7 +11,7 @@ def test_validate_ok_and_rejected(board, put, synth, capsys):
     good = put(synth.submission("good"), "good.json")
     assert main(["leaderboard", "validate", str(good), "--board", str(board)]) == 0
     out = capsys.readouterr().out
-    assert out == f"{good}: ok (good on sim-h2r/tiny, mode h2r, 4 clips)\n"
+    assert out == f"{good}: ok (good on sim-h2r/tiny, mode h2r, 4 clips, self-reported)\n"
 
     bad_sub = synth.submission("bad")
     bad_sub["metrics"]["aggregates"]["psnr"]["value"] = 17.3

@@ -89,7 +89,9 @@ def test_twenty_thousand_fake_rows_are_refused_fast_and_small(board, synth, tmp_
         except SubmissionError as err:
             print(err.problems[0])
         after = resource.getrusage(resource.RUSAGE_SELF)
-        print(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, after.ru_maxrss // 1024)
+        # VmHWM, not ru_maxrss: the latter keeps the forking parent's (pytest's) size across exec
+        hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+        print(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime, hwm // 1024)
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300).stdout.splitlines()
     assert out[0].startswith("metrics.per_clip: must be a list of at most 10000 rows, got 20000"), out

@@ -1,0 +1,64 @@
+"""`leaderboard verify` end to end, and validation from an installed package (outside a clone)."""
+
+from __future__ import annotations
+
+import glob
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from h2r_bench.errors import SubmissionError
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_verify_records_hashes_and_refuses_a_changed_video(tmp_path):
+    from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
+    from h2r_bench.leaderboard.validate import validate_entry
+    from h2r_bench.leaderboard.verify import verify_submission
+    from h2r_bench.runner import RunConfig, run
+
+    board = tmp_path / "board"
+    (board / "submissions").mkdir(parents=True)
+    shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
+    out = tmp_path / "run"
+    run(RunConfig(model="first-frame", split="sim-h2r/tiny", mode="hi2r", out=out, progress=False))
+    register_split("sim-h2r/tiny", board)
+    sub = verify_submission(out / "submission.json", out / "predictions", board_dir=board, rerun=True)
+    assert set(sub["verification"]["predictions"]) == {r["clip_id"] for r in sub["metrics"]["per_clip"]}
+    assert any(line.startswith("rerun: first-frame in mode hi2r") for line in sub["verification"]["mode"]["evidence"])
+    path = board / "submissions" / "ff.json"
+    path.write_text(json.dumps(sub))
+    assert validate_entry(path, board_dir=board)[1].tier == "verified"
+    # the same videos claimed as h2r: the first frames give it away
+    claim = json.loads((out / "submission.json").read_text())
+    claim["metrics"]["mode"] = claim["metrics"]["run"]["mode"] = "h2r"
+    (tmp_path / "claim.json").write_text(json.dumps(claim))
+    with pytest.raises(SubmissionError, match="claims h2r, but every generated first frame"):
+        verify_submission(tmp_path / "claim.json", out / "predictions", board_dir=board)
+
+
+@pytest.mark.slow
+def test_validate_works_from_an_installed_wheel(tmp_path):
+    """The schema and manifests ship in the wheel: validate a committed submission with no clone in sight."""
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", str(REPO),
+                    "-w", str(tmp_path / "wheel")], check=True, capture_output=True)
+    site = tmp_path / "site"
+    zipfile.ZipFile(glob.glob(str(tmp_path / "wheel" / "*.whl"))[0]).extractall(site)
+    submission = sorted((REPO / "leaderboard" / "submissions").glob("*.json"))[0]
+    code = (
+        "import sys; sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in repr(f).lower()]\n"
+        f"sys.path.insert(0, {str(site)!r})\n"
+        "from h2r_bench.leaderboard.manifests import default_board_dir; from h2r_bench.leaderboard import validate_file\n"
+        f"print(default_board_dir()); validate_file({str(submission)!r}); print('ok')"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    where, ok = done.stdout.split()
+    assert where == str(site / "h2r_bench" / "leaderboard_files") and ok == "ok"
