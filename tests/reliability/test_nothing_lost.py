@@ -75,6 +75,20 @@ def test_run_refuses_predictions_it_did_not_make(tmp_path):
     assert not (out / "run.json").exists()
 
 
+def test_a_truncated_prediction_is_not_finished(tmp_path):
+    from h2r_bench.predictions import check_finished
+
+    video = np.zeros((41, 224, 416, 3), np.uint8)
+    for clip_id in ("a", "b", "c"):
+        write_prediction(tmp_path, clip_id, video)
+    path = prediction_path(tmp_path, "b")
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    write_video(tmp_path / "c.mp4", video[:20], fps=8)  # decodes, but not to the protocol
+    problems = check_finished(tmp_path, ["a", "b", "c"])
+    assert sorted(problems) == ["b", "c"] and "(20, 224, 416, 3)" in problems["c"]
+
+
+@pytest.mark.slow
 def test_resume_regenerates_a_truncated_prediction(tmp_path, caplog):
     out = tmp_path / "run"
     first = run(RunConfig(model="copy-human", split=TINY, out=out, limit=2, progress=False))
