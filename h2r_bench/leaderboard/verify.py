@@ -111,8 +111,11 @@ def mode_evidence(sub: dict[str, Any], pred_dir: Path, split, oracle: bool) -> t
     dataset = PairedClipDataset(split.root)
     first = [_psnr(load_prediction(pred_dir, row["clip_id"])[0], dataset.video(row["clip_id"])[0]) for row in m["per_clip"]]
     median = float(np.median(first))
-    if mode == "h2r":
-        if min(first) >= FIRST_FRAME_DB and not oracle:
+    if oracle:
+        evidence.append(f"oracle: the predictions are the reference videos (median first-frame PSNR {median:.1f} dB); "
+                        "the mode is moot")
+    elif mode == "h2r":
+        if min(first) >= FIRST_FRAME_DB:
             problems.append(f"mode: claims h2r, but every generated first frame reproduces the reference's first frame "
                             f"(>= {FIRST_FRAME_DB:g} dB, median {median:.1f} dB): that is hi2r's input")
         else:
