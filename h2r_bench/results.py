@@ -47,7 +47,8 @@ def _finite(obj: Any, where: str = "metrics") -> None:
 
 
 def write_metrics(result: dict[str, Any], out_dir: Path) -> Path:
-    """Write ``metrics.json`` and ``per_clip.jsonl``; keys starting with ``_`` (e.g. ``_features``) stay in memory."""
+    """Write ``metrics.json`` and ``per_clip.jsonl``; keys starting with ``_`` (the evaluator's
+    in-memory ``_features``) are not written."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = {k: v for k, v in result.items() if not k.startswith("_")}
