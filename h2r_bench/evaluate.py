@@ -83,9 +83,12 @@ def _score_shard(pred_dir: Path, split: LocalSplit, shard: list[str], position: 
     from h2r_bench.scoring import score_shard, thread_budget
 
     budget = thread_budget(config.device, torch.get_num_threads())
-    extractor = I3DFeatureExtractor(device=config.device)  # one clip per forward: cold and warm runs agree bit for bit
     cache = FeatureCache(config.cache_dir or default_cache_dir())
-    return score_shard(pred_dir, split, shard, position, extractor=extractor, cache=cache,
+
+    def make_extractor():  # one clip per forward: cold and warm runs agree bit for bit
+        return I3DFeatureExtractor(device=config.device)
+
+    return score_shard(pred_dir, split, shard, position, make_extractor=make_extractor, cache=cache,
                        cache_key=split.manifest_hash.replace(":", "-"), scorer=scorer, columns=columns,
                        budget=budget, resample=config.resample, progress=config.progress)
 

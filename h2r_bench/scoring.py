@@ -59,24 +59,30 @@ def thread_budget(device: str, torch_threads: int) -> ThreadBudget:
 def ordered_prefetch(pool: ThreadPoolExecutor, fn: Callable[[Any], Any], items: Iterable[Any], depth: int) -> Iterator[Any]:
     """``map(fn, items)`` on ``pool`` with at most ``depth`` results in flight, yielded in order.
 
-    A worker's exception is raised here, at its item; closing the generator cancels what is queued.
+    The first ``depth`` items are submitted at once (before the first ``next``), so their work starts
+    while the caller still sets up (e.g. loads the network). A worker's exception is raised at its
+    item; closing the generator cancels what is queued.
     """
     pending: deque[Future] = deque()
     it = iter(items)
-    try:
-        for item in it:
-            pending.append(pool.submit(fn, item))
-            if len(pending) >= depth:
-                break
-        while pending:
-            result = pending.popleft().result()
-            for item in it:
-                pending.append(pool.submit(fn, item))
-                break
-            yield result
-    finally:
-        for future in pending:
-            future.cancel()
+    for item in it:
+        pending.append(pool.submit(fn, item))
+        if len(pending) >= depth:
+            break
+
+    def results() -> Iterator[Any]:
+        try:
+            while pending:
+                result = pending.popleft().result()
+                for item in it:
+                    pending.append(pool.submit(fn, item))
+                    break
+                yield result
+        finally:
+            for future in pending:
+                future.cancel()
+
+    return results()
 
 
 @dataclass
@@ -103,10 +109,13 @@ class ShardScores:
 
 
 def score_shard(
-    pred_dir: Path, split, shard: list[str], position: dict[str, int], *, extractor, cache, cache_key: str,
-    scorer, columns: list[str], budget: ThreadBudget, resample: bool = False, progress: bool = True,
+    pred_dir: Path, split, shard: list[str], position: dict[str, int], *, make_extractor: Callable[[], Any], cache,
+    cache_key: str, scorer, columns: list[str], budget: ThreadBudget, resample: bool = False, progress: bool = True,
 ) -> ShardScores:
-    """Scores and features of ``shard`` (clip ids), the forward in this thread, the rest in the workers."""
+    """Scores and features of ``shard`` (clip ids), the forward in this thread, the rest in the workers.
+
+    ``make_extractor()`` (the I3D load, ~1.5 s) runs after the first clips are handed to the workers.
+    """
     from h2r_bench.metrics.fvd import as_network_input, i3d_input
     from h2r_bench.metrics.pixel import pixel_metrics
 
@@ -143,14 +152,15 @@ def score_shard(
     n = len(shard)
     positions = np.empty(n, np.int64)
     values = np.empty((n, len(columns)), np.float64)
-    real_feats = np.empty((n, extractor.feature_dim), np.float64)
-    fake_feats = np.empty((n, extractor.feature_dim), np.float64)
     writes: list[Future] = []
     try:
         with ThreadPoolExecutor(budget.workers, thread_name_prefix="h2r-prefetch") as pool:
+            bar = tqdm(total=n, desc=f"evaluating {split.name}", unit="clip", disable=not progress)
             works = ordered_prefetch(pool, prepare, shard, depth=budget.workers)  # + the one in the forward
-            for i, work in enumerate(tqdm(works, total=n, desc=f"evaluating {split.name}", unit="clip",
-                                          disable=not progress)):
+            extractor = make_extractor()  # while the first clip decodes
+            real_feats = np.empty((n, extractor.feature_dim), np.float64)
+            fake_feats = np.empty((n, extractor.feature_dim), np.float64)
+            for i, work in enumerate(works):
                 if budget.pixel_on_device:
                     pixel, feats = _on_device(work, extractor)
                 else:
@@ -161,6 +171,8 @@ def score_shard(
                 row = {**pixel, **scorer.score(work.pred, work.ref, work.clip_id)} if scorer.available() else pixel
                 positions[i], real_feats[i], fake_feats[i] = work.position, real, feats[0]
                 values[i] = [row[c] for c in columns]
+                bar.update()
+            bar.close()
             for future in writes:
                 future.result()  # a failed cache write is an error, not a silent miss next time
     finally:
