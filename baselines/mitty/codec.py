@@ -46,8 +46,8 @@ class PatchPCACodec(ModelMixin, ConfigMixin):
         b, t, hh, ww, _ = video.shape
         p, h, w, k = c.patch_hw, hh // c.patch_hw, ww // c.patch_hw, (t - 1) // c.patch_t
         first = video[:, 0].reshape(b, h, p, w, p, 3).permute(0, 1, 3, 2, 4, 5).reshape(b, h, w, -1)
-        rest = video[:, 1:].reshape(b, k, c.patch_t, h, p, w, p, 3).permute(0, 1, 3, 5, 2, 4, 6, 7).reshape(b, k, h, w, -1)
-        return first, rest
+        rest = video[:, 1:].reshape(b, k, c.patch_t, h, p, w, p, 3).permute(0, 1, 3, 5, 2, 4, 6, 7)
+        return first, rest.reshape(b, k, h, w, c.patch_t * p * p * 3)
 
     def _unpatch(self, first: torch.Tensor, rest: torch.Tensor) -> torch.Tensor:
         c = self.config

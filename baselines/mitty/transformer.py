@@ -120,12 +120,10 @@ class MittyTransformer(torch.nn.Module):
         t = timestep.float().view(b, 1).expand(b, segments.robot)
         return torch.cat([t, t.new_zeros(b, segments.human + segments.first)], dim=1)
 
-    def forward(self, noisy: torch.Tensor, timestep: torch.Tensor, text: torch.Tensor,
-                human: torch.Tensor | None = None, first: torch.Tensor | None = None) -> torch.Tensor:
-        """noisy, human (B, C, F, H, W); first (B, C, 1, H, W); timestep (B,); text (B, L, text_dim) -> (B, C, F, H, W)."""
+    def encode_sequence(self, noisy: torch.Tensor, timestep: torch.Tensor, text: torch.Tensor,
+                        human: torch.Tensor | None = None, first: torch.Tensor | None = None):
+        """The blocks over the whole in-context sequence: hidden (B, S, D), temb (B, S, D) and the `Segments`."""
         w = self.wan
-        b, _, f, h, wd = noisy.shape
-        p_t, p_h, p_w = w.config.patch_size
         tokens, (cos, sin), seg = self.sequence(noisy, human, first)
         ts = self.token_timesteps(timestep.to(noisy.device), seg)
         temb, proj, context, _ = w.condition_embedder(ts.flatten(), text.to(tokens.dtype), None, timestep_seq_len=seg.total)
@@ -137,7 +135,16 @@ class MittyTransformer(torch.nn.Module):
                 hidden = w._gradient_checkpointing_func(block, hidden, context, proj, rotary)
             else:
                 hidden = block(hidden, context, proj, rotary)
-        hidden, temb = hidden[:, : seg.robot], temb[:, : seg.robot]
+        return hidden, temb, seg
+
+    def forward(self, noisy: torch.Tensor, timestep: torch.Tensor, text: torch.Tensor,
+                human: torch.Tensor | None = None, first: torch.Tensor | None = None) -> torch.Tensor:
+        """noisy, human (B, C, F, H, W); first (B, C, 1, H, W); timestep (B,); text (B, L, text_dim) -> (B, C, F, H, W)."""
+        w = self.wan
+        b, _, f, h, wd = noisy.shape
+        p_t, p_h, p_w = w.config.patch_size
+        hidden, temb, seg = self.encode_sequence(noisy, timestep, text, human, first)
+        hidden, temb = hidden[:, : seg.robot], temb[:, : seg.robot]  # only the robot tokens are decoded
         shift, scale = (w.scale_shift_table.unsqueeze(0).to(temb.device) + temb.unsqueeze(2)).chunk(2, dim=2)
         hidden = (w.norm_out(hidden.float()) * (1 + scale.squeeze(2)) + shift.squeeze(2)).type_as(hidden)
         hidden = w.proj_out(hidden)

@@ -19,6 +19,7 @@ BUILTIN: dict[str, str] = {
     "copy-human": "h2r_bench.baselines.trivial:CopyHuman",
     "first-frame": "h2r_bench.baselines.trivial:FirstFrame",
     "ground-truth": "h2r_bench.baselines.trivial:GroundTruth",
+    "mitty": "h2r_bench.baselines.mitty.adapter:Mitty",
 }
 
 
