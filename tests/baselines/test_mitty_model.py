@@ -1,0 +1,148 @@
+"""Mitty's in-context transformer on tiny random configs: mask, RoPE, timesteps, segments, LoRA."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from diffusers import WanTransformer3DModel
+
+from h2r_bench.baselines.mitty.transformer import (LORA_TARGETS, TI2V_5B_CONFIG, MittyTransformer, Segments,
+                                                   attention_mask, tiny_wan_config)
+from h2r_bench.baselines.mitty.weights import add_lora, load_lora, save_lora
+
+C, F, H, W = 8, 3, 4, 6  # latent grid of the tests: 3 x 2 x 3 = 18 tokens per video at patch (1, 2, 2)
+
+
+def tiny_wan(seed: int = 0) -> WanTransformer3DModel:
+    torch.manual_seed(seed)
+    return WanTransformer3DModel(**tiny_wan_config(num_attention_heads=2, attention_head_dim=12, in_channels=C,
+                                                   out_channels=C, text_dim=16, ffn_dim=32, num_layers=2, freq_dim=32))
+
+
+def inputs(seed: int = 1, batch: int = 1):
+    g = torch.Generator().manual_seed(seed)
+    return dict(noisy=torch.randn(batch, C, F, H, W, generator=g), timestep=torch.full((batch,), 700.0),
+                text=torch.randn(batch, 5, 16, generator=g), human=torch.randn(batch, C, F, H, W, generator=g),
+                first=torch.randn(batch, C, 1, H, W, generator=g))
+
+
+@torch.no_grad()
+def hidden(model, x):
+    return model.encode_sequence(**x)[0]
+
+
+@pytest.mark.parametrize("variant", ["mitty", "full"])
+def test_mask_human_tokens_see_only_human_tokens(variant):
+    model = MittyTransformer(tiny_wan(), variant).eval()
+    x = inputs()
+    seg = Segments(18, 18, 6)
+    base = hidden(model, x)
+    robot_changed = dict(x, noisy=x["noisy"].clone())
+    robot_changed["noisy"][..., 0, 0] += 3.0  # one robot token
+    after = hidden(model, robot_changed)
+    human_slice = slice(seg.robot, seg.robot + seg.human)
+    human_moved = (after[:, human_slice] - base[:, human_slice]).abs().max().item()
+    human_changed = dict(x, human=x["human"].clone())
+    human_changed["human"][..., 0, 0] += 3.0  # one human token
+    robot_moved = (model(**human_changed) - model(**x)).abs().max().item()
+    assert robot_moved > 1e-4  # robot tokens always see the human tokens
+    if variant == "mitty":
+        assert human_moved == 0.0
+    else:
+        assert human_moved > 1e-4
+
+
+def test_attention_mask_layout():
+    seg = Segments(3, 2, 1)
+    mask = attention_mask(seg, "mitty")
+    assert mask[:3].all()  # robot rows see everything
+    assert mask[3:5, 3:5].all() and not mask[3:5, :3].any() and not mask[3:5, 5:].any()
+    assert mask[5, 5] and not mask[5, :5].any()
+    assert attention_mask(seg, "full") is None
+    with pytest.raises(ValueError, match="variant"):
+        attention_mask(seg, "causal")
+
+
+def test_rope_positions_shared_and_first_frame_at_t0():
+    model = MittyTransformer(tiny_wan())
+    x = inputs()
+    _, (cos, sin), seg = model.sequence(x["noisy"], x["human"], x["first"])
+    assert seg == Segments(18, 18, 6)
+    robot, human, first = cos[:, :18], cos[:, 18:36], cos[:, 36:]
+    assert torch.equal(robot, human) and torch.equal(sin[:, :18], sin[:, 18:36])
+    assert torch.equal(first, robot[:, :6])  # the first latent frame's (t=0, h, w) positions
+    assert not torch.equal(robot[:, :6], robot[:, 6:12])  # positions do differ across frames
+
+
+def test_condition_tokens_get_timestep_zero(monkeypatch):
+    model = MittyTransformer(tiny_wan())
+    seen = {}
+    original = model.wan.condition_embedder.forward
+
+    def spy(timestep, *args, **kwargs):
+        seen["t"] = timestep.clone()
+        seen["len"] = kwargs.get("timestep_seq_len")
+        return original(timestep, *args, **kwargs)
+
+    monkeypatch.setattr(model.wan.condition_embedder, "forward", spy)
+    x = inputs(batch=2)
+    x["timestep"] = torch.tensor([700.0, 250.0])
+    with torch.no_grad():
+        model(**x)
+    t = seen["t"].view(2, seen["len"])
+    assert seen["len"] == 18 + 18 + 6
+    assert torch.equal(t[:, :18], torch.tensor([[700.0], [250.0]]).expand(2, 18))
+    assert (t[:, 18:] == 0).all()
+
+
+def test_first_frame_tokens_only_in_hi2r():
+    model = MittyTransformer(tiny_wan())
+    x = inputs()
+    _, _, h2r = model.sequence(x["noisy"], x["human"], None)
+    _, _, hi2r = model.sequence(x["noisy"], x["human"], x["first"])
+    assert h2r.first == 0 and hi2r.first == 6
+    with torch.no_grad():
+        a = model(**dict(x, first=None))
+        b = model(**x)
+    assert a.shape == b.shape == x["noisy"].shape
+    assert (a - b).abs().max() > 1e-4  # the first frame conditions the output
+    _, _, no_human = model.sequence(x["noisy"], None, None)
+    assert no_human == Segments(18, 0, 0)  # the "w/o human video" ablation
+
+
+def test_real_config_lora_targets_exactly_four_modules():
+    from peft.tuners.lora import LoraLayer
+
+    with torch.device("meta"):
+        wan = WanTransformer3DModel(**TI2V_5B_CONFIG)
+    add_lora(wan, {"r": 96, "alpha": 96, "target_modules": list(LORA_TARGETS)})
+    wrapped = {name for name, module in wan.named_modules() if isinstance(module, LoraLayer)}
+    assert {name.split(".", 3)[-1] for name in wrapped} == {"to_q", "to_k", "to_v", "to_out.0"}
+    assert {name.split(".")[2] for name in wrapped} == {"attn1", "attn2"}
+    assert len(wrapped) == TI2V_5B_CONFIG["num_layers"] * 2 * 4
+    cfg = wan.peft_config["default"]
+    assert cfg.r == 96 and cfg.lora_alpha == 96 and set(cfg.target_modules) == set(LORA_TARGETS)
+    assert wan.config.num_attention_heads * wan.config.attention_head_dim == 3072  # the TI2V-5B width
+
+
+def test_lora_save_load_bit_identical(tmp_path):
+    wan = tiny_wan(seed=3)
+    add_lora(wan, {"r": 4, "alpha": 4, "target_modules": list(LORA_TARGETS)})
+    with torch.no_grad():
+        for name, p in wan.named_parameters():
+            if "lora_" in name:
+                p.copy_(torch.randn_like(p) * 0.1)  # lora_B starts at zero: make the adapter matter
+    model = MittyTransformer(wan).eval()
+    x = inputs()
+    with torch.no_grad():
+        before = model(**x)
+    save_lora(wan, tmp_path)
+    assert (tmp_path / "adapter_config.json").is_file() and (tmp_path / "adapter_model.safetensors").is_file()
+    fresh = tiny_wan(seed=3)  # same base weights, no adapter
+    load_lora(fresh, tmp_path)
+    reloaded = MittyTransformer(fresh, cond_patch_embedding=model.cond_patch_embedding).eval()
+    with torch.no_grad():
+        after = reloaded(**x)
+        plain = MittyTransformer(tiny_wan(seed=3), cond_patch_embedding=model.cond_patch_embedding).eval()(**x)
+    assert torch.equal(before, after)
+    assert (plain - before).abs().max() > 1e-4  # the loaded LoRA is what makes them equal
