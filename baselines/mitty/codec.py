@@ -81,7 +81,7 @@ class PatchPCACodec(ModelMixin, ConfigMixin):
         return ((video.clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
 
     @torch.no_grad()
-    def fit(self, videos, max_patches_per_video: int = 1500, seed: int = 0) -> PatchPCACodec:
+    def fit(self, videos, max_patches_per_video: int = 800, seed: int = 0) -> PatchPCACodec:
         """PCA of the patches of ``videos`` (an iterable of (T, H, W, 3) uint8 arrays or tensors).
 
         Covariances are accumulated in float64 over a seeded random subset of each video's patches;
