@@ -81,6 +81,16 @@ class PatchPCACodec(ModelMixin, ConfigMixin):
         return ((video.clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
 
     @torch.no_grad()
+    def decode_delta(self, delta: torch.Tensor) -> torch.Tensor:
+        """The pixel change (B, T, H, W, 3) float in [-255, 255] that a change ``delta`` of normalised latents makes.
+
+        The codec is linear, so ``decode(a + delta) - decode(a) == decode_delta(delta)`` before rounding and clamping.
+        """
+        lat = delta.to(self.mean.device, torch.float32) * self.latents_std.view(1, -1, 1, 1, 1)
+        z = lat.permute(0, 2, 3, 4, 1)
+        return self._unpatch(z[:, 0] @ self.basis0, z[:, 1:] @ self.basis) * 127.5
+
+    @torch.no_grad()
     def fit(self, videos, max_patches_per_video: int = 800, seed: int = 0) -> PatchPCACodec:
         """PCA of the patches of ``videos`` (an iterable of (T, H, W, 3) uint8 arrays or tensors).
 

@@ -35,6 +35,10 @@ class ModelConfig:
     variant: str = "mitty"  # self-attention mask: "mitty" (released code) or "full" (the paper's equations)
     use_human: bool = True  # False: the paper's "w/o human video" ablation
     use_text: bool = True  # False: the paper's "w/o text" ablation
+    # True: diffuse the robot latents' difference from the human latents (robot = human + r) instead of the robot
+    # latents themselves; a tiny-model choice (not the released Mitty's), and with a linear codec the decoded
+    # difference is added to the human pixels. False (default, the released formulation) for the real model.
+    residual: bool = False
     flow_shift: float = 5.0
     num_train_timesteps: int = 1000
     sample_steps: int = 50
@@ -50,6 +54,8 @@ class ModelConfig:
             raise MittyConfigError(f"model.kind must be 'tiny' or 'wan', got {self.kind!r}")
         if self.variant not in ("mitty", "full"):
             raise MittyConfigError(f"model.variant must be 'mitty' or 'full', got {self.variant!r}")
+        if self.residual and self.kind != "tiny":
+            raise MittyConfigError("model.residual is a tiny-model option (it needs the linear patch codec)")
         if self.kind == "wan" and self.lora is None:
             self.lora = _lora_default()
 

@@ -58,6 +58,8 @@ class MittyPipeline:
         b, t, h, w, _ = human.shape
         shape = self.components.codec.latent_shape(t, h, w)
         human_lat, first_lat = self.encode_conditions(human, first_frame)
+        if self.config.residual and human_lat is None:
+            raise ValueError("a residual Mitty needs the human video (use_human=false does not apply)")
         text = self.encode_prompt(texts)
         cfg = guidance != 1.0
         if cfg:
@@ -76,4 +78,7 @@ class MittyPipeline:
                 v_text, v_uncond = v.chunk(2)
                 v = v_uncond + guidance * (v_text - v_uncond)
             latents = scheduler.step(v, timestep, latents, return_dict=False)[0]
+        if self.config.residual:  # latents are the robot's difference from the human video
+            delta = self.components.codec.decode_delta(latents)
+            return (human.to(delta.device).float() + delta).round().clamp(0, 255).to(torch.uint8).cpu()
         return self.components.codec.decode(latents).cpu()

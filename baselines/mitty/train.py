@@ -131,26 +131,28 @@ def fit_codec(comps: MittyComponents, split, num_clips: int, seed: int, progress
 # -- the loop ------------------------------------------------------------------------------------------------
 def _sample_batch(data, cfg: TrainConfig, model_cfg: ModelConfig, gen: torch.Generator, batch_size: int, shard):
     idx = shard[torch.randint(len(shard), (batch_size,), generator=gen)]
-    x0 = data["robot"][idx].float()
+    robot = data["robot"][idx].float()
     human = data["human"][idx].float()
     ids = data["text_ids"][idx].clone()
     hi2r = torch.rand((), generator=gen).item() < cfg.hi2r_prob
     crop = cfg.crop is not None and torch.rand((), generator=gen).item() < cfg.crop_prob
     if crop:
         ch, cw = cfg.crop
-        _, _, _, hh, ww = x0.shape
+        _, _, _, hh, ww = robot.shape
         oy = int(torch.randint(0, hh - ch + 1, (), generator=gen))
         ox = int(torch.randint(0, ww - cw + 1, (), generator=gen))
-        x0, human = x0[..., oy:oy + ch, ox:ox + cw], human[..., oy:oy + ch, ox:ox + cw]
+        robot, human = robot[..., oy:oy + ch, ox:ox + cw], human[..., oy:oy + ch, ox:ox + cw]
     drop = torch.rand(batch_size, generator=gen) < cfg.text_drop
     if not model_cfg.use_text:
         drop[:] = True
     ids[drop] = data["empty_ids"][0]
+    # residual: diffuse robot - human; the first-frame condition stays the robot's own first latent frame
+    x0 = robot - human if model_cfg.residual else robot
     noise = torch.randn(x0.shape, generator=gen)
     u = torch.rand(batch_size, generator=gen)
     shift = model_cfg.flow_shift
     sigma = shift * u / (1 + (shift - 1) * u)
-    first = x0[:, :, :1].clone() if hi2r else None
+    first = robot[:, :, :1].clone() if hi2r else None
     return dict(x0=x0, human=human if model_cfg.use_human else None, first=first, text_ids=ids, noise=noise, sigma=sigma), hi2r
 
 
