@@ -224,11 +224,19 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
             # every process fits the same codec from the same clips (deterministic), so no broadcast is needed
             elif accelerator.num_processes > 1:
                 fit_codec(comps, split_obj, cfg.codec_fit_clips, cfg.seed, False)
-    data = encode_split(comps, split_obj, out / "cache", show)
+    comps.codec.to(accelerator.device)
+    comps.text_encoder.to(accelerator.device)
+    if accelerator.is_main_process:  # the main process encodes the split; the others read its cache
+        encode_split(comps, split_obj, out / "cache", show)
+    accelerator.wait_for_everyone()
+    data = encode_split(comps, split_obj, out / "cache", False)
     if cfg.gradient_checkpointing:
         comps.transformer.wan.enable_gradient_checkpointing()
     module = TrainModule(comps)
     params = trainable_parameters(comps)
+    if comps.config.kind == "wan":  # LoRA + extras train in float32 under bf16 autocast, as diffusers' scripts do
+        for p in params:
+            p.data = p.data.float()
     lr = cfg.lr * math.sqrt(cfg.grad_accum * accelerator.num_processes)
     optimizer = torch.optim.AdamW(params, lr=lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
     warm = max(1, cfg.warmup_steps)

@@ -146,3 +146,19 @@ def test_lora_save_load_bit_identical(tmp_path):
         plain = MittyTransformer(tiny_wan(seed=3), cond_patch_embedding=model.cond_patch_embedding).eval()(**x)
     assert torch.equal(before, after)
     assert (plain - before).abs().max() > 1e-4  # the loaded LoRA is what makes them equal
+
+
+def test_patch_codec_grid_round_trip_and_linear_delta():
+    from h2r_bench.baselines.mitty.codec import PatchPCACodec
+
+    g = torch.Generator().manual_seed(0)
+    videos = [(128 + torch.randn(9, 32, 48, 3, generator=g) * 20).clamp(0, 255).to(torch.uint8) for _ in range(3)]
+    codec = PatchPCACodec(latent_channels=8, patch_t=4, patch_hw=16).fit(videos)
+    lat = codec.encode(videos[0][None])
+    assert lat.shape == (1, 8, 3, 2, 3) == (1, *codec.latent_shape(9, 32, 48))
+    assert codec.decode(lat).shape == (1, 9, 32, 48, 3)
+    assert codec.encode(videos[0][:1][None]).shape == (1, 8, 1, 2, 3)  # a first frame alone: one latent frame
+    delta = torch.randn(lat.shape, generator=g) * 0.1
+    summed = codec.decode(lat + delta).float()
+    split = (codec.decode(lat).float() + codec.decode_delta(delta)).round().clamp(0, 255)
+    assert (summed - split).abs().max() <= 1.0  # linear: decoding a latent change = the pixel change
