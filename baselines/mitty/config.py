@@ -24,7 +24,8 @@ class MittyConfigError(H2RError):
     """A Mitty config file or weights directory is missing, malformed or inconsistent."""
 
 
-def _lora_default() -> dict[str, Any]:
+def default_lora() -> dict[str, Any]:
+    """The released Mitty LoRA: r = alpha = 96 on the four attention projections (self- and cross-attention)."""
     return {"r": 96, "alpha": 96, "target_modules": ["to_q", "to_k", "to_v", "to_out.0"], "dropout": 0.0}
 
 
@@ -43,7 +44,7 @@ class ModelConfig:
     num_train_timesteps: int = 1000
     sample_steps: int = 50
     guidance: float = 5.0
-    lora: dict[str, Any] | None = None  # kind "wan": {"r", "alpha", "target_modules", "dropout"}
+    lora: dict[str, Any] | None = None  # kind "wan": {"r", "alpha", "target_modules", "dropout"}; None = no LoRA
     transformer: dict[str, Any] = field(default_factory=dict)  # kind "tiny": WanTransformer3DModel kwargs
     text_encoder: dict[str, Any] = field(default_factory=dict)  # kind "tiny": HashTextEncoder kwargs
     codec: dict[str, Any] = field(default_factory=dict)  # kind "tiny": PatchPCACodec kwargs
@@ -56,8 +57,6 @@ class ModelConfig:
             raise MittyConfigError(f"model.variant must be 'mitty' or 'full', got {self.variant!r}")
         if self.residual and self.kind != "tiny":
             raise MittyConfigError("model.residual is a tiny-model option (it needs the linear patch codec)")
-        if self.kind == "wan" and self.lora is None:
-            self.lora = _lora_default()
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "config") -> ModelConfig:

@@ -208,6 +208,8 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
         raise MittyConfigError(f"--out {out}: holds checkpoints already ({previous.name}); pass --resume to continue, or another --out")
     if resume and previous is None and (out / CHECKPOINTS).is_dir():
         log.warning("--resume: no complete checkpoint in %s; starting from scratch", out)
+    if model_cfg.kind == "wan" and not model_cfg.lora:
+        raise MittyConfigError(f"--config {config_file}: a 'wan' model trains a LoRA; set model.lora (see configs/wan-ti2v-5b.json)")
     split_obj = resolve_split(split)
     accelerator = Accelerator(cpu=not torch.cuda.is_available(), gradient_accumulation_steps=cfg.grad_accum,
                               mixed_precision=cfg.mixed_precision)
