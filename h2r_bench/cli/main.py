@@ -22,6 +22,7 @@ VERBS = (
     "leaderboard",
     "edit_api",
     "study",
+    "train",
 )
 
 

@@ -21,6 +21,7 @@ BUILTIN: dict[str, str] = {
     "ground-truth": "h2r_bench.baselines.trivial:GroundTruth",
     "edit-api": "h2r_bench.baselines.edit_api.adapter:EditAPI",
     "edit-api-masked": "h2r_bench.baselines.edit_api.adapter:EditAPIMasked",
+    "mitty": "h2r_bench.baselines.mitty.adapter:Mitty",
 }
 
 
