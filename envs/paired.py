@@ -53,22 +53,28 @@ class Simulation:
         return self.run.qpos[:, a : a + 7]
 
 
-def simulate(recipe: ClipRecipe, world: World | None = None) -> Simulation:
-    """Dress the world for ``recipe`` and run the robot's plan; returns the run and its success label."""
-    world = world or get_world()
+def dress(recipe: ClipRecipe, world: World) -> tuple[SceneConfig, dict[str, np.ndarray], np.ndarray]:
+    """Dress ``world`` for ``recipe`` with the robot at rest: (scene, object start poses, grip-site home)."""
     mj, m, d = world.mj, world.model, world.data
     rng = np.random.default_rng(recipe.seed)
-    task = TASKS[recipe.task]
     scene = SceneConfig.sample(rng, recipe.kitchen, recipe.lighting)
     world.configure(scene)
     mj.mj_resetData(m, d)
     world.hand.park(d)
     world.panda.reset(d)
-    start = initial_poses(task, rng, LAYOUTS[KITCHENS[recipe.kitchen].layout])
+    start = initial_poses(TASKS[recipe.task], rng, LAYOUTS[KITCHENS[recipe.kitchen].layout])
     for name, pose in start.items():
         world.set_object_pose(name, pose)
     mj.mj_forward(m, d)
-    home = world.panda.eef(d)[0]
+    return scene, start, world.panda.eef(d)[0]
+
+
+def simulate(recipe: ClipRecipe, world: World | None = None) -> Simulation:
+    """Dress the world for ``recipe`` and run the robot's plan; returns the run and its success label."""
+    world = world or get_world()
+    m = world.model
+    task = TASKS[recipe.task]
+    scene, start, home = dress(recipe, world)
     plan = task.plan(start, home)
     steps = round(1.0 / (PROTOCOL.fps * m.opt.timestep))
     run = run_plan(world, plan, PROTOCOL.num_frames, steps)

@@ -110,3 +110,7 @@ class ScoreFileError(H2RError):
 
 class RankDeficientCovarianceWarning(UserWarning):
     """Fewer clips than feature dimensions: the feature covariance is rank-deficient (FVD is biased)."""
+
+
+class EnvOptionError(H2RError, ValueError):
+    """An H2R-Kitchen-v0 argument, reset option or action is invalid (unknown clip, wrong plan shape, non-sim split)."""

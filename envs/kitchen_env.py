@@ -1,0 +1,346 @@
+"""``H2R-Kitchen-v0``: the sim kitchen of a sim clip, where a robot video is executed by the Panda."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from h2r_bench.errors import EnvOptionError
+from h2r_bench.protocol import PROTOCOL
+
+# Physical bounds of the dataset's action (grip-site target position in m, world frame; rotation
+# vector in rad; gripper command), mapped affinely onto the env's [-1, 1] action box.
+ACTION_LOW = np.array([-0.8, -0.6, 0.7, -np.pi, -np.pi, -np.pi, 0.0])
+ACTION_HIGH = np.array([0.4, 0.6, 1.4, np.pi, np.pi, np.pi, 1.0])
+STATE_LOW = np.array([-2.0, -2.0, -2.0, -1.0, -1.0, -1.0, -1.0, 0.0], dtype=np.float32)
+STATE_HIGH = np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0, 1.0, 0.1], dtype=np.float32)
+DEFAULT_SPLIT = "sim-h2r/tiny"
+
+
+def normalize_action(action: np.ndarray) -> np.ndarray:
+    """Dataset action(s) (..., 7) in physical units -> the env's [-1, 1] action."""
+    a = (2.0 * (np.asarray(action, dtype=np.float64) - ACTION_LOW) / (ACTION_HIGH - ACTION_LOW)) - 1.0
+    return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def denormalize_action(action: np.ndarray) -> np.ndarray:
+    """The env's [-1, 1] action(s) (..., 7) -> physical units (position m, rotation vector rad, gripper 0/1)."""
+    a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    return ACTION_LOW + (a + 1.0) * 0.5 * (ACTION_HIGH - ACTION_LOW)
+
+
+class H2RKitchenEnv(gym.Env):
+    """
+    ## Description
+
+    The simulated kitchen of h2r-bench's sim splits (robosuite's Panda on a pedestal at a counter
+    with a cube, a cup, a plate and a box; MuJoCo physics, the sim data's own controller), dressed
+    exactly as one sim clip: its task, kitchen (layout and textures), lighting, object colours and
+    start poses (all rebuilt from the clip's recorded recipe and seed) and its camera track (the
+    clip's recorded ``camera_poses``). The robot starts where the clip's robot starts. A *plan* is a
+    robot video of the clip (the reference, or a model's prediction); the agent is to make the
+    rendered robot follow it and so solve the task. This closes the loop from a generated video to a
+    physical rollout: `h2r-bench execute` turns a predicted video into actions with a pose
+    estimator (`h2r_bench.envs.pose`) and reports the simulator's success rate.
+
+    ## Action Space
+
+    `Box(-1, 1, (7,), float32)`: the dataset's `action` convention, scaled affinely from
+    `ACTION_LOW` / `ACTION_HIGH` onto [-1, 1] (`normalize_action` / `denormalize_action` convert):
+
+    | index | physical quantity | physical range |
+    |---|---|---|
+    | 0-2 | grip-site target position (m, world frame) | x [-0.8, 0.4], y [-0.6, 0.6], z [0.7, 1.4] |
+    | 3-5 | grip-site target orientation, rotation vector (axis x angle, world frame) | [-pi, pi] |
+    | 6 | gripper command (> 0.5: close) | [0, 1] |
+
+    During a step the target moves from the previous step's target to this one (linearly in
+    position, slerp in orientation); the controller turns it into joint targets by damped
+    least-squares IK every 6 physics steps and tracks them with computed torque at 480 Hz, exactly
+    the controller that recorded the sim data (`h2r_bench.envs.robot`). One step is 1/8 s (one
+    video frame, 60 physics steps).
+
+    ## Observation Space
+
+    `Dict`:
+
+    | key | space | what |
+    |---|---|---|
+    | `image` | `Box(0, 255, (224, 416, 3), uint8)` | the robot camera's view now (the clip's camera at this frame) |
+    | `plan` | `Box(0, 255, (224, 416, 3), uint8)` | the plan's next frame (the one this step should reach; the last frame once past the end) |
+    | `state` | `Box((8,), float32)` | grip-site position (m), quaternion w, x, y, z, finger opening (m): the dataset's `observation.state` |
+    | `step` | `Discrete(41)` | the frame index now (0 after reset) |
+
+    ## Rewards
+
+    Per step: `-tracking_error`, the mean absolute difference (RGB on [0, 1]) between the rendered
+    frame the step reached and the plan's frame for that time (0 when the rendered robot is exactly
+    where the plan shows it). At the last step `success_bonus` (default 1) is added when the
+    simulator's success test holds. `info["tracking_error"]` and `info["is_success"]` carry both.
+
+    ## Starting State
+
+    `reset(seed=..., options=...)` with `options` (all optional):
+
+    * `split`: a sim split name or root (default: the env's `split` argument, `sim-h2r/tiny`);
+    * `clip_id`: the clip to dress the scene as (default: drawn uniformly with the env's seeded
+      `np_random`);
+    * `plan`: an mp4 path or a `(41, 224, 416, 3)` uint8 array (default: the clip's reference
+      robot video).
+
+    The robot is at the clip's start (the Panda's rest posture, gripper open), objects at the
+    clip's start poses, at rest. Everything is deterministic: the same seed and options give the
+    same observations, and the same actions the same rollout.
+
+    ## Episode End
+
+    The episode is truncated after 40 steps (the plan's 41 frames span 5 s); it never terminates
+    early. `info["is_success"]` at the last step is the simulator's success test of the task (the
+    same test that labels the sim data), evaluated on the start and the current object poses.
+
+    ## Arguments
+
+    ```python
+    import gymnasium, h2r_bench
+    env = gymnasium.make("H2R-Kitchen-v0", split="sim-h2r/tiny", render_mode="rgb_array", success_bonus=1.0)
+    obs, info = env.reset(seed=0, options={"clip_id": "sim-h2r-tiny-000000"})
+    ```
+
+    * `split`: the default sim split that clips are drawn from.
+    * `render_mode`: `None` or `"rgb_array"` (`render()` returns the robot camera's current view).
+    * `success_bonus`: reward added at the last step on success.
+
+    ## Version History
+
+    * v0: initial version (h2r-bench 0.1).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": PROTOCOL.fps}
+
+    def __init__(self, split: str = DEFAULT_SPLIT, render_mode: str | None = None, success_bonus: float = 1.0):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise EnvOptionError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.success_bonus = float(success_bonus)
+        self.default_split = split
+        self.num_steps = PROTOCOL.num_frames - 1
+        frame = spaces.Box(0, 255, PROTOCOL.frame_shape, np.uint8)
+        self.observation_space = spaces.Dict(
+            {"image": frame, "plan": frame, "state": spaces.Box(STATE_LOW, STATE_HIGH, (8,), np.float32),
+             "step": spaces.Discrete(PROTOCOL.num_frames)}
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
+        self._world = None
+        self._renderer = None
+        self._splits: dict[str, Any] = {}
+        self._clip: dict[str, Any] | None = None
+        self._image: np.ndarray | None = None
+
+    # --- sim world (one per env instance, so several envs in a process do not share a scene) ---
+
+    def _sim(self):
+        if self._world is None:
+            from h2r_bench.envs.render import PairRenderer
+            from h2r_bench.envs.scene import World
+
+            self._world = World()
+            self._renderer = PairRenderer(self._world)
+        return self._world, self._renderer
+
+    def _split(self, name: str):
+        if name not in self._splits:
+            from h2r_bench.dataset.layout import load_clips
+            from h2r_bench.splits import resolve_split
+
+            split = resolve_split(name)
+            rows = {row["clip_id"]: row for row in load_clips(split.root)}
+            if not rows or any(row.get("meta", {}).get("source") != "sim" for row in rows.values()):
+                raise EnvOptionError(f"options['split']={name!r}: not a sim split (its clips have no sim recipe); "
+                                     "H2R-Kitchen-v0 dresses sim clips only: use sim-h2r/* or sim-epic/*")
+            self._splits[name] = (split, rows)
+        return self._splits[name]
+
+    # --- Gymnasium API ---
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"split", "clip_id", "plan"}
+        if unknown:
+            raise EnvOptionError(f"unknown reset option(s) {sorted(unknown)}; known: split, clip_id, plan")
+        split, rows = self._split(str(options.get("split", self.default_split)))
+        clip_id = options.get("clip_id")
+        if clip_id is None:
+            ids = sorted(rows)
+            clip_id = ids[int(self.np_random.integers(len(ids)))]
+        if clip_id not in rows:
+            import difflib
+
+            near = difflib.get_close_matches(str(clip_id), list(rows), n=3)
+            hint = f" Did you mean {', '.join(near)}?" if near else ""
+            raise EnvOptionError(f"options['clip_id']={clip_id!r}: no such clip in {split.name} ({len(rows)} clips).{hint}")
+        plan = self._plan(options.get("plan"), split, clip_id)
+        self._dress(split, rows[clip_id])
+        self._clip["plan"] = plan
+        self._image = self._render_frame(0)
+        return self._obs(), self._info(tracking_error=0.0)
+
+    def step(self, action):
+        if self._clip is None:
+            raise EnvOptionError("call reset() before step()")
+        if self._k >= self.num_steps:
+            raise EnvOptionError(f"the episode ended after {self.num_steps} steps; call reset()")
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        if action.shape != (7,) or not np.all(np.isfinite(action)):
+            raise EnvOptionError(f"action must be 7 finite numbers in [-1, 1], got {action!r}")
+        target = denormalize_action(action)
+        self._advance(target)
+        self._k += 1
+        self._image = self._render_frame(self._k)
+        plan_frame = self._clip["plan"][self._k]
+        tracking = float(np.abs(self._image.astype(np.float32) - plan_frame.astype(np.float32)).mean() / 255.0)
+        truncated = self._k >= self.num_steps
+        success = self._success()
+        reward = -tracking + (self.success_bonus if truncated and success else 0.0)
+        return self._obs(), float(reward), False, truncated, self._info(tracking_error=tracking, success=success)
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self._image is not None:
+            return self._image.copy()
+        return None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = None
+        self._world = None
+
+    # --- helpers ---
+
+    def _plan(self, plan, split, clip_id: str) -> np.ndarray:
+        shape = PROTOCOL.clip_shape
+        if plan is None:
+            from h2r_bench.dataset.loader import PairedClipDataset
+
+            dataset = PairedClipDataset(split.root)
+            try:
+                return dataset.video(clip_id)
+            finally:
+                dataset.close()
+        if isinstance(plan, (str, Path)):
+            from h2r_bench.video import read_video
+
+            path = Path(plan)
+            if not path.is_file():
+                raise EnvOptionError(f"options['plan']={str(plan)!r}: no such video file")
+            plan = read_video(path)[0]
+            where = f"options['plan'] ({path})"
+        else:
+            where = "options['plan']"
+        plan = np.asarray(plan)
+        if plan.shape != shape or plan.dtype != np.uint8:
+            raise EnvOptionError(f"{where}: a plan is a {shape} uint8 robot video, got shape {plan.shape} dtype {plan.dtype}")
+        return np.ascontiguousarray(plan)
+
+    def _dress(self, split, row: dict[str, Any]) -> None:
+        from h2r_bench.dataset.layout import load_extras
+        from h2r_bench.envs.paired import ClipRecipe, dress
+        from h2r_bench.envs.robot import GRIPPER_OPEN
+
+        world, _ = self._sim()
+        meta = row["meta"]
+        recipe = ClipRecipe(meta["task_name"], meta["kitchen_id"], meta["lighting_id"], meta["camera"], int(meta["seed"]))
+        cameras = load_extras(split.root, row["clip_id"], keys=("camera_poses",)).get("camera_poses")
+        if cameras is None:
+            raise EnvOptionError(f"{split.root}: clip {row['clip_id']} has no camera_poses extra; rebuild the split")
+        _, start, _ = dress(recipe, world)
+        rig, d = world.panda, world.data
+        pos, mat = rig.eef(d)
+        self._q_des = rig.ik(d.qpos[rig.qpos].copy(), pos, mat, iterations=30)
+        self._qd_des = np.zeros(7)
+        self._target = (pos.copy(), _quat(mat), False)
+        self._opening = GRIPPER_OPEN
+        self._first = True
+        self._k = 0
+        self._clip = {"split": split.name, "clip_id": row["clip_id"], "recipe": recipe, "start": start,
+                      "cameras": cameras.astype(np.float64), "fovy": float(meta["camera_fovy"])}
+
+    def _advance(self, target: np.ndarray) -> None:
+        """60 physics steps toward ``target`` (physical units), as ``robot.run_plan`` does between frames."""
+        from h2r_bench.envs.geometry import mat_from_quat, slerp
+        from h2r_bench.envs.robot import GRIPPER_CLOSED, GRIPPER_OPEN, IK_EVERY
+
+        world, _ = self._sim()
+        mj, m, d, rig = world.mj, world.model, world.data, world.panda
+        steps = round(1.0 / (PROTOCOL.fps * m.opt.timestep))
+        pos0, quat0, _ = self._target
+        pos1, quat1, closed = target[:3], _quat_from_rotvec(target[3:6]), bool(target[6] > 0.5)
+        dt = m.opt.timestep
+        for s in range(steps):
+            if s % IK_EVERY == 0:
+                u = s / steps
+                pos = (1 - u) * pos0 + u * pos1
+                q_new = rig.ik(self._q_des, pos, mat_from_quat(slerp(quat0, quat1, u)))
+                self._qd_des = np.zeros(7) if self._first else (q_new - self._q_des) / (IK_EVERY * dt)
+                self._first = False
+                self._q_des = q_new
+                opening = self._opening if s == 0 else (GRIPPER_CLOSED if closed else GRIPPER_OPEN)
+                d.ctrl[rig.finger_act] = (opening, -opening)
+            d.ctrl[rig.arm_act] = rig.torque(d, self._q_des, self._qd_des)
+            mj.mj_step(m, d)
+        self._opening = GRIPPER_CLOSED if closed else GRIPPER_OPEN
+        self._target = (np.asarray(pos1, dtype=np.float64), quat1, closed)
+
+    def _render_frame(self, k: int) -> np.ndarray:
+        world, renderer = self._sim()
+        mj = world.mj
+        cam = self._clip["cameras"][k]
+        renderer.set_camera(world, cam[:3], cam[3:].reshape(3, 3), self._clip["fovy"])
+        mj.mj_kinematics(world.model, world.data)
+        mj.mj_camlight(world.model, world.data)
+        return renderer.render(world, "robot", with_mask=False)[0]
+
+    def _state(self) -> np.ndarray:
+        world, _ = self._sim()
+        rig, d = world.panda, world.data
+        pos, mat = rig.eef(d)
+        opening = d.qpos[rig.finger_qpos[0]] - d.qpos[rig.finger_qpos[1]]
+        state = np.concatenate([pos, _quat(mat), [opening]]).astype(np.float32)
+        return np.clip(state, STATE_LOW, STATE_HIGH)
+
+    def _success(self) -> bool:
+        from h2r_bench.envs.scene import OBJECTS
+        from h2r_bench.envs.tasks import TASKS
+
+        world, _ = self._sim()
+        now = {n: world.object_pose(n) for n in OBJECTS}
+        ok = TASKS[self._clip["recipe"].task].success(self._clip["start"], now)
+        return bool(ok) and bool(np.all(np.isfinite(world.data.qpos)))
+
+    def _obs(self) -> dict[str, Any]:
+        plan = self._clip["plan"]
+        return {"image": self._image.copy(), "plan": plan[min(self._k + 1, len(plan) - 1)].copy(),
+                "state": self._state(), "step": int(self._k)}
+
+    def _info(self, tracking_error: float, success: bool | None = None) -> dict[str, Any]:
+        return {"clip_id": self._clip["clip_id"], "split": self._clip["split"], "task": self._clip["recipe"].task,
+                "tracking_error": float(tracking_error),
+                "is_success": self._success() if success is None else bool(success)}
+
+
+def _quat(mat: np.ndarray) -> np.ndarray:
+    from h2r_bench.envs.geometry import quat_from_mat
+
+    return quat_from_mat(mat)
+
+
+def _quat_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    angle = float(np.linalg.norm(rotvec))
+    if angle < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    axis = np.asarray(rotvec, dtype=np.float64) / angle
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
