@@ -33,6 +33,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run in --out, skipping finished clips")
     parser.add_argument("--device", default="cpu", help="torch device for the model and I3D (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--execute", action="store_true",
+                        help="also execute the predictions in H2R-Kitchen-v0 (sim splits): exec_sr in metrics.json")
+    from h2r_bench.cli.execute import add_options
+
+    add_options(parser)
     parser.set_defaults(func=run)
 
 
@@ -44,12 +49,26 @@ def run(args: argparse.Namespace) -> int:
     config = RunConfig(model=args.model, model_args=parse_model_args(args.model_args), split=args.split, mode=args.mode, out=args.out, limit=args.limit,
                        batch_size=args.batch_size, seed=args.seed, resume=args.resume, device=args.device,
                        progress=not args.no_progress)
+    if args.execute:  # fail before generating anything
+        from h2r_bench.policy.execute import check_executable
+
+        check_executable(args.split)
     result = run_benchmark(config)
     if result is None:  # not rank 0
         return 0
     out = args.out or default_out(result["split"], result["model"]["name"], result["mode"])
     print(summary(result))
-    print(f"\nwrote {out}/metrics.json, submission.json, preview.mp4, metrics.png and predictions/")
+    if args.execute:
+        from h2r_bench.cli.execute import summary_line
+        from h2r_bench.policy.execute import execute
+
+        pred = out / "predictions"
+        clip_ids = [row["clip_id"] for row in result["per_clip"]]
+        done = execute(pred, args.split, out, estimator_path=args.estimator, resample=args.exec_resample,
+                       limit=len(clip_ids) if args.limit else None, seed=args.seed, progress=not args.no_progress)
+        print(summary_line(done))
+    print(f"\nwrote {out}/metrics.json, submission.json, preview.mp4, metrics.png and predictions/"
+          + (", execute.json" if args.execute else ""))
     return 0
 
 

@@ -19,6 +19,7 @@ from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, default_board_dir, 
 # Board columns: (metric name, header, decimals).
 COLUMNS: tuple[tuple[str, str, int], ...] = (
     ("sr", "SR", 1),
+    ("exec_sr", "exec SR (auto, sim)", 1),  # automatic, sim-only: `h2r-bench execute` (issue 10)
     ("fvd", "FVD", 1),
     ("psnr", "PSNR", 2),
     ("ssim", "SSIM", 3),
@@ -184,6 +185,9 @@ NOTES = (
     "estimate (resampled sets hold duplicate clips, which inflates FVD); SR as reported.",
     "n/a: the metric was not computed; the submission records why. *oracle*: the model read the reference "
     "robot video (a ceiling, not a method).",
+    "SR is judged by experts; exec SR is **automatic and sim-only**: the share of clips whose video, read by "
+    "h2r-bench's pose estimator and followed by the Panda in H2R-Kitchen-v0, passes the simulator's success "
+    "test (`h2r-bench execute`; its ceiling is the ground-truth video's exec SR).",
 )
 
 

@@ -48,6 +48,9 @@ _ALL = (
     MetricInfo("dreamsim_similarity", True, "", 0.0, 1.0, True, "1 - DreamSim distance, frame-paired"),
     MetricInfo("human_score", True, "", 0.0, 1.0, True, "human embodiment rating from a score file"),
     MetricInfo("embodiment", True, "", 0.0, 100.0, True, "100 x mean of the available embodiment components"),
+    MetricInfo("exec_sr", True, "%", 0.0, 100.0, True,
+               "automatic, sim-only: 100 if a Panda following the video's estimated gripper trajectory in "
+               "H2R-Kitchen-v0 passes the task's success test, else 0 (`h2r-bench execute`)"),
 )
 
 METRICS: dict[str, MetricInfo] = {m.name: m for m in _ALL}

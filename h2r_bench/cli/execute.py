@@ -1,0 +1,53 @@
+"""``h2r-bench execute``: run predicted robot videos in the H2R-Kitchen-v0 simulation; automatic, sim-only exec SR.
+
+    $ h2r-bench execute --pred runs/sim-h2r_tiny/copy-human-h2r/predictions --split sim-h2r/tiny
+    $ h2r-bench execute --pred runs/gt/predictions --split sim-h2r/test --out runs/gt     # adds exec_sr to runs/gt/metrics.json
+    $ h2r-bench run --model ground-truth --split sim-h2r/test --out runs/gt --execute      # generate, evaluate, execute
+    $ h2r-bench execute --pred preds/ --split sim-epic/seen --estimator posenet-sim-epic.safetensors
+
+Each video's gripper trajectory is read by the pose estimator (h2r_bench.policy), the Panda follows it
+in the clip's own sim kitchen, and the simulator's success test decides. Writes execute.json (exec_sr
+with its 95% bootstrap interval, per-task SR), execute.jsonl (per clip: success, tracking error) and,
+when OUT holds a metrics.json / submission.json, adds exec_sr to them.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("execute", help="execute predicted robot videos in simulation (exec SR)",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--pred", type=Path, required=True, help="folder of <clip_id>.mp4 predictions")
+    parser.add_argument("--split", required=True, help="sim split name (e.g. sim-h2r/test) or path of a sim split root")
+    parser.add_argument("--out", type=Path, help="where execute.json goes (default: the --pred folder's parent)")
+    add_options(parser)
+    parser.set_defaults(func=run)
+
+
+def add_options(parser: argparse.ArgumentParser) -> None:
+    """Options shared with `run --execute`."""
+    parser.add_argument("--estimator", type=Path, help="PoseNet safetensors (default: the shipped sim-h2r weights)")
+    parser.add_argument("--exec-resample", action="store_true", dest="exec_resample",
+                        help="conform predictions of another length, fps or size before executing")
+
+
+def run(args: argparse.Namespace) -> int:
+    from h2r_bench.policy.execute import execute
+
+    summary = execute(args.pred, args.split, args.out, estimator_path=args.estimator, resample=args.exec_resample,
+                      seed=getattr(args, "seed", 0))
+    print(summary_line(summary))
+    out = args.out or args.pred.resolve().parent
+    extra = " and exec_sr in metrics.json" if summary["merged_into_metrics"] else ""
+    print(f"wrote {out}/execute.json, execute.jsonl{extra}")
+    return 0
+
+
+def summary_line(summary: dict) -> str:
+    agg = summary["exec_sr"]
+    tasks = ", ".join(f"{t} {v:.0f}" for t, v in summary["per_task_sr"].items())
+    return (f"exec SR (automatic, sim-only) on {summary['split']}: {agg['value']:.1f}  95% CI [{agg['ci95'][0]:.1f}, "
+            f"{agg['ci95'][1]:.1f}]  n={agg['n']}  ({tasks}); tracking error {summary['tracking_error']:.4f}")

@@ -1,0 +1,155 @@
+"""Execute a folder of predicted robot videos in ``H2R-Kitchen-v0``: per-clip success, tracking error, ``exec_sr``.
+
+For each clip: the pose estimator reads the predicted video's gripper trajectory; the env is dressed
+as that sim clip with the prediction as its plan; step ``k`` sends the trajectory's frame ``k + 1`` as
+the target (the dataset's action convention, normalized for the env); after 40 steps the simulator's
+success test decides. ``exec_sr`` = 100 x the fraction of clips that succeed, with the percentile
+bootstrap interval of ``h2r_bench.metrics.bootstrap``. It is automatic and sim-only: it measures
+whether the video shows a gripper motion that solves the task when a Panda follows it, as read by
+this estimator and this controller (their ceiling is the ground-truth video's exec SR).
+
+Output (``OUT``)::
+
+    execute.json     summary: exec_sr, ci95, n, per-task SR, estimator, labels (automatic, sim-only)
+    execute.jsonl    one row per clip: success, tracking_error (mean |rendered - plan| on [0, 1]),
+                     pose_error_m (mean distance between the estimated and the reached grip site)
+    metrics.json     if present (from `run` / `eval`): aggregates.exec_sr and per_clip[].exec_sr added
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from h2r_bench.atomic import write_json_atomic, write_text_atomic
+from h2r_bench.errors import H2RError
+
+log = logging.getLogger(__name__)
+SUMMARY_FILE = "execute.json"
+ROWS_FILE = "execute.jsonl"
+LABEL = "automatic, sim-only: simulator success of a Panda following the video's estimated gripper trajectory"
+
+
+def make_env(split: str):
+    """A fresh ``H2R-Kitchen-v0`` (the raw env: the runner does its own 40 steps)."""
+    import gymnasium
+
+    import h2r_bench  # noqa: F401  (registers the id)
+
+    return gymnasium.make("H2R-Kitchen-v0", split=split).unwrapped
+
+
+def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray) -> dict[str, Any]:
+    """Run one predicted video; returns its per-clip row."""
+    from h2r_bench.envs.kitchen_env import normalize_action
+
+    traj = estimator.estimate(video)
+    actions = normalize_action(traj.actions())
+    obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video})
+    tracking, reached = [], []
+    for k in range(1, len(video)):
+        obs, _, _, truncated, info = env.step(actions[k])
+        tracking.append(info["tracking_error"])
+        reached.append(obs["state"][:3].astype(np.float64))
+    pose_error = np.linalg.norm(np.stack(reached) - traj.pos[1:], axis=1)
+    return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
+            "tracking_error": float(np.mean(tracking)), "pose_error_m": float(pose_error.mean())}
+
+
+def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed: int = 0,
+              num_samples: int = 1000) -> dict[str, Any]:
+    from h2r_bench.metrics.bootstrap import bootstrap_ci
+
+    values = np.array([100.0 if r["success"] else 0.0 for r in rows])
+    lo, hi = bootstrap_ci(values, num_samples=num_samples, seed=seed)
+    tasks = sorted({r["task"] for r in rows})
+    per_task = {t: float(np.mean([100.0 * r["success"] for r in rows if r["task"] == t])) for t in tasks}
+    return {"split": split, "exec_sr": {"value": float(values.mean()), "ci95": [lo, hi], "n": len(rows)},
+            "per_task_sr": per_task, "tracking_error": float(np.mean([r["tracking_error"] for r in rows])),
+            "pose_error_m": float(np.mean([r["pose_error_m"] for r in rows])), "label": LABEL,
+            "automatic": True, "sim_only": True, "estimator": estimator_info,
+            "bootstrap": {"num_samples": num_samples, "seed": seed, "level": 0.95, "method": "percentile"}}
+
+
+def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> bool:
+    """Add ``exec_sr`` to ``OUT/metrics.json`` (aggregate + per-clip rows) when it is there and matches."""
+    from h2r_bench.results import METRICS_FILE, load_metrics, write_metrics
+
+    if not (out / METRICS_FILE).is_file():
+        return False
+    result = load_metrics(out)
+    by_id = {r["clip_id"]: r for r in rows}
+    if result["split"] != summary["split"] or {r["clip_id"] for r in result["per_clip"]} != set(by_id):
+        raise H2RError(f"{out / METRICS_FILE}: its split/clips differ from the executed ones; use another --out")
+    boot = result.get("bootstrap", {})
+    if boot.get("num_samples") != summary["bootstrap"]["num_samples"] or boot.get("seed") != summary["bootstrap"]["seed"]:
+        from h2r_bench.metrics.bootstrap import bootstrap_ci
+
+        values = np.array([100.0 if by_id[r["clip_id"]]["success"] else 0.0 for r in result["per_clip"]])
+        lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
+        summary = {**summary, "exec_sr": {**summary["exec_sr"], "ci95": [lo, hi]}}
+    for row in result["per_clip"]:
+        row["exec_sr"] = 100.0 if by_id[row["clip_id"]]["success"] else 0.0
+    result["aggregates"]["exec_sr"] = {**summary["exec_sr"], "note": LABEL}
+    result["execution"] = {k: summary[k] for k in ("per_task_sr", "tracking_error", "pose_error_m", "automatic", "sim_only", "estimator")}
+    write_metrics(result, out)
+    sub_path = out / "submission.json"
+    if sub_path.is_file():  # the run's leaderboard entry carries the same numbers
+        from h2r_bench.leaderboard.submission import make_submission, write_submission
+
+        method = json.loads(sub_path.read_text())["method"]
+        write_submission(make_submission(result, method), sub_path)
+    return True
+
+
+def check_executable(split: str):
+    """The local split and its sim spec; an ``EnvOptionError`` if exec SR cannot be measured on it."""
+    from h2r_bench.envs.splits import get_split
+    from h2r_bench.errors import EnvOptionError
+    from h2r_bench.splits import resolve_split
+
+    local = resolve_split(split)
+    try:
+        return local, get_split(local.name)
+    except H2RError:
+        raise EnvOptionError(f"--split {split}: exec SR is sim-only; {local.name} is not a sim split") from None
+
+
+def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_path: Path | None = None,
+            resample: bool = False, limit: int | None = None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary."""
+    from tqdm import tqdm
+
+    from h2r_bench.errors import EnvOptionError
+    from h2r_bench.policy.estimator import load_estimator
+    from h2r_bench.predictions import check_predictions, load_prediction
+
+    local, spec = check_executable(split)
+    estimator = load_estimator(estimator_path)
+    if spec.camera != estimator.camera:
+        raise EnvOptionError(
+            f"--split {local.name} uses the {spec.camera} camera but the estimator ({estimator.path}) was trained on "
+            f"{estimator.camera}-camera renders; train one with `python -m h2r_bench.policy.train --split "
+            f"{local.name.split('/')[0]}/train --out W.safetensors` and pass --estimator W.safetensors")
+    clip_ids = local.clip_ids[:limit] if limit else local.clip_ids
+    check_predictions(Path(pred_dir), clip_ids, resample=resample, split_ids=local.clip_ids)
+    out = Path(out) if out else Path(pred_dir).resolve().parent
+    env = make_env(str(local.root))
+    rows = []
+    try:
+        for cid in tqdm(clip_ids, desc=f"executing on {local.name}", unit="clip", disable=not progress):
+            video = load_prediction(Path(pred_dir), cid, resample=resample)
+            rows.append(execute_clip(env, estimator, str(local.root), cid, video))
+    finally:
+        env.close()
+    summary = summarize(rows, estimator.info(), local.name, seed=seed)
+    summary["predictions"] = str(pred_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / ROWS_FILE, "".join(json.dumps(r) + "\n" for r in rows))
+    write_json_atomic(out / SUMMARY_FILE, summary)
+    summary["merged_into_metrics"] = merge_into_metrics(out, rows, summary)
+    return summary
