@@ -112,11 +112,17 @@ def check_executable(split: str):
     from h2r_bench.errors import EnvOptionError
     from h2r_bench.splits import resolve_split
 
+    from h2r_bench.dataset.layout import load_clips
+
     local = resolve_split(split)
     try:
-        return local, get_split(local.name)
+        spec = get_split(local.name)
     except H2RError:
-        raise EnvOptionError(f"--split {split}: exec SR is sim-only; {local.name} is not a sim split") from None
+        spec = None
+    if spec is None or any(row.get("meta", {}).get("source") != "sim" for row in load_clips(local.root)):
+        raise EnvOptionError(f"--split {split}: exec SR is sim-only and {local.name} is not a sim split "
+                             "(H2R-Kitchen-v0 rebuilds sim-h2r/* and sim-epic/* clips only)")
+    return local, spec
 
 
 def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_path: Path | None = None,

@@ -1,8 +1,7 @@
 """``PoseNet``: a small CNN that reads one robot frame and returns the grip-site pose and finger opening.
 
-Convolutions at half resolution (112 x 208), a spatial soft-argmax over the last feature maps
-(expected image coordinates of each channel, the keypoint layer of Levine et al.'s visuomotor
-policies, precise below one feature cell) and a small MLP. Outputs, normalized by the training
+Four stride-2 convolutions at half resolution (112 x 208, with two pixel-coordinate channels), a
+flattened 7 x 13 feature map (position stays explicit) and a two-layer MLP. Outputs, normalized by the training
 statistics stored with the weights: grip-site position (3), ``cos 2 yaw``, ``sin 2 yaw`` (the yaw of a
 parallel-jaw gripper is read modulo a half turn) and the finger opening.
 """
@@ -20,8 +19,7 @@ from torch.nn import functional as F
 class PoseNetConfig:
     height: int = 112
     width: int = 208
-    channels: tuple[int, ...] = (24, 48, 64)
-    keypoints: int = 32
+    channels: tuple[int, ...] = (24, 48, 64, 64)
     hidden: int = 256
     outputs: int = 6
 
@@ -42,14 +40,14 @@ class PoseNet(nn.Module):
         super().__init__()
         self.config = config
         c = config.channels
-        self.features = nn.Sequential(
-            nn.Conv2d(5, c[0], 5, 2, 2, bias=False), nn.BatchNorm2d(c[0]), nn.ReLU(inplace=True),
-            _block(c[0], c[1], 2), _block(c[1], c[2], 1),
-            nn.Conv2d(c[2], config.keypoints, 1),
-        )
+        layers = [nn.Conv2d(5, c[0], 5, 2, 2, bias=False), nn.BatchNorm2d(c[0]), nn.ReLU(inplace=True)]
+        layers += [_block(a, b, 2) for a, b in zip(c, c[1:])]
+        self.features = nn.Sequential(*layers)
+        h, w = config.height, config.width
+        for _ in c:
+            h, w = (h + 1) // 2, (w + 1) // 2
         self.head = nn.Sequential(
-            nn.Linear(3 * config.keypoints, config.hidden), nn.ReLU(inplace=True),
-            nn.Linear(config.hidden, config.hidden), nn.ReLU(inplace=True),
+            nn.Flatten(), nn.Linear(c[-1] * h * w, config.hidden), nn.ReLU(inplace=True),
             nn.Linear(config.hidden, config.outputs),
         )
         ys = torch.linspace(-1, 1, config.height).view(1, 1, -1, 1).expand(1, 1, config.height, config.width)
@@ -59,14 +57,7 @@ class PoseNet(nn.Module):
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """``frames`` (B, 3, H, W) float in [0, 1] at the config's size -> (B, outputs) normalized."""
         x = torch.cat([frames * 2 - 1, self.coords.expand(len(frames), -1, -1, -1)], 1)
-        maps = self.features(x)
-        b, k, h, w = maps.shape
-        attn = F.softmax(maps.view(b, k, h * w), dim=-1)
-        gy = torch.linspace(-1, 1, h, device=maps.device).repeat_interleave(w)
-        gx = torch.linspace(-1, 1, w, device=maps.device).repeat(h)
-        ex, ey = (attn * gx).sum(-1), (attn * gy).sum(-1)
-        strength = maps.view(b, k, h * w).amax(-1)
-        return self.head(torch.cat([ex, ey, torch.tanh(strength / 10)], 1))
+        return self.head(self.features(x))
 
 
 def prepare(frames, config: PoseNetConfig) -> torch.Tensor:

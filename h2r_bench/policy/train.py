@@ -91,7 +91,27 @@ def scores(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:
             "yaw_deg_mean": float(dyaw.mean()), "opening_mm_mean": float(opening.mean())}
 
 
-def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int, lr: float, seed: int) -> dict:
+def _cached(local, config, clip_ids: list[str], cache: Path | None):
+    """Decoded frames and targets of ``clip_ids``, kept as .npy in ``cache`` (keyed by manifest, ids, size)."""
+    import hashlib
+
+    import torch
+
+    if cache is None:
+        return load_split(local.root, config, clip_ids)[:2]
+    key = hashlib.sha256(f"{local.manifest_hash}:{config.height}x{config.width}:{','.join(clip_ids)}".encode()).hexdigest()[:16]
+    xf, yf = Path(cache) / f"posenet-{key}-x.npy", Path(cache) / f"posenet-{key}-y.npy"
+    if xf.is_file() and yf.is_file():
+        return torch.from_numpy(np.load(xf)), torch.from_numpy(np.load(yf))
+    x, y, _ = load_split(local.root, config, clip_ids)
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    np.save(xf, x.numpy())
+    np.save(yf, y.numpy())
+    return x, y
+
+
+def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int, lr: float, seed: int,
+          cache: Path | None = None) -> dict:
     import torch
 
     from h2r_bench.envs.splits import get_split
@@ -105,8 +125,8 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
     config = PoseNetConfig()
     ids = local.clip_ids
     train_ids, val_ids = ids[: len(ids) - val_clips], ids[len(ids) - val_clips :]
-    x_tr, y_tr, _ = load_split(local.root, config, train_ids)
-    x_va, y_va, _ = load_split(local.root, config, val_ids)
+    x_tr, y_tr = _cached(local, config, train_ids, cache)
+    x_va, y_va = _cached(local, config, val_ids, cache)
     mean, std = y_tr.mean(0), y_tr.std(0).clamp_min(1e-4)
     net = PoseNet(config)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -161,15 +181,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minutes", type=float, default=28.0, help="wall-clock training budget (default 28)")
     parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20)")
     parser.add_argument("--batch-size", type=int, default=32)
-    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--cache", type=Path, help="folder to keep the decoded frames in between runs")
     parser.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     import torch
 
     torch.set_num_threads(args.threads)
-    meta = train(args.split, args.out, args.minutes, args.val_clips, args.batch_size, args.lr, args.seed)
+    meta = train(args.split, args.out, args.minutes, args.val_clips, args.batch_size, args.lr, args.seed, args.cache)
     print(json.dumps(meta["val"]))
     return 0
 

@@ -1,0 +1,153 @@
+"""Video-to-policy: trajectories in the dataset's action convention, PoseNet weights, execute and exec_sr."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import h2r_bench
+from h2r_bench.errors import EnvOptionError, H2RError, WeightsUnavailableError
+
+TINY = Path(h2r_bench.__file__).parent / "data" / "sim-h2r" / "tiny"
+CLI = [sys.executable, "-m", "h2r_bench.cli"]
+
+
+def _random_weights(path: Path, camera: str = "fixed") -> Path:
+    import torch
+
+    from h2r_bench.policy.estimator import save_weights
+    from h2r_bench.policy.net import PoseNet, PoseNetConfig
+
+    torch.manual_seed(0)
+    net = PoseNet(PoseNetConfig(channels=(8, 8, 8), keypoints=4, hidden=16))
+    mean = np.array([-0.1, 0.0, 0.9, 1.0, 0.0, 0.06], np.float32)
+    std = np.array([0.1, 0.1, 0.05, 0.5, 0.5, 0.02], np.float32)
+    return save_weights(path, net, mean, std, {"split": "test", "camera": camera, "command": "random"})
+
+
+def test_trajectory_actions_follow_the_dataset_convention():
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.envs.geometry import quat_from_mat, rot_z
+    from h2r_bench.envs.robot import DOWN
+    from h2r_bench.policy.estimator import CLOSE_BELOW, Trajectory
+
+    clip = PairedClipDataset(TINY, with_labels=True).clip("sim-h2r-tiny-000000")
+    yaw = np.array([0.0, 0.3])
+    traj = Trajectory(pos=clip.action[:2, :3].astype(np.float64), yaw=yaw,
+                      quat=np.stack([quat_from_mat(rot_z(y) @ DOWN) for y in yaw]),
+                      opening=np.array([0.08, CLOSE_BELOW - 0.01]))
+    actions = traj.actions()
+    np.testing.assert_allclose(actions[0], clip.action[0], atol=1e-5)  # at rest: yaw 0, open
+    assert actions[1, 6] == 1.0
+    assert np.linalg.norm(actions[1, 3:6]) == pytest.approx(np.pi, abs=1e-6)  # top-down grasps turn by a half turn
+
+
+def test_weights_round_trip_and_bad_files(tmp_path):
+    from h2r_bench.policy.estimator import load_estimator
+
+    path = _random_weights(tmp_path / "w.safetensors")
+    est = load_estimator(path)
+    video = np.random.default_rng(0).integers(0, 255, (5, 224, 416, 3), dtype=np.uint8)
+    again = load_estimator(path).raw(video)
+    np.testing.assert_allclose(est.raw(video), again, rtol=1e-6)
+    traj = est.estimate(video)
+    assert traj.pos.shape == (5, 3) and traj.quat.shape == (5, 4) and np.all((traj.opening >= 0) & (traj.opening <= 0.08))
+    assert est.info()["camera"] == "fixed"
+    with pytest.raises(WeightsUnavailableError, match="policy.train"):
+        load_estimator(tmp_path / "missing.safetensors")
+    from safetensors.numpy import save_file
+
+    save_file({"x": np.zeros(2, np.float32)}, str(tmp_path / "other.safetensors"))
+    with pytest.raises(H2RError, match="not a PoseNet weights file"):
+        load_estimator(tmp_path / "other.safetensors")
+
+
+def test_shipped_estimator_reads_a_reference_video():
+    """The shipped weights (trained on sim-h2r/train) read the tiny split's reference videos."""
+    from h2r_bench.dataset.layout import load_extras
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.policy.estimator import DEFAULT_WEIGHTS, load_estimator
+
+    if not DEFAULT_WEIGHTS.is_file():
+        pytest.fail(f"{DEFAULT_WEIGHTS} is missing: it ships with the package")
+    assert DEFAULT_WEIGHTS.stat().st_size <= 20 * 2**20
+    est = load_estimator()
+    ds = PairedClipDataset(TINY)
+    errors = []
+    for cid in ds.clip_ids:
+        traj = est.estimate(ds.video(cid))
+        truth = load_extras(TINY, cid, keys=("eef_pose",))["eef_pose"][:, :3]
+        errors.append(np.linalg.norm(traj.pos - truth, axis=1).mean())
+    assert np.mean(errors) < 0.03, errors  # metres
+
+
+def _predictions(tmp_path: Path, clip_ids: list[str]) -> Path:
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.predictions import write_prediction
+
+    pred = tmp_path / "run" / "predictions"
+    ds = PairedClipDataset(TINY)
+    for cid in clip_ids:
+        write_prediction(pred, cid, ds.video(cid))
+    return pred
+
+
+def test_execute_writes_rows_summary_and_merges_metrics(tmp_path):
+    from h2r_bench.policy.execute import execute, merge_into_metrics
+    from h2r_bench.results import load_metrics, write_metrics
+
+    weights = _random_weights(tmp_path / "w.safetensors")
+    pred = _predictions(tmp_path, ["sim-h2r-tiny-000000"])
+    out = tmp_path / "run"
+    summary = execute(pred, "sim-h2r/tiny", out, estimator_path=weights, limit=1, progress=False)
+    rows = [json.loads(line) for line in (out / "execute.jsonl").read_text().splitlines()]
+    assert [r["clip_id"] for r in rows] == ["sim-h2r-tiny-000000"]
+    assert rows[0]["task"] == "pick_place" and isinstance(rows[0]["success"], bool)
+    assert summary["exec_sr"]["value"] == 100.0 * rows[0]["success"] and summary["exec_sr"]["n"] == 1
+    assert summary["automatic"] and summary["sim_only"] and not summary["merged_into_metrics"]
+    assert json.loads((out / "execute.json").read_text())["exec_sr"] == summary["exec_sr"]
+    metrics = {"format": "h2r-bench.metrics", "split": "sim-h2r/tiny", "per_clip": [{"clip_id": "sim-h2r-tiny-000000"}],
+               "aggregates": {}, "bootstrap": {"num_samples": 1000, "seed": 0, "level": 0.95}}
+    write_metrics(metrics, out)
+    assert merge_into_metrics(out, rows, summary)
+    merged = load_metrics(out)
+    assert merged["per_clip"][0]["exec_sr"] == 100.0 * rows[0]["success"]
+    assert merged["aggregates"]["exec_sr"]["value"] == summary["exec_sr"]["value"]
+    assert "sim-only" in merged["aggregates"]["exec_sr"]["note"]
+
+
+def test_execute_refuses_non_sim_splits_and_other_cameras(tmp_path):
+    from h2r_bench.policy.execute import execute
+
+    weights = _random_weights(tmp_path / "w.safetensors", camera="egocentric")
+    pred = _predictions(tmp_path, ["sim-h2r-tiny-000000"])
+    with pytest.raises(EnvOptionError, match="fixed camera but the estimator"):
+        execute(pred, "sim-h2r/tiny", tmp_path / "out", estimator_path=weights, progress=False)
+    real = tmp_path / "real"
+    shutil.copytree(TINY, real)
+    info = real / "h2r_bench" / "info.json"
+    info.write_text(info.read_text().replace('"sim-h2r/tiny"', '"h2r/test"'))
+    out = subprocess.run([*CLI, "execute", "--pred", str(pred), "--split", str(real)], capture_output=True, text=True)
+    assert out.returncode == 2, out.stderr
+    assert "exec SR is sim-only" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.slow
+def test_run_execute_puts_a_valid_exec_sr_on_the_submission(tmp_path):
+    """`run --model ground-truth --execute` on sim-h2r/tiny: exec_sr in metrics.json and a valid submission."""
+    out = tmp_path / "gt"
+    done = subprocess.run([*CLI, "run", "--model", "ground-truth", "--split", "sim-h2r/tiny", "--out", str(out),
+                           "--execute", "--no-progress"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["aggregates"]["exec_sr"]["n"] == 4 and metrics["execution"]["sim_only"] is True
+    sub = json.loads((out / "submission.json").read_text())
+    assert sub["metrics"]["aggregates"]["exec_sr"] == metrics["aggregates"]["exec_sr"]
+    check = subprocess.run([*CLI, "leaderboard", "validate", str(out / "submission.json")], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout + check.stderr
