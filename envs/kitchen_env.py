@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ ACTION_HIGH = np.array([0.4, 0.6, 1.4, np.pi, np.pi, np.pi, 1.0])
 STATE_LOW = np.array([-2.0, -2.0, -2.0, -1.0, -1.0, -1.0, -1.0, 0.0], dtype=np.float32)
 STATE_HIGH = np.array([2.0, 2.0, 2.0, 1.0, 1.0, 1.0, 1.0, 0.1], dtype=np.float32)
 DEFAULT_SPLIT = "sim-h2r/tiny"
+_GL_PID: int | None = None  # the process whose EGL display the env's renderers use (a forked child cannot)
 
 
 def normalize_action(action: np.ndarray) -> np.ndarray:
@@ -114,6 +116,11 @@ class H2RKitchenEnv(gym.Env):
     * `render_mode`: `None` or `"rgb_array"` (`render()` returns the robot camera's current view).
     * `success_bonus`: reward added at the last step on success.
 
+    `gymnasium.make_vec("H2R-Kitchen-v0", num_envs=N, vectorization_mode="async")` runs N envs in
+    subprocesses. A process that has already rendered an H2R env cannot fork working children (EGL
+    state does not survive a fork): there, pass `vector_kwargs={"context": "forkserver"}`; the env
+    raises `EnvOptionError` saying so instead of hanging.
+
     ## Version History
 
     * v0: initial version (h2r-bench 0.1).
@@ -143,12 +150,20 @@ class H2RKitchenEnv(gym.Env):
     # --- sim world (one per env instance, so several envs in a process do not share a scene) ---
 
     def _sim(self):
+        global _GL_PID
         if self._world is None:
             from h2r_bench.envs.render import PairRenderer
             from h2r_bench.envs.scene import World
 
+            if _GL_PID is not None and _GL_PID != os.getpid():
+                raise EnvOptionError(
+                    "this process was forked from one that had already rendered with EGL, whose state a child "
+                    "cannot use (it would hang); create the vector env with "
+                    "gymnasium.make_vec(..., vectorization_mode='async', vector_kwargs={'context': 'forkserver'}) "
+                    "or make it before any H2R env renders")
             self._world = World()
             self._renderer = PairRenderer(self._world)
+            _GL_PID = os.getpid()
         return self._world, self._renderer
 
     def _split(self, name: str):

@@ -156,12 +156,39 @@ def test_registration_is_lazy_and_both_ids_resolve():
     assert out.stdout.split() == ["H2R-Kitchen-v0", "40"]
 
 
+ASYNC = """
+import numpy as np, gymnasium, h2r_bench
+envs = gymnasium.make_vec("H2R-Kitchen-v0", num_envs=2, vectorization_mode="async")
+obs, infos = envs.reset(seed=[0, 1])
+assert obs["image"].shape == (2, 224, 416, 3), obs["image"].shape
+obs, rewards, term, trunc, infos = envs.step(np.zeros((2, 7), np.float32))
+assert rewards.shape == (2,) and obs["step"].tolist() == [1, 1]
+envs.close()
+print("ok")
+"""
+
+
+@pytest.mark.slow
 def test_async_vector_env_steps():
-    envs = gymnasium.make_vec("H2R-Kitchen-v0", num_envs=2, vectorization_mode="async")
-    try:
-        obs, infos = envs.reset(seed=[0, 1])
-        assert obs["image"].shape == (2, 224, 416, 3)
-        obs, rewards, term, trunc, infos = envs.step(np.zeros((2, 7), np.float32))
-        assert rewards.shape == (2,) and obs["step"].tolist() == [1, 1]
-    finally:
-        envs.close()
+    """The plain make_vec call, in a fresh process (as a user's script makes it)."""
+    out = subprocess.run([sys.executable, "-c", ASYNC], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
+
+
+def test_forked_child_of_a_rendering_process_gets_a_clear_error():
+    import os
+
+    env = gymnasium.make("H2R-Kitchen-v0").unwrapped
+    env.reset(seed=0)
+    env.close()
+    pid = os.fork()
+    if pid == 0:  # child: a new env must refuse rather than hang
+        code = 1
+        try:
+            gymnasium.make("H2R-Kitchen-v0").unwrapped.reset(seed=0)
+        except EnvOptionError as err:
+            code = 0 if "forkserver" in str(err) else 1
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
