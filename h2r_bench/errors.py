@@ -130,3 +130,7 @@ class ClipsFailedError(H2RError):
         self.done = dict(done or {})  # clip id -> (T, H, W, 3) uint8 video of the clips that did succeed
         listing = "\n  - ".join(f"{cid}: {why}" for cid, why in self.failures.items())
         super().__init__(f"{len(self.failures)} clip(s) failed:\n  - {listing}")
+
+
+class EnvOptionError(H2RError, ValueError):
+    """An H2R-Kitchen-v0 argument, reset option or action is invalid (unknown clip, wrong plan shape, non-sim split)."""

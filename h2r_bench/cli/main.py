@@ -19,6 +19,7 @@ VERBS = (
     "data",
     "run",
     "eval",
+    "execute",
     "leaderboard",
     "edit_api",
     "study",

@@ -17,6 +17,7 @@ from typing import Any
 COLUMNS: tuple[tuple[str, str, int], ...] = (
     ("sr", "SR", 1),
     ("preference", "Preference", 1),
+    ("exec_sr", "exec SR (auto, sim)", 1),  # automatic, sim-only: `h2r-bench execute`
     ("fvd", "FVD", 1),
     ("psnr", "PSNR", 2),
     ("ssim", "SSIM", 3),
@@ -160,6 +161,9 @@ NOTES = (
     "are in the submission) and checked the run record's mode; *self-reported*: consistent (aggregates, intervals and "
     "FVD recomputed from the rows and features), not recomputed from videos. SR and preference come only from "
     "expert-study scores files, never from a submission's own claim.",
+    "exec SR is **automatic and sim-only**: the share of clips whose video, read by h2r-bench's pose estimator "
+    "and followed by the Panda in H2R-Kitchen-v0, passes the simulator's success test (`h2r-bench execute`; its "
+    "ceiling is the ground-truth video's exec SR).",
 )
 
 
