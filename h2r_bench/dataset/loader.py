@@ -37,6 +37,7 @@ class ClipBatch:
     state: torch.Tensor | None = None
     action: torch.Tensor | None = None
     labels: list[dict[str, Any]] | None = None  # with_labels: per clip, the extras + state/action/keypoints
+    calibration: list[Any] | None = None  # per clip, a `h2r_bench.calibration.Calibration` or None (unknown)
 
     def __len__(self) -> int:
         return len(self.clip_ids)
@@ -53,17 +54,21 @@ def collate(clips: Sequence[PairedClip], dtype: torch.dtype = torch.uint8, with_
         arrays = [getattr(c, name) for c in clips]
         return None if any(a is None for a in arrays) else torch.from_numpy(np.stack(arrays))
 
-    first = [c.extras.get("first_frame", c.robot[0]) for c in clips]
+    from h2r_bench.calibration import clip_calibration
+
+    human_only = any(c.robot is None for c in clips)  # a human-only split (no robot video yet: `h2r-bench synth`)
+    first = [c.extras.get("first_frame", c.robot[0] if c.robot is not None else None) for c in clips]
     return ClipBatch(
         human=video([c.human for c in clips]),
-        robot=video([c.robot for c in clips]),
-        first_robot_frame=video(first),
+        robot=None if human_only else video([c.robot for c in clips]),
+        first_robot_frame=None if any(f is None for f in first) else video(first),
         task=[c.task for c in clips],
         clip_ids=[c.clip_id for c in clips],
         meta=[c.meta for c in clips],
         state=optional("state"),
         action=optional("action"),
         labels=[_labels_of(c) for c in clips] if with_labels else None,
+        calibration=[clip_calibration(c.meta, c.extras) for c in clips],
     )
 
 
@@ -153,9 +158,18 @@ class PairedClipDataset:
             raise DatasetError(f"{self.root}: no clip {clip_id!r}")
         return self.rows[self._index[clip_id]]
 
+    @property
+    def human_only(self) -> bool:
+        """True for a split of human videos only (``data convert epic`` output, before ``synth``)."""
+        return layout.ROBOT_KEY not in self.info.features
+
     def video(self, clip_id: str, key: str = layout.ROBOT_KEY) -> np.ndarray:
         """One camera of one clip, (T, H, W, 3) uint8 (the evaluator needs only the robot's)."""
-        return self._decode(self._row(clip_id), key)
+        row = self._row(clip_id)
+        if key not in row["videos"]:
+            raise DatasetError(f"{self.root}: clip {clip_id!r} has no {key} video"
+                               + (" (a human-only split: add robots with `h2r-bench synth --split ...`)" if self.human_only else ""))
+        return self._decode(row, key)
 
     def clip(self, clip_id: str) -> PairedClip:
         row = self._row(clip_id)
@@ -163,7 +177,7 @@ class PairedClipDataset:
             clip_id=clip_id,
             task=row["task"],
             human=self._decode(row, layout.HUMAN_KEY),
-            robot=self._decode(row, layout.ROBOT_KEY),
+            robot=self._decode(row, layout.ROBOT_KEY) if layout.ROBOT_KEY in row["videos"] else None,
             meta=row.get("meta", {}),
         )
         if self.with_labels:
@@ -174,7 +188,7 @@ class PairedClipDataset:
             clip.hand_keypoints = None if kp is None else kp.reshape(len(kp), 2, 21, 3)
             clip.extras = layout.load_extras(self.root, clip_id)
         else:
-            clip.extras = layout.load_extras(self.root, clip_id, keys=("first_frame",))
+            clip.extras = layout.load_extras(self.root, clip_id, keys=("first_frame", "camera_poses"))
         return clip
 
 

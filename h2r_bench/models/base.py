@@ -38,6 +38,9 @@ class ModelInput:
     # Per clip, the split's labels (masks, 3-D keypoints, poses: the sidecar extras plus state/action);
     # only for models that declare ``uses_privileged`` and are marked privileged in every result.
     privileged: list[dict[str, Any]] | None = None
+    # Per clip, how the scene was filmed (`h2r_bench.calibration.Calibration`: intrinsics, per-frame
+    # camera poses and robot base poses where known) or None; every model may use it.
+    calibration: list[Any] | None = None
 
     @classmethod
     def from_batch(cls, batch: ClipBatch, mode: Mode, seeds: list[int], with_reference: bool = False,
@@ -51,6 +54,7 @@ class ModelInput:
             first_robot_frame=batch.first_robot_frame if mode == "hi2r" else None,
             reference_robot=batch.robot if with_reference else None,
             privileged=batch.labels if with_privileged else None,
+            calibration=batch.calibration,
         )
 
 

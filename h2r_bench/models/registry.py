@@ -19,6 +19,8 @@ BUILTIN: dict[str, str] = {
     "copy-human": "h2r_bench.baselines.trivial:CopyHuman",
     "first-frame": "h2r_bench.baselines.trivial:FirstFrame",
     "ground-truth": "h2r_bench.baselines.trivial:GroundTruth",
+    "masquerade": "h2r_bench.baselines.masquerade.model:Masquerade",
+    "masquerade-gt-pose": "h2r_bench.baselines.masquerade.model:MasqueradeGTPose",
 }
 
 

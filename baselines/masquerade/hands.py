@@ -1,0 +1,128 @@
+"""Stage 1, hands: 21 MediaPipe-ordered keypoints per hand and frame, in pixels and in metres (world frame).
+
+Default: MediaPipe Hands (mediapipe 0.10.14 ships its palm detector and landmark model inside the
+wheel; nothing is downloaded), in video mode. Its 3-D "world landmarks" are metric but centred on
+the hand; the hand's place in the scene comes from PnP of those landmarks against the image
+landmarks with the clip's intrinsics, then the camera pose. ``GroundTruthHands`` reads a sim
+split's labels instead (the ``masquerade-gt-pose`` ceiling). A heavier estimator (HaMeR, WiLoR,
+ViTPose) plugs in as ``hands=module:Class`` with the same ``__call__`` signature.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from h2r_bench.calibration import Calibration, MJ_FROM_CV
+from h2r_bench.errors import ModelError
+
+SIDES = ("right", "left")
+
+
+@dataclass
+class HandTrack:
+    """One hand over a clip: ``kp2d`` (T, 21, 2) px, ``kp3d`` (T, 21, 3) world metres, NaN where not seen."""
+
+    side: str
+    kp2d: np.ndarray
+    kp3d: np.ndarray
+    score: np.ndarray  # (T,) detection confidence, 0 where not seen
+
+    @property
+    def present(self) -> np.ndarray:
+        return np.isfinite(self.kp3d[:, 0, 0]) & np.isfinite(self.kp2d[:, 0, 0])
+
+    @classmethod
+    def empty(cls, side: str, num_frames: int) -> HandTrack:
+        nan = np.full((num_frames, 21), np.nan)
+        return cls(side, np.stack([nan, nan], -1), np.stack([nan, nan, nan], -1), np.zeros(num_frames))
+
+
+def lift_to_world(world_landmarks: np.ndarray, image_points: np.ndarray, calib: Calibration, cam_to_world: np.ndarray) -> np.ndarray | None:
+    """World positions (21, 3) of a hand from its metric hand-centred landmarks and pixels (PnP), or None."""
+    import cv2
+
+    ok, rvec, tvec = cv2.solvePnP(world_landmarks.astype(np.float64), image_points.astype(np.float64), calib.matrix(), None,
+                                  flags=cv2.SOLVEPNP_SQPNP)
+    if not ok or tvec[2, 0] <= 0.05:
+        return None
+    rot, _ = cv2.Rodrigues(rvec)
+    cam = world_landmarks @ rot.T + tvec[:, 0]
+    return cam @ cam_to_world[:3, :3].T + cam_to_world[:3, 3]
+
+
+class MediaPipeHands:
+    """MediaPipe Hands (legacy solutions API, video mode); handedness corrected for a non-mirrored camera."""
+
+    name = "mediapipe"
+
+    def __init__(self, min_detection_confidence: float = 0.3, min_tracking_confidence: float = 0.3, mirrored: bool = False):
+        try:
+            import mediapipe  # noqa: F401
+        except ImportError as err:
+            raise ModelError("masquerade: the hand stage needs mediapipe 0.10.14 (`pip install mediapipe==0.10.14`; "
+                             "1.x no longer ships the hand models); or pass --model-arg hands=module:Class") from err
+        self.det, self.track, self.mirrored = min_detection_confidence, min_tracking_confidence, mirrored
+
+    def __call__(self, video: np.ndarray, calib: Calibration, privileged: dict | None = None) -> dict[str, HandTrack]:
+        import mediapipe as mp
+
+        num, height, width = video.shape[:3]
+        tracks = {s: HandTrack.empty(s, num) for s in SIDES}
+        poses = calib.poses(num)
+        with mp.solutions.hands.Hands(static_image_mode=False, max_num_hands=2, model_complexity=1,
+                                      min_detection_confidence=self.det, min_tracking_confidence=self.track) as hands:
+            for t, frame in enumerate(video):
+                result = hands.process(np.ascontiguousarray(frame))
+                if not result.multi_hand_landmarks:
+                    continue
+                for lms, world, handed in zip(result.multi_hand_landmarks, result.multi_hand_world_landmarks,
+                                              result.multi_handedness, strict=True):
+                    label = handed.classification[0].label.lower()
+                    score = handed.classification[0].score
+                    # MediaPipe labels hands as if the image were mirrored (a selfie camera)
+                    side = label if self.mirrored else ("left" if label == "right" else "right")
+                    tr = tracks[side]
+                    if score <= tr.score[t]:
+                        continue
+                    px = np.array([[p.x * width, p.y * height] for p in lms.landmark])
+                    metric = np.array([[p.x, p.y, p.z] for p in world.landmark])
+                    kp3d = lift_to_world(metric, px, calib, poses[t])
+                    if kp3d is None:
+                        continue
+                    tr.kp2d[t], tr.kp3d[t], tr.score[t] = px, kp3d, score
+        return tracks
+
+
+class GroundTruthHands:
+    """The split's labels: ``hand_keypoints`` (T, 2, 21, 3) world (slot 0 right, 1 left; zeros = absent)."""
+
+    name = "gt"
+
+    def __call__(self, video: np.ndarray, calib: Calibration, privileged: dict | None = None) -> dict[str, HandTrack]:
+        if not privileged or "hand_keypoints" not in privileged:
+            raise ModelError("masquerade-gt-pose needs the split's hand_keypoints (a sim split; run it with the "
+                             "privileged labels it declares)")
+        kp = np.asarray(privileged["hand_keypoints"], dtype=np.float64)
+        num = len(video)
+        pos, mat = calib.mujoco_poses(num)
+        tracks = {}
+        for slot, side in enumerate(SIDES):
+            tr = HandTrack.empty(side, num)
+            seen = np.abs(kp[:, slot]).sum(axis=(1, 2)) > 0
+            if seen.any():
+                from h2r_bench.envs.camera import project
+
+                px = project(kp[:, slot], pos[:, None], mat[:, None], calib.fovy_deg, calib.width, calib.height)
+                tr.kp3d[seen], tr.kp2d[seen], tr.score[seen] = kp[seen, slot], px[seen], 1.0
+            tracks[side] = tr
+        return tracks
+
+
+def camera_points(points: np.ndarray, cam_to_world: np.ndarray) -> np.ndarray:
+    """World points -> OpenCV camera coordinates."""
+    return (points - cam_to_world[:3, 3]) @ cam_to_world[:3, :3]
+
+
+__all__ = ["SIDES", "HandTrack", "MediaPipeHands", "GroundTruthHands", "lift_to_world", "camera_points", "MJ_FROM_CV"]

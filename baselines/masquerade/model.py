@@ -1,0 +1,68 @@
+"""``masquerade`` and ``masquerade-gt-pose``: the pipeline as a model adapter.
+
+``masquerade`` estimates everything from the human video (MediaPipe keypoints, keypoint masks) and
+uses only the clip's camera calibration. ``masquerade-gt-pose`` reads the sim split's ground-truth
+3-D hand keypoints and hand masks (privileged labels): the pipeline's ceiling, marked privileged in
+every result. Both report per-clip failure counts through ``clip_diagnostics``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from h2r_bench.models.base import ModelInput, VideoModel
+
+OPTIONS = {
+    "hands": "hand keypoint stage: mediapipe (default for masquerade), gt, or module:Class (HaMeR, WiLoR hooks)",
+    "segment": "hand mask stage: keypoints (default), gt, or module:Class (SAM2 hook)",
+    "inpaint": "inpainting stage: temporal (default) or module:Class (E2FGVI / ProPainter hook)",
+    "down": "lean of the gripper's approach toward straight down, 0..1 (default 1: top-down, as the sim robot grasps)",
+    "smooth": "moving-average window of the gripper targets, frames (default 3)",
+    "carry": "frames a lost hand's last target is carried forward before it counts as held (default 4)",
+    "physics": "track with the torque controller (true, default) or kinematic IK per frame (false)",
+    "pedestal": "draw the sim's pedestal under the arm (default: when the split gives the robot base)",
+    "occlude": "let the sim kitchen's counter hide the arm's base (default: when the clip is filmed in the sim world)",
+}
+
+
+class Masquerade(VideoModel):
+    name = "masquerade"
+    description = ("rendering pipeline: MediaPipe hands, keypoint mask, temporal inpainting, retargeted Panda "
+                   "rendered in the sim world and composited (estimates everything from the video)")
+    options: ClassVar[dict[str, str]] = OPTIONS
+    defaults: ClassVar[dict[str, Any]] = {"hands": "mediapipe", "segment": "keypoints"}
+
+    def __init__(self, device: str = "cpu", **config: Any):
+        super().__init__(device=device, **config)
+        from h2r_bench.baselines.masquerade.pipeline import Pipeline, PipelineConfig
+
+        settings = {**self.defaults, **self.config}
+        self.pipeline = Pipeline(PipelineConfig(**settings))
+        self.clip_diagnostics: dict[str, dict[str, Any]] = {}
+
+    def generate(self, inputs: ModelInput) -> torch.Tensor:
+        videos = []
+        for i, clip_id in enumerate(inputs.clip_ids):
+            calib = inputs.calibration[i] if inputs.calibration else None
+            privileged = inputs.privileged[i] if inputs.privileged else None
+            out = self.pipeline(inputs.human[i].numpy(), calib, privileged)
+            self.clip_diagnostics[clip_id] = out.diagnostics
+            videos.append(out.video)
+        return torch.from_numpy(np.stack(videos))
+
+    def info(self) -> dict[str, Any]:
+        info = super().info()
+        info["config"] = {**self.defaults, **self.config}
+        info["weights"] = "mediapipe 0.10.14 bundled hand models" if info["config"]["hands"] == "mediapipe" else None
+        return info
+
+
+class MasqueradeGTPose(Masquerade):
+    name = "masquerade-gt-pose"
+    description = ("Masquerade with the sim split's ground-truth 3-D hand keypoints and hand masks "
+                   "(privileged: the pipeline's ceiling)")
+    uses_privileged = True
+    defaults: ClassVar[dict[str, Any]] = {"hands": "gt", "segment": "gt"}

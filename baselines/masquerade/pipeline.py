@@ -1,0 +1,160 @@
+"""The Masquerade pipeline: hands -> segment -> inpaint -> retarget -> track -> render + composite.
+
+Each stage is a small module with an embedded CPU default; a stage is swapped by name or by
+``module:Class`` (``resolve_stage``), so a heavy model (HaMeR, SAM2, ProPainter) drops in without
+touching the rest. ``Pipeline.__call__`` turns one human clip into a robot clip plus its
+diagnostics: the failures of every stage, counted per clip (they become ``per_clip.jsonl`` columns
+and sums in ``metrics.json``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from h2r_bench.baselines.masquerade import hands as hands_mod
+from h2r_bench.baselines.masquerade import inpaint as inpaint_mod
+from h2r_bench.baselines.masquerade import segment as segment_mod
+from h2r_bench.baselines.masquerade.retarget import retarget
+from h2r_bench.calibration import Calibration, default_calibration
+from h2r_bench.errors import ModelError
+
+BUILTIN_STAGES: dict[str, dict[str, Any]] = {
+    "hands": {"mediapipe": hands_mod.MediaPipeHands, "gt": hands_mod.GroundTruthHands},
+    "segment": {"keypoints": segment_mod.KeypointSegmenter, "gt": segment_mod.GroundTruthMask},
+    "inpaint": {"temporal": inpaint_mod.TemporalInpainter},
+}
+
+
+def resolve_stage(kind: str, spec: str) -> Any:
+    """A stage object from a built-in name or ``module:Class`` (constructed without arguments)."""
+    if spec in BUILTIN_STAGES[kind]:
+        return BUILTIN_STAGES[kind][spec]()
+    module, sep, attr = spec.partition(":")
+    if not sep:
+        raise ModelError(f"masquerade: {kind}={spec!r} is neither a built-in ({', '.join(BUILTIN_STAGES[kind])}) "
+                         "nor module:Class")
+    try:
+        return getattr(importlib.import_module(module), attr)()
+    except (ImportError, AttributeError) as err:
+        raise ModelError(f"masquerade: cannot load the {kind} stage {spec!r} ({err})") from err
+
+
+@dataclass
+class PipelineConfig:
+    hands: str = "mediapipe"
+    segment: str = "keypoints"
+    inpaint: str = "temporal"
+    down: float = 1.0  # lean of the gripper's approach toward straight down (retarget)
+    smooth: int = 3
+    carry: int = 4
+    physics: bool = True  # track with the torque controller (else kinematic IK per frame)
+    pedestal: bool | None = None  # draw the sim's pedestal under the arm (default: when the base is known)
+    occlude: bool | None = None  # the sim counter hides the arm's base (default: when filmed in the sim world)
+
+
+@dataclass
+class PipelineOutput:
+    video: np.ndarray  # (T, H, W, 3) uint8
+    diagnostics: dict[str, Any]
+    hand_mask: np.ndarray
+    robot_mask: np.ndarray
+    timings: dict[str, float] = field(default_factory=dict)
+    states: dict[str, np.ndarray] = field(default_factory=dict)  # per arm: (T, 8) grip site pos, quat wxyz, opening
+
+
+class Pipeline:
+    """One configured pipeline; ``pipeline(video, calibration, privileged)`` -> :class:`PipelineOutput`."""
+
+    def __init__(self, config: PipelineConfig | None = None):
+        self.config = config or PipelineConfig()
+        self.hands = resolve_stage("hands", self.config.hands)
+        self.segmenter = resolve_stage("segment", self.config.segment)
+        self.inpainter = resolve_stage("inpaint", self.config.inpaint)
+        self._world = None
+
+    def world(self):
+        if self._world is None:
+            from h2r_bench.envs.catalog import KITCHENS, LIGHTINGS
+            from h2r_bench.envs.scene import SceneConfig, get_world
+
+            world = get_world()
+            kitchen = KITCHENS[next(iter(KITCHENS))]
+            # The lighting of the video is unknown: the arm is lit by the sim's first (neutral) lighting.
+            world.configure(SceneConfig(kitchen.id, kitchen.layout, kitchen.textures, next(iter(LIGHTINGS))))
+            self._world = world
+        return self._world
+
+    def __call__(self, video: np.ndarray, calib: Calibration | None = None, privileged: dict | None = None) -> PipelineOutput:
+        from h2r_bench.baselines.masquerade.composite import render_arms
+        from h2r_bench.baselines.masquerade.track import TRACKING_TOLERANCE, track
+        from h2r_bench.envs.geometry import quat_from_mat
+        from h2r_bench.envs.robot_render import robot_base_at
+
+        video = np.asarray(video)
+        num = len(video)
+        calib = calib or default_calibration(video.shape[2], video.shape[1])
+        timings: dict[str, float] = {}
+        clock = time.perf_counter()
+
+        def lap(name: str) -> None:
+            nonlocal clock
+            now = time.perf_counter()
+            timings[name] = now - clock
+            clock = now
+
+        tracks = self.hands(video, calib, privileged)
+        lap("hands")
+        hand_mask = self.segmenter(video, tracks, privileged)
+        lap("segment")
+        erased = self.inpainter(video, hand_mask, still=calib.is_still())
+        lap("inpaint")
+        targets = {side: retarget(tr.kp3d, self.config.down, self.config.smooth, self.config.carry)
+                   for side, tr in tracks.items()}
+        targets = {s: t for s, t in targets.items() if t is not None}
+        lap("retarget")
+        world = self.world()
+        pedestal = self.config.pedestal if self.config.pedestal is not None else "robot_bases" not in calib.defaults
+        arms, runs, states = [], {}, {}
+        for side, tgt in targets.items():
+            base = calib.robot_base(side)
+            with robot_base_at(world, base, pedestal):
+                run = track(world, tgt, physics=self.config.physics)
+                quats = np.array([quat_from_mat(m) for m in tgt.mat])
+            arms.append((base, run))
+            runs[side] = run
+            states[side] = np.concatenate([run.eef_pos, quats, run.opening[:, None]], axis=1).astype(np.float32)
+        lap("track")
+        if arms:
+            occlude = self.config.occlude if self.config.occlude is not None else calib.source == "sim recipe"
+            comp = render_arms(world, arms, calib, erased.frames, pedestal, occlude)
+            frames, robot_mask, colliding = comp.frames, comp.robot_mask, comp.arms_colliding
+        else:  # no hand in the whole clip: nothing to erase or replace, recorded as such
+            frames, robot_mask, colliding = erased.frames, np.zeros(hand_mask.shape, bool), np.zeros(num, bool)
+        lap("render")
+
+        seen_any = np.zeros(num, bool)
+        for tr in tracks.values():
+            seen_any |= tr.present
+        diag: dict[str, Any] = {
+            "frames": num,
+            "arms": len(arms),
+            "hands_seen": sorted(targets),
+            "frames_without_hand": int((~seen_any).sum()),
+            "frames_carried": int(sum(t.carried.sum() for t in targets.values())),
+            "frames_held": int(sum(t.held.sum() for t in targets.values())),
+            "frames_out_of_reach": int(sum(r.out_of_reach.sum() for r in runs.values())),
+            "frames_tracking_error": int(sum((r.error > TRACKING_TOLERANCE).sum() for r in runs.values())),
+            "tracking_error_mean_m": float(np.mean([r.error.mean() for r in runs.values()])) if runs else 0.0,
+            "frames_arms_colliding": int(colliding.sum()),
+            "inpaint_residue_px": int(erased.residue.sum()),
+            "inpaint_masked_px": int(erased.masked.sum()),
+            "frames_inpaint_residue": int((erased.residue > 0).sum()),
+            "no_hand_in_clip": not arms,
+            "calibration_defaults": list(calib.defaults),
+        }
+        return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states)
