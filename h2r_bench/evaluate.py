@@ -155,8 +155,13 @@ def evaluate(
     mode: str | None = None,
     rank: int = 0,
     world_size: int = 1,
+    diagnostics: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any] | None:
-    """Evaluate predictions; returns the metrics.json dict on rank 0 (None on other ranks)."""
+    """Evaluate predictions; returns the metrics.json dict on rank 0 (None on other ranks).
+
+    ``diagnostics``: a model's own per-clip failure counts (clip id -> dict), merged into the
+    per-clip rows and summed in ``metrics.json["diagnostics"]``; never scored.
+    """
     from h2r_bench.metrics.embodiment import EmbodimentScorer, embodiment_score
     from h2r_bench.metrics.pixel import PSNR_CAP_DB
 
@@ -185,6 +190,8 @@ def evaluate(
         row = {"clip_id": clip_id, **{c: float(values[i, j]) for j, c in enumerate(columns)}}
         if components:
             row["embodiment"] = embodiment_score({c: row[c] for c in components}).value
+        if diagnostics and clip_id in diagnostics:
+            row["diagnostics"] = diagnostics[clip_id]
         per_clip.append(row)
 
     aggregates: dict[str, Any] = {c: _aggregate(values[:, j], config) for j, c in enumerate(columns)}
@@ -200,7 +207,7 @@ def evaluate(
     for name in unavailable:
         aggregates[name] = {"value": None, "reason": unavailable[name]}
 
-    return {
+    result = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "split": split.name,
@@ -219,3 +226,16 @@ def evaluate(
         "environment": environment(config.device, world_size),
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
+    if diagnostics:
+        result["diagnostics"] = sum_diagnostics([r["diagnostics"] for r in per_clip if "diagnostics" in r])
+    return result
+
+
+def sum_diagnostics(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Numeric per-clip diagnostics summed over clips (booleans count the clips where true)."""
+    sums: dict[str, float] = {}
+    for row in rows:
+        for key, value in row.items():
+            if isinstance(value, bool | int | float):
+                sums[key] = sums.get(key, 0) + value
+    return {"sums": sums, "clips": len(rows)}

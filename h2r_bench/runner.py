@@ -38,6 +38,7 @@ from h2r_bench.splits import DEFAULT_SPLIT, resolve_split
 
 log = logging.getLogger(__name__)
 RUN_FILE = "run.json"
+DIAGNOSTICS_DIR = "diagnostics"  # <clip_id>.json: a model's own per-clip failure counts (VideoModel.pop_diagnostics)
 
 
 @dataclass
@@ -141,6 +142,9 @@ def run(config: RunConfig) -> dict[str, Any] | None:
                                        with_reference=model.uses_reference, with_privileged=model.uses_privileged)
         videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
         for clip_id, video in zip(batch.clip_ids, videos, strict=True):
+            diagnostics = model.pop_diagnostics(clip_id)
+            if diagnostics is not None:  # written first: a finished prediction always has its diagnostics
+                write_json_atomic(out / DIAGNOSTICS_DIR / f"{clip_id}.json", diagnostics)
             write_prediction(pred_dir, clip_id, video)
         bar.update(len(batch))
     bar.close()
@@ -148,7 +152,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
 
     eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
     result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,
-                      rank=rank, world_size=world)
+                      rank=rank, world_size=world, diagnostics=load_diagnostics(out / DIAGNOSTICS_DIR, clip_ids))
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}
@@ -156,6 +160,18 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     _write_submission(result, model, out)
     _write_pictures(result, split, pred_dir, out, config.preview_clips)
     return result
+
+
+def load_diagnostics(folder: Path, clip_ids: list[str]) -> dict[str, dict[str, Any]] | None:
+    """The per-clip diagnostics a model left in ``folder`` (None when it leaves none)."""
+    if not folder.is_dir():
+        return None
+    found = {}
+    for clip_id in clip_ids:
+        path = folder / f"{clip_id}.json"
+        if path.is_file():
+            found[clip_id] = json.loads(path.read_text())
+    return found or None
 
 
 def _write_submission(result: dict[str, Any], model, out: Path) -> None:

@@ -18,6 +18,7 @@ from h2r_bench.models.base import ModelInput, VideoModel
 OPTIONS = {
     "hands": "hand keypoint stage: mediapipe (default for masquerade), gt, or module:Class (HaMeR, WiLoR hooks)",
     "segment": "hand mask stage: keypoints (default), gt, or module:Class (SAM2 hook)",
+    "light": "lighting of the pasted arm: default (the sim's neutral light) or hand (fit to the hand; needs its pose)",
     "inpaint": "inpainting stage: temporal (default) or module:Class (E2FGVI / ProPainter hook)",
     "down": "lean of the gripper's approach toward straight down, 0..1 (default 1: top-down, as the sim robot grasps)",
     "smooth": "moving-average window of the gripper targets, frames (default 3)",
@@ -63,6 +64,6 @@ class Masquerade(VideoModel):
 class MasqueradeGTPose(Masquerade):
     name = "masquerade-gt-pose"
     description = ("Masquerade with the sim split's ground-truth 3-D hand keypoints and hand masks "
-                   "(privileged: the pipeline's ceiling)")
+                   "and the light measured on the ground-truth hand (privileged: the pipeline's ceiling)")
     uses_privileged = True
-    defaults: ClassVar[dict[str, Any]] = {"hands": "gt", "segment": "gt"}
+    defaults: ClassVar[dict[str, Any]] = {"hands": "gt", "segment": "gt", "light": "hand"}

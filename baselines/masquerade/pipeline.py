@@ -18,6 +18,7 @@ import numpy as np
 
 from h2r_bench.baselines.masquerade import hands as hands_mod
 from h2r_bench.baselines.masquerade import inpaint as inpaint_mod
+from h2r_bench.baselines.masquerade import light as light_mod
 from h2r_bench.baselines.masquerade import segment as segment_mod
 from h2r_bench.baselines.masquerade.retarget import retarget
 from h2r_bench.calibration import Calibration, default_calibration
@@ -27,6 +28,7 @@ BUILTIN_STAGES: dict[str, dict[str, Any]] = {
     "hands": {"mediapipe": hands_mod.MediaPipeHands, "gt": hands_mod.GroundTruthHands},
     "segment": {"keypoints": segment_mod.KeypointSegmenter, "gt": segment_mod.GroundTruthMask},
     "inpaint": {"temporal": inpaint_mod.TemporalInpainter},
+    "light": {"default": light_mod.DefaultLight, "hand": light_mod.HandLight},
 }
 
 
@@ -49,6 +51,7 @@ class PipelineConfig:
     hands: str = "mediapipe"
     segment: str = "keypoints"
     inpaint: str = "temporal"
+    light: str = "default"
     down: float = 1.0  # lean of the gripper's approach toward straight down (retarget)
     smooth: int = 3
     carry: int = 4
@@ -75,19 +78,13 @@ class Pipeline:
         self.hands = resolve_stage("hands", self.config.hands)
         self.segmenter = resolve_stage("segment", self.config.segment)
         self.inpainter = resolve_stage("inpaint", self.config.inpaint)
-        self._world = None
+        self.light = resolve_stage("light", self.config.light)
 
-    def world(self):
-        if self._world is None:
-            from h2r_bench.envs.catalog import KITCHENS, LIGHTINGS
-            from h2r_bench.envs.scene import SceneConfig, get_world
+    @staticmethod
+    def world():
+        from h2r_bench.envs.scene import get_world
 
-            world = get_world()
-            kitchen = KITCHENS[next(iter(KITCHENS))]
-            # The lighting of the video is unknown: the arm is lit by the sim's first (neutral) lighting.
-            world.configure(SceneConfig(kitchen.id, kitchen.layout, kitchen.textures, next(iter(LIGHTINGS))))
-            self._world = world
-        return self._world
+        return get_world()
 
     def __call__(self, video: np.ndarray, calib: Calibration | None = None, privileged: dict | None = None) -> PipelineOutput:
         from h2r_bench.baselines.masquerade.composite import render_arms
@@ -118,6 +115,9 @@ class Pipeline:
         targets = {s: t for s, t in targets.items() if t is not None}
         lap("retarget")
         world = self.world()
+        lighting = self.light(world, video, calib, privileged, hand_mask)
+        light_mod.dress(world, lighting)
+        lap("light")
         pedestal = self.config.pedestal if self.config.pedestal is not None else "robot_bases" not in calib.defaults
         arms, runs, states = [], {}, {}
         for side, tgt in targets.items():
@@ -156,5 +156,6 @@ class Pipeline:
             "frames_inpaint_residue": int((erased.residue > 0).sum()),
             "no_hand_in_clip": not arms,
             "calibration_defaults": list(calib.defaults),
+            "lighting": lighting,
         }
         return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states)

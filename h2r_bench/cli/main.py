@@ -13,7 +13,15 @@ import sys
 from h2r_bench.errors import H2RError
 
 # Verb modules under h2r_bench.cli, in the order `--help` lists them.
-VERBS = ("splits", "models", "data", "run", "eval", "leaderboard")
+VERBS = (
+    "splits",
+    "models",
+    "data",
+    "run",
+    "eval",
+    "leaderboard",
+    "synth",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -39,7 +39,7 @@ class PairedClip:
     clip_id: str
     task: str
     human: np.ndarray
-    robot: np.ndarray
+    robot: np.ndarray | None  # None in a human-only split (``data convert epic``; ``synth`` adds robots)
     state: np.ndarray | None = None
     action: np.ndarray | None = None
     hand_keypoints: np.ndarray | None = None
@@ -51,6 +51,8 @@ class PairedClip:
         check_clip_id(self.clip_id)
         for name in ("human", "robot"):
             video = getattr(self, name)
+            if video is None and name == "robot":
+                continue
             if video.shape != spec.clip_shape or video.dtype != np.uint8:
                 raise ValueError(
                     f"clip {self.clip_id}: {name} video must be {spec.clip_shape} uint8, got {video.shape} {video.dtype}"

@@ -27,7 +27,9 @@ from h2r_bench.protocol import PROTOCOL, ClipSpec
 def paired_features(first: PairedClip, spec: ClipSpec = PROTOCOL) -> dict[str, dict[str, Any]]:
     """LeRobot feature spec of a split, taken from its first clip (every clip must match it)."""
     video = {"dtype": "video", "shape": spec.frame_shape, "names": ["height", "width", "channels"]}
-    features: dict[str, dict[str, Any]] = {layout.HUMAN_KEY: dict(video), layout.ROBOT_KEY: dict(video)}
+    features: dict[str, dict[str, Any]] = {layout.HUMAN_KEY: dict(video)}
+    if first.robot is not None:  # else a human-only split
+        features[layout.ROBOT_KEY] = dict(video)
     if first.state is not None:
         names = first.meta.get("state_names") or [f"state_{i}" for i in range(first.state.shape[1])]
         features[layout.STATE_KEY] = {"dtype": "float32", "shape": (first.state.shape[1],), "names": list(names)}
@@ -41,6 +43,8 @@ def paired_features(first: PairedClip, spec: ClipSpec = PROTOCOL) -> dict[str, d
 
 
 def _check_matches(clip: PairedClip, features: dict[str, dict[str, Any]]) -> None:
+    if (layout.ROBOT_KEY in features) != (clip.robot is not None):
+        raise ValueError(f"clip {clip.clip_id}: robot video is {'missing' if clip.robot is None else 'present'}, unlike the first clip")
     for key, attr in ((layout.STATE_KEY, "state"), (layout.ACTION_KEY, "action"), (layout.KEYPOINTS_KEY, "hand_keypoints")):
         array = getattr(clip, attr)
         if (key in features) != (array is not None):
@@ -53,10 +57,11 @@ def _frames(clip: PairedClip, features: dict[str, dict[str, Any]]) -> Iterator[d
     for t in range(len(clip.human)):
         frame: dict[str, Any] = {
             layout.HUMAN_KEY: clip.human[t],
-            layout.ROBOT_KEY: clip.robot[t],
             layout.CLIP_ID_KEY: clip.clip_id,
             "task": clip.task,
         }
+        if layout.ROBOT_KEY in features:
+            frame[layout.ROBOT_KEY] = clip.robot[t]
         if layout.STATE_KEY in features:
             frame[layout.STATE_KEY] = np.asarray(clip.state[t], dtype=np.float32)
         if layout.ACTION_KEY in features:
@@ -66,7 +71,7 @@ def _frames(clip: PairedClip, features: dict[str, dict[str, Any]]) -> Iterator[d
         yield frame
 
 
-def _video_locations(tmp_root: Path, repo_id: str) -> list[dict[str, dict[str, Any]]]:
+def _video_locations(tmp_root: Path, repo_id: str, keys: tuple[str, ...] = layout.VIDEO_KEYS) -> list[dict[str, dict[str, Any]]]:
     """Per episode: the video file (relative path) and time range of each camera."""
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
@@ -81,7 +86,7 @@ def _video_locations(tmp_root: Path, repo_id: str) -> list[dict[str, dict[str, A
                     "from_timestamp": float(row[f"videos/{key}/from_timestamp"]),
                     "to_timestamp": float(row[f"videos/{key}/to_timestamp"]),
                 }
-                for key in layout.VIDEO_KEYS
+                for key in keys
             }
         )
     return locations
@@ -147,7 +152,8 @@ def write_paired_dataset(
             bar.update(1)
         bar.close()
         dataset.finalize()
-        for row, videos in zip(rows, _video_locations(tmp_root, repo_id), strict=True):
+        keys = tuple(k for k in layout.VIDEO_KEYS if k in features)
+        for row, videos in zip(rows, _video_locations(tmp_root, repo_id, keys), strict=True):
             row["videos"] = videos
         _check_frame_counts(tmp_root, rows, spec)
         layout.write_clips(rows, tmp_root)

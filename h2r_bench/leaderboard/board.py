@@ -62,6 +62,7 @@ class Entry:
     cells: dict[str, Cell]
     source: str
     oracle: bool = False  # the model read the reference robot video (ground-truth): a ceiling, not a method
+    privileged: bool = False  # the model read the split's labels (keypoints, masks): a ceiling of its method
     rank: int = 0
 
 
@@ -86,7 +87,8 @@ def entry_from_submission(sub: dict[str, Any], source: str = "") -> Entry:
             cells[name] = Cell(float(agg["value"]), (float(ci[0]), float(ci[1])) if ci else None)
     meth = sub["method"]
     return Entry(meth["name"], meth["url"], meth["baseline"], m["mode"], m["split"], m["manifest_hash"],
-                 m["num_clips"], cells, source, oracle=m["model"].get("oracle") is True)
+                 m["num_clips"], cells, source, oracle=m["model"].get("oracle") is True,
+                 privileged=m["model"].get("privileged") is True)
 
 
 def sort_key(entry: Entry) -> tuple:
@@ -183,7 +185,8 @@ NOTES = (
     "each submission) for PSNR, SSIM, MSE and embodiment; FVD: a paired bootstrap over clips shifted by its bias "
     "estimate (resampled sets hold duplicate clips, which inflates FVD); SR as reported.",
     "n/a: the metric was not computed; the submission records why. *oracle*: the model read the reference "
-    "robot video (a ceiling, not a method).",
+    "robot video (a ceiling, not a method). *privileged*: the model read the split's labels (ground-truth "
+    "keypoints, masks): the ceiling of its own method.",
 )
 
 

@@ -18,7 +18,7 @@ def _method_cell(e: Entry) -> str:
     name = md_escape(e.method)
     if e.url:  # the schema allows only http(s) URLs without spaces, quotes or angle brackets
         name = f"[{name}](<{e.url.replace(')', '%29')}>)"
-    tags = [t for t, on in (("baseline", e.baseline), ("oracle", e.oracle)) if on]
+    tags = [t for t, on in (("baseline", e.baseline), ("oracle", e.oracle), ("privileged", e.privileged)) if on]
     return name + (f" *({', '.join(tags)})*" if tags else "")
 
 

@@ -144,7 +144,7 @@ def _panel(b: SplitBoard) -> str:
         method = escape(e.method)
         if e.url:
             method = f'<a href="{escape(e.url, quote=True)}" rel="nofollow noopener">{method}</a>'
-        for tag, on in (("baseline", e.baseline), ("oracle", e.oracle)):
+        for tag, on in (("baseline", e.baseline), ("oracle", e.oracle), ("privileged", e.privileged)):
             if on:
                 method += f' <span class="tag">{tag}</span>'
         cells = [

@@ -80,6 +80,15 @@ class VideoModel(ABC):
     def generate(self, inputs: ModelInput) -> torch.Tensor:
         """Robot videos (B, T, H, W, 3) uint8 for the batch, one per clip id, in order."""
 
+    def pop_diagnostics(self, clip_id: str) -> dict[str, Any] | None:
+        """The model's own per-clip diagnostics (failure counts: JSON scalars or short lists), or None.
+
+        A model that has them fills ``self.clip_diagnostics[clip_id]`` in ``generate``; the runner
+        stores them beside the prediction, the evaluator adds them to that clip's row
+        (``per_clip[i]["diagnostics"]``) and sums the numeric ones in ``metrics.json["diagnostics"]``.
+        """
+        return getattr(self, "clip_diagnostics", {}).pop(clip_id, None)
+
     def info(self) -> dict[str, Any]:
         """Recorded in metrics.json: which model, configured how, with which weights."""
         return {"name": self.name, "description": self.description, "weights": None, "config": self.config,
