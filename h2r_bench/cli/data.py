@@ -2,6 +2,7 @@
 
     $ h2r-bench data convert h2r --src ~/H2R/data/v1 --out ~/.cache/h2r-bench/data/h2r
     $ h2r-bench data convert folders --human human/ --robot robot/ --first first/ --out my-split
+    $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --out ~/.cache/h2r-bench/data/epic-human
     $ h2r-bench data build-sim --split sim-h2r/test --num-clips 50 --out sim-test --seed 0
     $ h2r-bench data info sim-h2r/tiny --verify
 """
@@ -37,7 +38,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     folders.add_argument("--out", type=Path, required=True, help="output split root")
     folders.add_argument("--name", help="split name recorded in the manifest (default: the --out folder name)")
     folders.add_argument("--overwrite", action="store_true", help="replace an existing split (only once all is written)")
+    folders.add_argument("--camera", type=Path, help="cam.json of the human videos (format: h2r_bench/calibration.py)")
     folders.set_defaults(func=_convert_folders)
+
+    epic = sources.add_parser("epic", help="EPIC-KITCHENS-100 segments -> human-only OUT/train, OUT/seen, OUT/unseen",
+                              description="Cut EPIC-KITCHENS-100 action segments (PXX/videos/PXX_YY.MP4 + the annotation "
+                              "CSV) into human-only protocol clips split by kitchen; `h2r-bench synth --split` adds robots.")
+    epic.add_argument("--src", type=Path, required=True, help="EPIC root holding PXX/videos/PXX_YY.MP4")
+    epic.add_argument("--annotations", type=Path, required=True, help="EPIC_100_train.csv (or a CSV with its columns)")
+    epic.add_argument("--out", type=Path, required=True, help="output folder; train/, seen/ and unseen/ are written inside")
+    epic.add_argument("--test-clips", type=int, default=100, help="clips in seen and in unseen each (default 100)")
+    epic.add_argument("--seed", type=int, default=0, help="seed of the kitchen and segment draws (default 0)")
+    epic.add_argument("--pad", action="store_true", help="centre a clip window on segments shorter than a clip "
+                      "instead of skipping them")
+    epic.add_argument("--overwrite", action="store_true", help="replace existing splits (only once all is written)")
+    epic.set_defaults(func=_convert_epic)
 
     sim = verbs.add_parser("build-sim", help="render a simulated paired split with robosuite",
                            description="Render paired human/robot clips in robosuite scenes (deterministic for a seed).")
@@ -67,13 +82,38 @@ def _convert_h2r(args: argparse.Namespace) -> int:
     return 0
 
 
+def _convert_epic(args: argparse.Namespace) -> int:
+    from h2r_bench.convert.epic import convert_epic
+
+    report = convert_epic(args.src, args.annotations, args.out, test_clips=args.test_clips, seed=args.seed, pad=args.pad,
+                          overwrite=args.overwrite)
+    print(f"{report.segments} segments -> " + ", ".join(f"{k} {v} clips ({len(report.kitchens[k])} kitchens)"
+                                                       for k, v in report.clips.items())
+          + f"; {len(report.skipped_short)} segments skipped (shorter than a clip), {len(report.padded)} padded")
+    for line in report.skipped_short[:20]:
+        print(f"  skipped: {line}")
+    print(f"rule: {report.rule}")
+    return 0
+
+
+def _with_camera(clips, camera):
+    for clip in clips:
+        clip.meta["calibration"] = camera.to_dict()
+        yield clip
+
+
 def _convert_folders(args: argparse.Namespace) -> int:
     from h2r_bench.convert.folders import folder_clips, pair_files
     from h2r_bench.dataset.writer import write_paired_dataset
 
     name = args.name or args.out.name
     total = len(pair_files(args.human, args.robot, args.first))
-    write_paired_dataset(args.out, folder_clips(args.human, args.robot, args.first, prefix=args.out.name), repo_id=f"h2r-bench/{name}",
+    clips = folder_clips(args.human, args.robot, args.first, prefix=args.out.name)
+    if args.camera:
+        from h2r_bench.calibration import load_camera
+
+        clips = _with_camera(clips, load_camera(args.camera))
+    write_paired_dataset(args.out, clips, repo_id=f"h2r-bench/{name}",
                          split=name, source="folders", expected=total, overwrite=args.overwrite)
     print(f"wrote {total} clips to {args.out}")
     return 0

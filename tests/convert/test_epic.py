@@ -1,0 +1,103 @@
+"""`data convert epic` on a tiny fixture in the EPIC-KITCHENS-100 layout, generated here."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import barcode_frame, read_barcode
+
+from h2r_bench.convert.epic import convert_epic, parse_timestamp
+from h2r_bench.errors import SourceError
+from h2r_bench.video import write_video
+
+HEADER = "narration_id,participant_id,video_id,narration_timestamp,start_timestamp,stop_timestamp,narration,verb,noun\n"
+ROWS = [
+    ("P01_01_0", "P01", "P01_01", "00:00:00.50", "00:00:06.00", "open fridge"),
+    ("P01_01_1", "P01", "P01_01", "00:00:06.00", "00:00:07.50", "close fridge"),  # 1.5 s: shorter than a clip
+    ("P02_01_0", "P02", "P02_01", "00:00:01.00", "00:00:07.20", "wash cup"),
+    ("P02_01_1", "P02", "P02_01", "00:00:02.00", "00:00:07.90", "dry cup"),
+    ("P03_01_0", "P03", "P03_01", "00:00:00.00", "00:00:05.10", "cut onion"),
+    ("P03_01_1", "P03", "P03_01", "00:00:02.00", "00:00:07.90", "peel onion"),
+]
+FPS = {"P01_01": 50, "P02_01": 60, "P03_01": 50}
+
+
+def write_csv(path, rows):
+    path.write_text(HEADER + "".join(f"{n},{p},{v},{s},{s},{e},{t},x,y\n" for n, p, v, s, e, t in rows))
+    return path
+
+
+@pytest.fixture(scope="module")
+def epic_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("EPIC")
+    for video, fps in FPS.items():
+        folder = root / video[:3] / "videos"
+        folder.mkdir(parents=True)
+        write_video(folder / f"{video}.MP4", np.stack([barcode_frame(i) for i in range(8 * fps)]), fps=fps)
+    write_csv(root / "EPIC_100_train.csv", ROWS)
+    return root
+
+
+def expected_indices(start, fps):
+    times = start + np.arange(41) / 8
+    return [int(np.ceil(t * fps - 0.5 - 1e-9)) for t in times]  # nearest, ties to the earlier frame
+
+
+def test_timestamps():
+    assert parse_timestamp("00:01:02.50", "x") == 62.5
+    for bad in ("1:2:3", "00:61:00.00", "00:00:xx", ""):
+        with pytest.raises(SourceError, match="HH:MM:SS.ss"):
+            parse_timestamp(bad, "x")
+
+
+def test_convert_epic(epic_root, tmp_path):
+    from h2r_bench.dataset import layout
+    from h2r_bench.dataset.loader import PairedClipDataset, PairedClipLoader
+
+    out = tmp_path / "epic"
+    report = convert_epic(epic_root, epic_root / "EPIC_100_train.csv", out, test_clips=1, seed=0, progress=False)
+    assert report.skipped_short == ["P01_01_1: segment lasts 1.50 s, a clip needs 5.00 s"]
+    assert report.clips == {"train": 2, "seen": 1, "unseen": 1}  # the unseen kitchen's other clip is dropped
+    kitchens = {name: set(report.kitchens[name]) for name in ("train", "seen", "unseen")}
+    assert not kitchens["unseen"] & (kitchens["train"] | kitchens["seen"])  # unseen kitchens never in train
+    assert kitchens["seen"] <= kitchens["train"]
+    for name in ("train", "seen", "unseen"):
+        ds = PairedClipDataset(out / name)
+        assert ds.human_only and layout.ROBOT_KEY not in ds.info.features
+        assert ds.info.extra["rule"].startswith("segment")
+        for clip_id in ds.clip_ids:
+            clip = ds.clip(clip_id)
+            row = next(r for r in ROWS if r[0] == clip.meta["narration_id"])
+            assert clip.task == row[5] and clip.robot is None  # narration as task
+            assert clip.meta["kitchen_id"] == row[1] and clip.meta["seen"] == {"seen": True, "unseen": False}.get(name)
+            fps = FPS[row[2]]
+            assert [read_barcode(f) for f in clip.human] == expected_indices(clip.meta["clip_start_s"], fps)
+        batch = next(iter(PairedClipLoader(out / name)))
+        assert batch.robot is None and batch.first_robot_frame is None and batch.human.shape[1:] == (41, 224, 416, 3)
+    # P01_01_0 starts at 0.50 s at 50 fps: frame k is source 25 + 6.25 k, ties (k = 2: 37.5) to the earlier
+    clip = PairedClipDataset(out / "train" if "P01" in kitchens["train"] else out / "unseen")
+    first = [c for c in clip.clip_ids if "P01-01-0" in c]
+    if first:
+        assert [read_barcode(f) for f in clip.clip(first[0]).human][:3] == [25, 31, 37]
+
+
+@pytest.mark.slow
+def test_pad(epic_root, tmp_path):
+    out = tmp_path / "padded"
+    report = convert_epic(epic_root, epic_root / "EPIC_100_train.csv", out, test_clips=1, pad=True, progress=False)
+    assert report.padded == ["P01_01_1"] and not report.skipped_short and sum(report.clips.values()) == 5
+    assert json.loads((out / "train" / "h2r_bench" / "info.json").read_text())["extra"]["rule"].startswith("pad")
+
+
+def test_bad_input(epic_root, tmp_path):
+    bad_time = write_csv(tmp_path / "bad_time.csv", ROWS[:2] + [("P02_01_0", "P02", "P02_01", "00:00:1.0", "00:00:07.20", "x")])
+    with pytest.raises(SourceError, match=r"bad_time.csv:4: timestamp '00:00:1.0'"):
+        convert_epic(epic_root, bad_time, tmp_path / "o1", test_clips=1, progress=False)
+    missing = write_csv(tmp_path / "missing.csv", ROWS + [("P04_01_0", "P04", "P04_01", "00:00:00.00", "00:00:06.00", "x")])
+    with pytest.raises(SourceError, match=r"P04_01.MP4: video of P04_01_0 \(line 8\) is missing"):
+        convert_epic(epic_root, missing, tmp_path / "o2", test_clips=1, progress=False)
+    short = write_csv(tmp_path / "short.csv", [ROWS[1]])
+    with pytest.raises(SourceError, match="no segment yields a clip"):
+        convert_epic(epic_root, short, tmp_path / "o3", test_clips=1, progress=False)
+    for name in ("o1", "o2", "o3"):
+        assert not (tmp_path / name).exists() or not any((tmp_path / name).iterdir())  # never a partial split
