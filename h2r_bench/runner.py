@@ -112,6 +112,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     rank, world = _distributed()
     device = _rank_device(config.device)
     split = resolve_split(config.split)
+    split.require_robot("evaluate against")
     model = load_model(config.model, device=device, **config.model_args)
     mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
     if mode not in MODES:

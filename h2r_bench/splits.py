@@ -125,6 +125,16 @@ class LocalSplit:
     def clip_ids(self) -> list[str]:
         return [c["clip_id"] for c in self.manifest["clips"]]
 
+    @property
+    def human_only(self) -> bool:
+        """A split of human videos without robot videos (``data convert epic``; ``synth`` adds the robots)."""
+        return layout.ROBOT_KEY not in layout.load_info(self.root).features
+
+    def require_robot(self, what: str) -> None:
+        if self.human_only:
+            raise DatasetError(f"split {self.name} ({self.root}) is human-only: it has no robot videos to {what}. "
+                               f"Add robots with `h2r-bench synth --split {self.root} --out ROOT`.")
+
     def verify(self) -> None:
         """Raise `ManifestMismatchError` if any video file differs from the manifest's sha256."""
         from h2r_bench.errors import ManifestMismatchError
@@ -154,14 +164,15 @@ def split_status() -> list[dict[str, Any]]:
     for spec in SPLITS.values():
         root = spec.default_root()
         present = is_split_root(root)
-        clips = None
+        clips, human_only = None, None
         if present:
             try:
-                clips = layout.load_info(root).num_clips
+                info = layout.load_info(root)
+                clips, human_only = info.num_clips, layout.ROBOT_KEY not in info.features
             except DatasetError:
                 present = False
         rows.append(
             {"split": spec.name, "expected_clips": spec.expected_clips, "present": present, "clips": clips,
-             "root": str(root), "description": spec.description}
+             "human_only": human_only, "root": str(root), "description": spec.description}
         )
     return rows

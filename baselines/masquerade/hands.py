@@ -28,6 +28,7 @@ class HandTrack:
     kp2d: np.ndarray
     kp3d: np.ndarray
     score: np.ndarray  # (T,) detection confidence, 0 where not seen
+    relabelled: int = 0  # frames whose handedness label was overruled (one hand seen under both labels)
 
     @property
     def present(self) -> np.ndarray:
@@ -92,7 +93,19 @@ class MediaPipeHands:
                     if kp3d is None:
                         continue
                     tr.kp2d[t], tr.kp3d[t], tr.score[t] = px, kp3d, score
+        return merge_single_hand(tracks)
+
+
+def merge_single_hand(tracks: dict[str, HandTrack]) -> dict[str, HandTrack]:
+    """Two labels never seen in the same frame are one hand whose handedness flickers: keep the majority label."""
+    right, left = tracks["right"], tracks["left"]
+    if not right.present.any() or not left.present.any() or (right.present & left.present).any():
         return tracks
+    keep, drop = (right, left) if right.present.sum() >= left.present.sum() else (left, right)
+    moved = drop.present
+    keep.kp2d[moved], keep.kp3d[moved], keep.score[moved] = drop.kp2d[moved], drop.kp3d[moved], drop.score[moved]
+    keep.relabelled = int(moved.sum())
+    return {keep.side: keep, drop.side: HandTrack.empty(drop.side, len(moved))}
 
 
 class GroundTruthHands:

@@ -145,6 +145,8 @@ class Pipeline:
             "arms": len(arms),
             "hands_seen": sorted(targets),
             "frames_without_hand": int((~seen_any).sum()),
+            **{f"frames_{side}_hand": int(tr.present.sum()) for side, tr in tracks.items()},
+            "frames_handedness_relabelled": int(sum(tr.relabelled for tr in tracks.values())),
             "frames_carried": int(sum(t.carried.sum() for t in targets.values())),
             "frames_held": int(sum(t.held.sum() for t in targets.values())),
             "frames_out_of_reach": int(sum(r.out_of_reach.sum() for r in runs.values())),

@@ -66,7 +66,7 @@ def _smooth(values: np.ndarray, seen: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-def retarget(kp3d: np.ndarray, down: float = 0.6, smooth: int = 3, carry: int = 4) -> GripperTargets | None:
+def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 4) -> GripperTargets | None:
     """Targets for one hand over a clip (``kp3d`` (T, 21, 3), NaN where not seen); None if never seen."""
     num = len(kp3d)
     seen = np.isfinite(kp3d).all(axis=(1, 2))

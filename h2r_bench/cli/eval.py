@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from h2r_bench.splits import resolve_split
 
     split = resolve_split(args.split)
+    split.require_robot("evaluate against")
     config = EvalConfig(resample=args.resample, cache_dir=args.cache_dir, clip_weights=args.clip_weights,
                         dreamsim_weights=args.dreamsim_weights, human_scores=args.human_scores,
                         bootstrap_samples=args.bootstrap, seed=args.seed, device=args.device)

@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{task}: {about}")
         for r in (r for r in rows if r["split"].startswith(task + "/")):
             state = f"present, {r['clips']} clips" if r["present"] else "not built"
+            state += " (human only)" if r.get("human_only") else ""
             print(f"  {r['split']:<{width}}  {r['expected_clips'] or '?':>6} clips  {state:<22} {r['description']}")
         print()
     print("`h2r-bench data info SPLIT` tells where a split is expected and how to build it.")

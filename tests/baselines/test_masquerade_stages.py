@@ -1,0 +1,82 @@
+"""Masquerade's stages on small inputs they can be checked on exactly (no rendering)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from h2r_bench.baselines.masquerade.inpaint import TemporalInpainter
+from h2r_bench.baselines.masquerade.retarget import MAX_OPENING, retarget
+from h2r_bench.baselines.masquerade.segment import keypoint_region
+from h2r_bench.calibration import Calibration, default_calibration, load_camera
+from h2r_bench.errors import SourceError
+
+
+def hand_at(center, spread=0.06):
+    """21 keypoints of a flat hand: thumb tip (4) and index tip (8) ``spread`` apart in x."""
+    kp = np.tile(np.asarray(center, float), (21, 1))
+    kp[:, 1] += np.linspace(-0.05, 0.05, 21)
+    kp[4] = np.asarray(center) + [-spread / 2, 0, 0]
+    kp[8] = np.asarray(center) + [spread / 2, 0, 0]
+    return kp
+
+
+def test_retarget_position_opening_and_lost_frames():
+    num = 12
+    kp = np.full((num, 21, 3), np.nan)
+    for t in range(2, 6):
+        kp[t] = hand_at([0.1 * t, 0, 1.0])
+    kp[11] = hand_at([0.5, 0, 1.0], spread=0.2)
+    tg = retarget(kp, smooth=1, carry=2)
+    assert np.allclose(tg.pos[3], [0.3, 0, 1.0]) and np.isclose(tg.opening[3], 0.06 - 0.015)
+    assert tg.opening[11] == MAX_OPENING  # clipped to the Panda's stroke
+    assert np.allclose(tg.pos[0], tg.pos[2])  # before the first sighting: the first target
+    assert tg.carried.tolist() == [False] * 6 + [True, True] + [False] * 4  # two frames carried forward
+    assert tg.held.tolist() == [True, True] + [False] * 6 + [True] * 3 + [False]
+    assert np.allclose(tg.mat[3] @ tg.mat[3].T, np.eye(3)) and np.isclose(np.linalg.det(tg.mat[3]), 1.0)
+    assert np.allclose(tg.mat[3][:, 2], [0, 0, -1], atol=1e-6)  # default: approach straight down
+    assert retarget(np.full((4, 21, 3), np.nan)) is None
+
+
+def test_temporal_inpainting_restores_a_still_background():
+    rng = np.random.default_rng(0)
+    background = rng.integers(0, 255, (1, 48, 64, 3), dtype=np.uint8).repeat(6, 0)
+    video, masks = background.copy(), np.zeros((6, 48, 64), bool)
+    for t in range(6):  # a square "hand" sweeping across; every pixel is free in some frame
+        masks[t, 10:30, 8 * t : 8 * t + 16] = True
+        video[t][masks[t]] = (255, 200, 150)
+    out = TemporalInpainter()(video, masks, still=True)
+    assert np.array_equal(out.frames, background) and out.residue.sum() == 0
+    masks[:, 40:44, 0:4] = True  # hidden in every frame: spatial inpainting, counted as residue
+    out = TemporalInpainter()(video, masks, still=True)
+    assert out.residue.tolist() == [16] * 6
+
+
+def test_keypoint_region_covers_hand_and_forearm():
+    kp = np.zeros((21, 2))
+    kp[0] = (50, 50)  # wrist
+    kp[9] = (50, 30)  # middle knuckle: fingers point up, forearm runs down
+    kp[5], kp[17] = (58, 32), (42, 32)
+    kp[1:] += np.random.default_rng(1).uniform(-3, 3, (20, 2)) + [0, -15]
+    region = keypoint_region(kp, 120, 100)
+    assert region[40, 50] and region[100, 50] and not region[10, 5]
+
+
+def test_camera_file(tmp_path):
+    path = tmp_path / "cam.json"
+    path.write_text(json.dumps({"width": 456, "height": 256, "fovy_deg": 58.0,
+                                "robot_bases": {"right": [0, -0.2, 1.1, 1, 0, 0, 0]}}))
+    cal = load_camera(path).to_protocol()
+    assert (cal.width, cal.height) == (416, 224)  # 456x256 -> 416x234 -> crop 5 rows
+    assert np.isclose(cal.cy, 128 * 234 / 256 - 5) and np.isclose(cal.cx, 208.0)
+    assert cal.robot_base("right")[1] == -0.2 and cal.robot_base("left")[1] == 0.2  # default shoulder
+    again = Calibration.from_dict(cal.to_dict())
+    assert np.isclose(again.fovy_deg, cal.fovy_deg)
+    assert default_calibration().defaults == ["intrinsics", "camera_to_world", "robot_bases"]
+    for bad, why in (({"width": 10}, "width"), ({"width": 4, "height": 4}, "intrinsics"),
+                     ({"width": 4, "height": 4, "fovy_deg": 50, "camera_to_world": [[1, 2]]}, "camera_to_world")):
+        path.write_text(json.dumps(bad))
+        with pytest.raises(SourceError, match=why):
+            load_camera(path)
+    with pytest.raises(SourceError, match="does not exist"):
+        load_camera(tmp_path / "none.json")
