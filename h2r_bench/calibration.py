@@ -89,7 +89,12 @@ class Calibration:
         if self.camera_to_world is None:
             return np.repeat(default_camera_to_world()[None], num_frames, 0)
         c2w = np.asarray(self.camera_to_world, dtype=np.float64)
-        return np.repeat(c2w[:1], num_frames, 0) if len(c2w) == 1 else c2w[:num_frames]
+        if len(c2w) == 1:
+            return np.repeat(c2w, num_frames, 0)
+        if len(c2w) < num_frames:
+            raise SourceError(self.source, f"camera_to_world holds {len(c2w)} poses for a clip of {num_frames} frames "
+                              "(give one pose for a still camera or one per protocol frame)")
+        return c2w[:num_frames]
 
     def mujoco_poses(self, num_frames: int) -> tuple[np.ndarray, np.ndarray]:
         """(pos (T, 3), mat (T, 3, 3)) of a MuJoCo camera (x right, y up, looking along -z)."""
@@ -179,6 +184,9 @@ class Calibration:
                 raise bad(f"robot_bases.{hand} must be [x, y, z, qw, qx, qy, qz], got shape {pose.shape}")
             bases[hand] = pose
         dist = raw.get("distortion")
+        for part, known in (("camera_to_world", c2w is not None), ("robot_bases", bool(bases))):
+            if not known and part not in defaults:
+                defaults.append(part)
         return cls(width, height, fx, fy, cx, cy, c2w, bases, None if dist is None else [float(v) for v in dist],
                    defaults, str(raw.get("source", Path(where).name)))
 

@@ -140,13 +140,15 @@ def synthesize(sources: Iterator[HumanClip], pipeline, qc_dir: Path, review: lis
         sheet = qc_dir / f"{src.clip_id}.png"
         contact_sheet(src.human, out.video, sheet)
         review.append(review_row(src.clip_id, out.diagnostics, sheet.name))
-        state = next(iter(out.states.values())) if len(out.states) == 1 else None
+        extras = {"human_mask": out.hand_mask, "robot_mask": out.robot_mask}
+        # per arm, (T, 8): grip-site target position, quaternion wxyz, finger opening (arms vary per clip,
+        # so this lives in the extras, not in a LeRobot feature every episode must have)
+        extras.update({f"arm_state_{side}": state for side, state in out.states.items()})
         meta = {**src.meta, "source": "synth", "synth": out.diagnostics, "qc_sheet": sheet.name}
         if src.calibration is not None:
             meta["calibration"] = src.calibration.to_dict()
         meta.pop("success", None)  # the sim's success label is the sim robot's, not the synthesized one's
-        yield PairedClip(src.clip_id, src.task, src.human, out.video, state=state, meta=meta,
-                         extras={"human_mask": out.hand_mask, "robot_mask": out.robot_mask})
+        yield PairedClip(src.clip_id, src.task, src.human, out.video, meta=meta, extras=extras)
 
 
 def write_review(qc_dir: Path, review: list[dict[str, Any]]) -> Path:

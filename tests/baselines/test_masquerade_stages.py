@@ -73,6 +73,7 @@ def test_camera_file(tmp_path):
     again = Calibration.from_dict(cal.to_dict())
     assert np.isclose(again.fovy_deg, cal.fovy_deg)
     assert default_calibration().defaults == ["intrinsics", "camera_to_world", "robot_bases"]
+    assert load_camera(tmp_path / "cam.json").defaults == ["camera_to_world"]  # no poses given: the default is recorded
     for bad, why in (({"width": 10}, "width"), ({"width": 4, "height": 4}, "intrinsics"),
                      ({"width": 4, "height": 4, "fovy_deg": 50, "camera_to_world": [[1, 2]]}, "camera_to_world")):
         path.write_text(json.dumps(bad))

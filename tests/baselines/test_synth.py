@@ -1,0 +1,63 @@
+"""`h2r-bench synth` on a folder of sim human videos: a paired split LeRobot loads and `eval` accepts."""
+
+import json
+
+import numpy as np
+import pytest
+
+from h2r_bench.cli.main import main
+from h2r_bench.dataset.loader import PairedClipDataset
+from h2r_bench.splits import resolve_split
+from h2r_bench.video import write_video
+
+
+@pytest.fixture(scope="module")
+def human_folder(tmp_path_factory):
+    """The human videos of two sim-h2r/tiny clips as mp4 files, captions and the split's cam.json."""
+    from h2r_bench.calibration import clip_calibration
+
+    folder = tmp_path_factory.mktemp("human")
+    ds = PairedClipDataset(resolve_split("sim-h2r/tiny").root)
+    for clip_id in ds.clip_ids[:2]:
+        clip = ds.clip(clip_id)
+        write_video(folder / f"{clip_id}.mp4", clip.human, fps=8)
+        (folder / f"{clip_id}.txt").write_text(clip.task)
+    calib = clip_calibration(clip.meta, clip.extras)  # fixed camera: one pose serves the folder
+    calib.camera_to_world = calib.camera_to_world[:1]
+    (folder.parent / "cam.json").write_text(json.dumps(calib.to_dict()))
+    return folder
+
+
+def test_synth_folder_then_accept(human_folder, tmp_path, capsys):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out, cam = tmp_path / "paired", human_folder.parent / "cam.json"
+    assert main(["synth", "--human", str(human_folder), "--camera", str(cam), "--out", str(out)]) == 0
+    review = json.loads((tmp_path / "paired.qc" / "review.json").read_text())
+    ids = [r["clip_id"] for r in review["clips"]]
+    assert ids == ["sim-h2r-tiny-000000", "sim-h2r-tiny-000001"]
+    assert all((tmp_path / "paired.qc" / r["sheet"]).is_file() for r in review["clips"])
+    ds = LeRobotDataset("h2r-bench/paired", root=out)  # lerobot reads it offline
+    assert ds.num_episodes == 2 and "observation.images.robot" in ds.meta.video_keys
+    clip = PairedClipDataset(out).clip(ids[0])
+    assert not np.array_equal(clip.human, clip.robot) and clip.meta["calibration"]["source"] == "sim recipe"
+    assert clip.task == "pick up the cube and place it on the plate"
+
+    # eval accepts the split (here: the synthesized robot videos as predictions of themselves)
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    for clip_id in ids:
+        write_video(pred / f"{clip_id}.mp4", PairedClipDataset(out).video(clip_id), fps=8)
+    assert main(["eval", "--pred", str(pred), "--split", str(out), "--out", str(tmp_path / "eval")]) == 0
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert metrics["num_clips"] == 2 and metrics["aggregates"]["psnr"]["value"] > 40
+
+    # --accept keeps exactly the listed clips
+    review["clips"][0]["accept"], review["clips"][1]["accept"] = False, True
+    (tmp_path / "edited.json").write_text(json.dumps(review))
+    assert main(["synth", "--human", str(human_folder), "--camera", str(cam), "--out", str(tmp_path / "kept"),
+                 "--accept", str(tmp_path / "edited.json")]) == 0
+    assert PairedClipDataset(tmp_path / "kept").clip_ids == ["sim-h2r-tiny-000001"]
+    (tmp_path / "bad.json").write_text(json.dumps(["no-such-clip"]))
+    assert main(["synth", "--human", str(human_folder), "--out", str(tmp_path / "x"), "--accept", str(tmp_path / "bad.json")]) == 2
+    assert "no-such-clip" in capsys.readouterr().err and not (tmp_path / "x").exists()
