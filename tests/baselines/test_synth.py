@@ -28,6 +28,7 @@ def human_folder(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 def test_synth_folder_then_accept(human_folder, tmp_path, capsys):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
