@@ -153,7 +153,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
 
     eval_config = EvalConfig(seed=config.seed, device=device, progress=config.progress)
     result = evaluate(pred_dir, split, config=eval_config, clip_ids=clip_ids, model_info=model.info(), mode=mode,
-                      rank=rank, world_size=world, diagnostics=load_diagnostics(out / DIAGNOSTICS_DIR, clip_ids))
+                      rank=rank, world_size=world, diagnostics=load_diagnostics(out / DIAGNOSTICS_DIR, clip_ids, model, split))
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}
@@ -163,15 +163,21 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     return result
 
 
-def load_diagnostics(folder: Path, clip_ids: list[str]) -> dict[str, dict[str, Any]] | None:
-    """The per-clip diagnostics a model left in ``folder`` (None when it leaves none)."""
+def load_diagnostics(folder: Path, clip_ids: list[str], model=None, split=None) -> dict[str, dict[str, Any]] | None:
+    """The per-clip diagnostics a model left in ``folder``, checked against the split's clip metadata (None: none)."""
     if not folder.is_dir():
         return None
+    from h2r_bench.dataset import layout
+
+    meta = {row["clip_id"]: row.get("meta", {}) for row in layout.load_clips(split.root)} if split is not None else {}
     found = {}
     for clip_id in clip_ids:
         path = folder / f"{clip_id}.json"
         if path.is_file():
-            found[clip_id] = json.loads(path.read_text())
+            diagnostics = json.loads(path.read_text())
+            if model is not None:
+                diagnostics = model.check_diagnostics(diagnostics, meta.get(clip_id, {}))
+            found[clip_id] = diagnostics
     return found or None
 
 

@@ -54,6 +54,14 @@ class Masquerade(VideoModel):
             videos.append(out.video)
         return torch.from_numpy(np.stack(videos))
 
+    def check_diagnostics(self, diagnostics: dict[str, Any], meta: dict[str, Any]) -> dict[str, Any]:
+        """Left/right swap where the split says which hands a clip shows: frames of a hand it does not show."""
+        truth = meta.get("hands")
+        if truth:
+            diagnostics = {**diagnostics, "frames_wrong_hand": int(sum(
+                diagnostics.get(f"frames_{side}_hand", 0) for side in ("right", "left") if side not in truth))}
+        return diagnostics
+
     def info(self) -> dict[str, Any]:
         info = super().info()
         info["config"] = {**self.defaults, **self.config}

@@ -89,6 +89,13 @@ class VideoModel(ABC):
         """
         return getattr(self, "clip_diagnostics", {}).pop(clip_id, None)
 
+    def check_diagnostics(self, diagnostics: dict[str, Any], meta: dict[str, Any]) -> dict[str, Any]:
+        """Compare a clip's diagnostics with the split's metadata of that clip (e.g. which hands it shows).
+
+        Called by the runner after every video is written, so the metadata cannot reach the output.
+        """
+        return diagnostics
+
     def info(self) -> dict[str, Any]:
         """Recorded in metrics.json: which model, configured how, with which weights."""
         return {"name": self.name, "description": self.description, "weights": None, "config": self.config,

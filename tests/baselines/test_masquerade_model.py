@@ -56,6 +56,7 @@ def test_run_records_diagnostics_and_the_privileged_mark(tmp_path):
     row = result["per_clip"][0]
     assert row["diagnostics"]["frames"] == 41 and result["diagnostics"]["clips"] == 2
     assert result["diagnostics"]["sums"]["frames"] == 82 and row["diagnostics"]["arms"] == 1
+    assert row["diagnostics"]["frames_wrong_hand"] == 0  # the split says: right hand only
     assert result["diagnostics"]["sums"]["frames_tracking_error"] == sum(
         r["diagnostics"]["frames_tracking_error"] for r in result["per_clip"])
     assert result["model"]["privileged"] is True
