@@ -32,6 +32,7 @@ from tqdm import tqdm
 
 from h2r_bench.atomic import FolderLock, clean_stale, write_json_atomic
 from h2r_bench.checks import at_least, enough_clips_for_fvd, writable_folder
+from h2r_bench.dataset import layout
 from h2r_bench.dataset.loader import PairedClipLoader
 from h2r_bench.diagnostics import merge_diagnostics, write_clip_diagnostics
 from h2r_bench.errors import ClipsFailedError, H2RError, ModelError, PredictionError
@@ -140,6 +141,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     enough_clips_for_fvd(len(clip_ids), f"{split.name}" + (f" with --limit {config.limit}" if config.limit else ""))
     rank, world = _distributed()
     device = _rank_device(config.device)
+    split.require_robot("evaluate against")
     model = load_model(config.model, device=device, **config.model_args)
     mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
     if mode not in MODES:
@@ -210,7 +212,8 @@ def _run_in(out: Path, config: RunConfig, split, model, mode: str, clip_ids: lis
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}
-    merge_diagnostics(result, out)
+    clip_meta = {row["clip_id"]: row.get("meta", {}) for row in layout.load_clips(split.root)}
+    merge_diagnostics(result, out, check=lambda clip_id, d: model.check_diagnostics(d, clip_meta.get(clip_id, {})))
     write_metrics(result, out)
     _write_submission(result, model, out)
     _write_pictures(result, split, pred_dir, out, config.preview_clips)

@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
                             "or --out to write elsewhere")
     name = args.name or args.pred.resolve().parent.name
     split = resolve_split(args.split)
+    split.require_robot("evaluate against")
     if args.limit is not None:
         at_least("--limit", args.limit, 1)
     clip_ids = split.clip_ids[: args.limit] if args.limit else None

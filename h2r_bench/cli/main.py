@@ -21,6 +21,7 @@ VERBS = (
     "eval",
     "execute",
     "leaderboard",
+    "synth",
     "edit_api",
     "study",
     "train",

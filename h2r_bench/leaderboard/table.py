@@ -61,12 +61,14 @@ class Entry:
     cells: dict[str, Cell]
     source: str
     oracle: bool = False  # recognised from the data (features equal to the reference, PSNR at its cap): a ceiling
+    privileged: bool = False  # the model read the split's labels (keypoints, masks): the ceiling of its method
     tier: str = "self-reported"  # or "verified": `h2r-bench leaderboard verify` recomputed it from the videos
     rank: int | None = None  # None for an oracle: shown above the ranked entries, not ranked among them
 
     @property
     def tags(self) -> list[str]:
-        return [t for t, on in (("baseline", self.baseline), ("oracle", self.oracle)) if on] + [self.tier]
+        flags = (("baseline", self.baseline), ("oracle", self.oracle), ("privileged", self.privileged))
+        return [t for t, on in flags if on] + [self.tier]
 
 
 @dataclass
@@ -92,7 +94,7 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
     meth = sub["method"]
     return Entry(meth["name"], meth["url"], meth["baseline"], m["mode"], m["split"], m["manifest_hash"],
                  m["num_clips"], cells, source, oracle=bool(facts and facts.oracle),
-                 tier=facts.tier if facts else "self-reported")
+                 privileged=m["model"].get("privileged") is True, tier=facts.tier if facts else "self-reported")
 
 
 def sort_key(entry: Entry) -> tuple:
@@ -156,7 +158,8 @@ NOTES = (
     "estimate (resampled sets hold duplicate clips, which inflates FVD); SR and preference: expert studies "
     "(`h2r-bench study`, given to `leaderboard build --human-scores`), bootstrap over clips / items.",
     "n/a: the metric was not computed; the submission records why. *oracle*: recognised from the data "
-    "(generated I3D features equal to the reference, or PSNR at its cap on every clip): a ceiling, shown unranked.",
+    "(generated I3D features equal to the reference, or PSNR at its cap on every clip): a ceiling, shown unranked. "
+    "*privileged*: the model read the split's labels (ground-truth keypoints, masks): the ceiling of its own method.",
     "*verified*: `h2r-bench leaderboard verify` recomputed every number from the prediction videos (their sha256 "
     "are in the submission) and checked the run record's mode; *self-reported*: consistent (aggregates, intervals and "
     "FVD recomputed from the rows and features), not recomputed from videos. SR and preference come only from "

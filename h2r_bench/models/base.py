@@ -38,6 +38,9 @@ class ModelInput:
     # Per clip, the split's labels (masks, 3-D keypoints, poses: the sidecar extras plus state/action);
     # only for models that declare ``uses_privileged`` and are marked privileged in every result.
     privileged: list[dict[str, Any]] | None = None
+    # Per clip, how the scene was filmed (`h2r_bench.calibration.Calibration`: intrinsics, per-frame
+    # camera poses and robot base poses where known) or None; every model may use it.
+    calibration: list[Any] | None = None
 
     @classmethod
     def from_batch(cls, batch: ClipBatch, mode: Mode, seeds: list[int], with_reference: bool = False,
@@ -51,6 +54,7 @@ class ModelInput:
             first_robot_frame=batch.first_robot_frame if mode == "hi2r" else None,
             reference_robot=batch.robot if with_reference else None,
             privileged=batch.labels if with_privileged else None,
+            calibration=batch.calibration,
         )
 
 
@@ -76,11 +80,19 @@ class VideoModel(ABC):
     def generate(self, inputs: ModelInput) -> torch.Tensor:
         """Robot videos (B, T, H, W, 3) uint8 for the batch, one per clip id, in order."""
 
-    def diagnostics(self, clip_id: str) -> dict[str, float | int | str]:
-        """Per-clip numbers about how the clip was made (latency, cost, failure counts), read by the runner
-        once after the clip's video is returned; they land in the clip's ``per_clip`` row under ``diagnostics``
-        and are summed/averaged in metrics.json's ``diagnostics``. Default: none."""
-        return {}
+    def diagnostics(self, clip_id: str) -> dict[str, Any]:
+        """Per-clip facts about how the clip was made (latency, cost, failure counts: JSON scalars or short
+        lists), read by the runner once after the clip's video is returned; they land in the clip's
+        ``per_clip`` row under ``diagnostics`` and numeric ones are summed in metrics.json's ``diagnostics``.
+        Default: what ``generate`` left in ``self.clip_diagnostics[clip_id]``, else none."""
+        return getattr(self, "clip_diagnostics", {}).pop(clip_id, {})
+
+    def check_diagnostics(self, diagnostics: dict[str, Any], meta: dict[str, Any]) -> dict[str, Any]:
+        """Compare a clip's diagnostics with the split's metadata of that clip (e.g. which hands it shows).
+
+        Called after every video is written, so the metadata cannot reach the output.
+        """
+        return diagnostics
 
     def info(self) -> dict[str, Any]:
         """Recorded in metrics.json: which model, configured how, with which weights."""

@@ -22,6 +22,8 @@ BUILTIN: dict[str, str] = {
     "edit-api": "h2r_bench.baselines.edit_api.adapter:EditAPI",
     "edit-api-masked": "h2r_bench.baselines.edit_api.adapter:EditAPIMasked",
     "mitty": "h2r_bench.baselines.mitty.adapter:Mitty",
+    "masquerade": "h2r_bench.baselines.masquerade.model:Masquerade",
+    "masquerade-gt-pose": "h2r_bench.baselines.masquerade.model:MasqueradeGTPose",
 }
 
 
