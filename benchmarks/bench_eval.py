@@ -103,8 +103,8 @@ class _GpuSampler:
 
     def _run(self):
         while not self._stop.is_set():
-            out = subprocess.run(["nvidia-smi", "--query-gpu=utilization.gpu", "--format=csv,noheader,nounits", "-i", "0"],
-                                 capture_output=True, text=True)
+            query = ["nvidia-smi", "--query-gpu=utilization.gpu", "--format=csv,noheader,nounits", "-i", "0"]
+            out = subprocess.run(query, capture_output=True, text=True)
             if out.returncode == 0 and out.stdout.strip():
                 self.samples.append(float(out.stdout.split()[0]))
             self._stop.wait(0.2)

@@ -56,7 +56,9 @@ def thread_budget(device: str, torch_threads: int) -> ThreadBudget:
     return ThreadBudget(1, workers=max(1, cpus - 1), decode_threads=1, opencv_threads=1, pixel_on_device=True)
 
 
-def ordered_prefetch(pool: ThreadPoolExecutor, fn: Callable[[Any], Any], items: Iterable[Any], depth: int) -> Iterator[Any]:
+def ordered_prefetch(
+    pool: ThreadPoolExecutor, fn: Callable[[Any], Any], items: Iterable[Any], depth: int
+) -> Iterator[Any]:
     """``map(fn, items)`` on ``pool`` with at most ``depth`` results in flight, yielded in order.
 
     The first ``depth`` items are submitted at once (before the first ``next``), so their work starts

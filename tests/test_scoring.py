@@ -41,7 +41,8 @@ def test_ordered_prefetch_keeps_order_bounds_depth_and_raises_at_the_item():
 
 def test_thread_budget_splits_the_cores_on_purpose():
     cpu = thread_budget("cpu", torch_threads=2)
-    assert (cpu.torch_threads, cpu.workers, cpu.opencv_threads, cpu.decode_threads, cpu.pixel_on_device) == (2, 1, 1, 1, False)
+    assert (cpu.torch_threads, cpu.workers, cpu.opencv_threads, cpu.decode_threads) == (2, 1, 1, 1)
+    assert not cpu.pixel_on_device
     gpu = thread_budget("cuda:0", torch_threads=2)
     assert gpu.torch_threads == 1 and gpu.pixel_on_device and gpu.workers >= 1
 

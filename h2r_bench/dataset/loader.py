@@ -130,7 +130,8 @@ class PairedClipDataset:
         end = start + (self.spec.num_frames - 0.5) / self.spec.fps
         frames, count = self._reader(path).read_array(start, end, self.spec.num_frames)
         if count != self.spec.num_frames:
-            raise VideoError(path, f"clip {row['clip_id']}: decoded {count} frames for {key}, expected {self.spec.num_frames}")
+            expected = self.spec.num_frames
+            raise VideoError(path, f"clip {row['clip_id']}: decoded {count} frames for {key}, expected {expected}")
         return frames
 
     def _labels(self, episode_index: int) -> dict[str, np.ndarray]:

@@ -129,7 +129,10 @@ class Unit3D(nn.Module):
 
     @torch.no_grad()
     def fold_batch_norm(self) -> None:
-        """Fold the inference batch-norm into the convolution: ``w * s``, bias ``b - mean * s``, ``s = 1/sqrt(var+eps)``."""
+        """Fold the inference batch-norm into the convolution.
+
+        Weights ``w * s`` and bias ``b - mean * s`` with ``s = 1 / sqrt(var + eps)``, computed in float64.
+        """
         if self.bn is None:
             return
         bn = self.bn

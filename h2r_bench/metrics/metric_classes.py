@@ -41,7 +41,8 @@ class PixelMetrics(Metric):
         values = _pixel_update(pred, ref)
         for name in NAMES:
             total = getattr(self, f"{name}_sum")
-            setattr(self, f"{name}_sum", total + torch.tensor(values[name].sum(), dtype=torch.float64, device=total.device))
+            added = torch.tensor(values[name].sum(), dtype=torch.float64, device=total.device)
+            setattr(self, f"{name}_sum", total + added)
         self.num_clips += len(values["psnr"])
 
     def compute(self) -> dict[str, torch.Tensor]:

@@ -162,7 +162,8 @@ def pixel_metrics_torch(pred, ref, frames_per_chunk: int = 8) -> dict[str, float
         raise ValueError(f"pred {tuple(pred.shape)} {pred.dtype} and ref {tuple(ref.shape)} {ref.dtype} must be "
                          "uint8 (T, H, W, 3) of the same shape")
     if min(pred.shape[1:3]) <= 2 * _SSIM_RADIUS:
-        raise ValueError(f"SSIM needs frames larger than {2 * _SSIM_RADIUS} x {2 * _SSIM_RADIUS}, got {tuple(pred.shape[1:3])}")
+        size = tuple(pred.shape[1:3])
+        raise ValueError(f"SSIM needs frames larger than {2 * _SSIM_RADIUS} x {2 * _SSIM_RADIUS}, got {size}")
     diff = pred.to(torch.int32) - ref.to(torch.int32)
     sse = (diff * diff).flatten(1).sum(dim=1, dtype=torch.int64).cpu().numpy()
     mse = sse / (255.0**2 * pred[0].numel())

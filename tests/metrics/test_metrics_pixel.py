@@ -1,4 +1,5 @@
-"""PSNR / SSIM / MSE against scikit-image (SSIM to 1e-6 relative, MSE exact), the PSNR cap, the device path, Metric vs functional."""
+"""PSNR / SSIM / MSE against scikit-image (SSIM to 1e-6 relative, MSE exact), the PSNR cap, the device path,
+Metric vs functional."""
 
 from __future__ import annotations
 
@@ -11,7 +12,14 @@ from skimage.metrics import mean_squared_error as sk_mse
 from skimage.metrics import peak_signal_noise_ratio as sk_psnr
 from skimage.metrics import structural_similarity as sk_ssim
 
-from h2r_bench.metrics.pixel import PSNR_CAP_DB, PixelMetrics, frame_metrics, pixel_metrics, pixel_metrics_torch, sse_frames
+from h2r_bench.metrics.pixel import (
+    PSNR_CAP_DB,
+    PixelMetrics,
+    frame_metrics,
+    pixel_metrics,
+    pixel_metrics_torch,
+    sse_frames,
+)
 
 # Settings under which scikit-image computes torchmetrics' SSIM window (Gaussian 11 x 11, sigma 1.5,
 # population covariances); scikit-image leaves out the 5-pixel border, as h2r-bench does.
