@@ -29,7 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def add_options(parser: argparse.ArgumentParser) -> None:
     """Options shared with `run --execute`."""
-    parser.add_argument("--estimator", type=Path, help="PoseNet safetensors (default: the shipped sim-h2r weights)")
+    parser.add_argument("--estimator", type=Path,
+                        help="PoseNet safetensors (default: the shipped sim-h2r weights); `labels`: the split's "
+                        "ground-truth gripper poses instead of reading the video (calibrates the controller alone)")
     parser.add_argument("--exec-resample", action="store_true", dest="exec_resample",
                         help="conform predictions of another length, fps or size before executing")
 

@@ -110,6 +110,35 @@ class PoseEstimator:
         return Trajectory(out[:, :3], yaw, quat, np.clip(out[:, 5], 0.0, 0.08))
 
 
+class LabelPoses:
+    """Calibration only: the split's ground-truth ``eef_pose`` / ``gripper`` in place of what a video shows.
+
+    Executing these measures the controller's own ceiling (trajectory -> actions -> physics), apart
+    from the estimator's errors; ``h2r-bench execute --estimator labels``. Never a method's score.
+    """
+
+    camera = "any"
+    path = None
+    meta = {"split": None}
+
+    def __init__(self, split_root: Path):
+        self.root = Path(split_root)
+        self.clip_id: str | None = None
+
+    def info(self) -> dict:
+        return {"weights": None, "trained_on": None, "camera": "any", "labels": True,
+                "note": "ground-truth eef_pose/gripper of the split, not read from the video (controller ceiling)"}
+
+    def estimate(self, video: np.ndarray) -> Trajectory:
+        from h2r_bench.dataset.layout import load_extras
+        from h2r_bench.policy.train import _yaw_of_grip
+
+        extras = load_extras(self.root, self.clip_id, keys=("eef_pose", "gripper"))
+        pose = extras["eef_pose"].astype(np.float64)
+        yaw = np.unwrap(2 * _yaw_of_grip(pose[:, 3:7])) / 2
+        return Trajectory(pose[:, :3], yaw, pose[:, 3:7], extras["gripper"].astype(np.float64))
+
+
 def load_estimator(path: str | Path | None = None) -> PoseEstimator:
     """The estimator of a safetensors file (default: the shipped weights)."""
     import torch

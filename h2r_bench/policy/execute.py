@@ -135,8 +135,13 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     from h2r_bench.predictions import check_predictions, load_prediction
 
     local, spec = check_executable(split)
-    estimator = load_estimator(estimator_path)
-    if spec.camera != estimator.camera:
+    if str(estimator_path) == "labels":
+        from h2r_bench.policy.estimator import LabelPoses
+
+        estimator = LabelPoses(local.root)
+    else:
+        estimator = load_estimator(estimator_path)
+    if estimator.camera not in (spec.camera, "any"):
         raise EnvOptionError(
             f"--split {local.name} uses the {spec.camera} camera but the estimator ({estimator.path}) was trained on "
             f"{estimator.camera}-camera renders; train one with `python -m h2r_bench.policy.train --split "
@@ -149,6 +154,7 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     try:
         for cid in tqdm(clip_ids, desc=f"executing on {local.name}", unit="clip", disable=not progress):
             video = load_prediction(Path(pred_dir), cid, resample=resample)
+            estimator.clip_id = cid  # read by LabelPoses only
             rows.append(execute_clip(env, estimator, str(local.root), cid, video))
     finally:
         env.close()

@@ -25,26 +25,25 @@ def _random_weights(path: Path, camera: str = "fixed") -> Path:
     from h2r_bench.policy.net import PoseNet, PoseNetConfig
 
     torch.manual_seed(0)
-    net = PoseNet(PoseNetConfig(channels=(8, 8, 8), keypoints=4, hidden=16))
+    net = PoseNet(PoseNetConfig(channels=(8, 8, 8, 8), hidden=16))
     mean = np.array([-0.1, 0.0, 0.9, 1.0, 0.0, 0.06], np.float32)
     std = np.array([0.1, 0.1, 0.05, 0.5, 0.5, 0.02], np.float32)
     return save_weights(path, net, mean, std, {"split": "test", "camera": camera, "command": "random"})
 
 
 def test_trajectory_actions_follow_the_dataset_convention():
-    from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.envs.geometry import quat_from_mat, rot_z
+    from h2r_bench.envs.geometry import quat_from_mat, rot_z, rotvec_from_mat
     from h2r_bench.envs.robot import DOWN
     from h2r_bench.policy.estimator import CLOSE_BELOW, Trajectory
 
-    clip = PairedClipDataset(TINY, with_labels=True).clip("sim-h2r-tiny-000000")
     yaw = np.array([0.0, 0.3])
-    traj = Trajectory(pos=clip.action[:2, :3].astype(np.float64), yaw=yaw,
-                      quat=np.stack([quat_from_mat(rot_z(y) @ DOWN) for y in yaw]),
+    pos = np.array([[-0.1, 0.0, 0.95], [0.0, 0.1, 0.85]])
+    traj = Trajectory(pos=pos, yaw=yaw, quat=np.stack([quat_from_mat(rot_z(y) @ DOWN) for y in yaw]),
                       opening=np.array([0.08, CLOSE_BELOW - 0.01]))
     actions = traj.actions()
-    np.testing.assert_allclose(actions[0], clip.action[0], atol=1e-5)  # at rest: yaw 0, open
-    assert actions[1, 6] == 1.0
+    np.testing.assert_allclose(actions[:, :3], pos)
+    np.testing.assert_allclose(actions[0, 3:6], rotvec_from_mat(DOWN))  # the rest posture's orientation
+    assert actions[:, 6].tolist() == [0.0, 1.0]
     assert np.linalg.norm(actions[1, 3:6]) == pytest.approx(np.pi, abs=1e-6)  # top-down grasps turn by a half turn
 
 
