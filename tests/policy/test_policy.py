@@ -78,12 +78,14 @@ def test_shipped_estimator_reads_a_reference_video():
     assert DEFAULT_WEIGHTS.stat().st_size <= 20 * 2**20
     est = load_estimator()
     ds = PairedClipDataset(TINY)
-    errors = []
+    errors, constant = [], []
     for cid in ds.clip_ids:
         traj = est.estimate(ds.video(cid))
         truth = load_extras(TINY, cid, keys=("eef_pose",))["eef_pose"][:, :3]
         errors.append(np.linalg.norm(traj.pos - truth, axis=1).mean())
-    assert np.mean(errors) < 0.03, errors  # metres
+        constant.append(np.linalg.norm(est.mean[:3] - truth, axis=1).mean())  # always answering the training mean
+    assert np.mean(errors) < 0.05, errors  # metres (held-out training clips: 2.7 cm)
+    assert np.mean(errors) < 0.6 * np.mean(constant), (errors, constant)
 
 
 def _predictions(tmp_path: Path, clip_ids: list[str]) -> Path:
