@@ -10,7 +10,6 @@ environment's module (and MuJoCo) load only at ``make``.
 
 from __future__ import annotations
 
-import importlib.abc
 import importlib.util
 import sys
 
@@ -27,8 +26,11 @@ def register_envs() -> None:
             register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
 
 
-class _AfterGymnasiumImport(importlib.abc.MetaPathFinder):
-    """Finds ``gymnasium`` with the normal finders, then registers ``ENVS`` once its module has run."""
+class _AfterGymnasiumImport:
+    """Meta-path finder: finds ``gymnasium`` with the normal finders, registers ``ENVS`` once it has run.
+
+    (No ``importlib.abc.MetaPathFinder`` base: importing ``importlib.abc`` alone costs about 30 ms.)
+    """
 
     def find_spec(self, name, path=None, target=None):
         if name != "gymnasium":

@@ -175,6 +175,7 @@ def test_async_vector_env_steps():
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
 
 
+@pytest.mark.filterwarnings("ignore:This process .* is multi-threaded, use of fork:DeprecationWarning")
 def test_forked_child_of_a_rendering_process_gets_a_clear_error():
     import os
 
