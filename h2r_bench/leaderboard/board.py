@@ -187,7 +187,7 @@ NOTES = (
     "robot video (a ceiling, not a method).",
     "SR is judged by experts; exec SR is **automatic and sim-only**: the share of clips whose video, read by "
     "h2r-bench's pose estimator and followed by the Panda in H2R-Kitchen-v0, passes the simulator's success "
-    "test (`h2r-bench execute`; its ceiling is the ground-truth video's exec SR).",
+    "test (`h2r-bench execute`; its ceiling is the oracle reference video's exec SR).",
 )
 
 

@@ -54,12 +54,12 @@ def test_readme_tables_intervals_and_header(filled):
     assert "`h2r-bench leaderboard build`" in md
     assert "FVD (lower is better), ties broken by PSNR (higher is better)" in md
     assert "not comparable** to the single-digit FVDs" in md
-    assert md.count("| # | Method | Mode | SR ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ | Embodiment ↑ |") == 2
+    assert md.count("| # | Method | Mode | SR ↑ | exec SR (auto, sim) ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ | Embodiment ↑ |") == 2
     gt = next(line for line in md.splitlines() if "ground-truth" in line)
-    assert gt.startswith("| 1 | ground-truth *(baseline, oracle)* | h2r | n/a | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
-    assert re.search(r"\| 2 \| copy-human \*\(baseline\)\* \| h2r \| n/a \| 812\.4 \[731\.2, 893\.6\] \| 19\.00 "
+    assert gt.startswith("| 1 | ground-truth *(baseline, oracle)* | h2r | n/a | n/a | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
+    assert re.search(r"\| 2 \| copy-human \*\(baseline\)\* \| h2r \| n/a \| n/a \| 812\.4 \[731\.2, 893\.6\] \| 19\.00 "
                      r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
-    assert "| 4 | no-fvd *(baseline)* | h2r | n/a | n/a | 30.00" in md
+    assert "| 4 | no-fvd *(baseline)* | h2r | n/a | n/a | n/a | 30.00" in md
     html = (filled / "index.html").read_text()
     assert "ground-truth" in html and 'data-split="sim-h2r/tiny"' in html
     assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # nothing to fetch

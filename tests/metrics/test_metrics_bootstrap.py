@@ -61,7 +61,7 @@ def test_statistic_ci_uses_the_same_draws():
 
 def test_registry_declares_every_metric_once():
     assert list(METRICS) == ["fvd", "psnr", "ssim", "mse", "clip_similarity", "dreamsim_similarity", "human_score",
-                             "embodiment"]
+                             "embodiment", "exec_sr"]
     lower_better = {name for name, m in METRICS.items() if not m.higher_is_better}
     assert lower_better == {"fvd", "mse"}
     assert [name for name, m in METRICS.items() if not m.per_clip] == ["fvd"]
