@@ -81,7 +81,12 @@ class PoseEstimator:
         return self.meta.get("camera", "fixed")
 
     def info(self) -> dict:
-        return {"weights": str(self.path) if self.path else None, "trained_on": self.meta.get("split"),
+        import hashlib
+
+        shipped = self.path is not None and Path(self.path).resolve() == DEFAULT_WEIGHTS.resolve()
+        where = f"h2r_bench/policy/weights/{DEFAULT_WEIGHTS.name} (shipped)" if shipped else str(self.path)
+        digest = "sha256:" + hashlib.sha256(Path(self.path).read_bytes()).hexdigest() if self.path else None
+        return {"weights": where if self.path else None, "sha256": digest, "trained_on": self.meta.get("split"),
                 "camera": self.camera, "held_out": self.meta.get("val"), "command": self.meta.get("command")}
 
     def raw(self, video: np.ndarray) -> np.ndarray:
