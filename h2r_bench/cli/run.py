@@ -50,9 +50,9 @@ def run(args: argparse.Namespace) -> int:
                        batch_size=args.batch_size, seed=args.seed, resume=args.resume, device=args.device,
                        progress=not args.no_progress)
     if args.execute:  # fail before generating anything
-        from h2r_bench.policy.execute import check_executable
+        from h2r_bench.policy.execute import prepare
 
-        check_executable(args.split)
+        prepare(args.split, args.estimator)
     result = run_benchmark(config)
     if result is None:  # not rank 0
         return 0

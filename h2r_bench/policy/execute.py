@@ -125,27 +125,29 @@ def check_executable(split: str):
     return local, spec
 
 
-def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_path: Path | None = None,
-            resample: bool = False, limit: int | None = None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
-    """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary."""
-    from tqdm import tqdm
-
+def prepare(split: str, estimator_path: Path | str | None = None):
+    """(local split, sim spec, estimator), checked to fit each other, before anything is run."""
     from h2r_bench.errors import EnvOptionError
-    from h2r_bench.policy.estimator import load_estimator
-    from h2r_bench.predictions import check_predictions, load_prediction
+    from h2r_bench.policy.estimator import LabelPoses, load_estimator
 
     local, spec = check_executable(split)
-    if str(estimator_path) == "labels":
-        from h2r_bench.policy.estimator import LabelPoses
-
-        estimator = LabelPoses(local.root)
-    else:
-        estimator = load_estimator(estimator_path)
+    estimator = LabelPoses(local.root) if str(estimator_path) == "labels" else load_estimator(estimator_path)
     if estimator.camera not in (spec.camera, "any"):
         raise EnvOptionError(
             f"--split {local.name} uses the {spec.camera} camera but the estimator ({estimator.path}) was trained on "
             f"{estimator.camera}-camera renders; train one with `python -m h2r_bench.policy.train --split "
             f"{local.name.split('/')[0]}/train --out W.safetensors` and pass --estimator W.safetensors")
+    return local, spec, estimator
+
+
+def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_path: Path | None = None,
+            resample: bool = False, limit: int | None = None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary."""
+    from tqdm import tqdm
+
+    from h2r_bench.predictions import check_predictions, load_prediction
+
+    local, _, estimator = prepare(split, estimator_path)
     clip_ids = local.clip_ids[:limit] if limit else local.clip_ids
     check_predictions(Path(pred_dir), clip_ids, resample=resample, split_ids=local.clip_ids)
     out = Path(out) if out else Path(pred_dir).resolve().parent
