@@ -27,8 +27,8 @@ class Mitty(VideoModel):
     options = {
         "weights": "trainer output / Mitty weights dir / diffusers Wan 2.2 dir (default: the shipped tiny checkpoint)",
         "base": "diffusers Wan 2.2 directory for a LoRA weights dir (overrides its mitty.json 'base')",
-        "steps": "UniPC sampling steps (default: the checkpoint's, 20 for the tiny one; the paper uses 50)",
-        "guidance": "classifier-free guidance on the text (default: the checkpoint's; 1 = off; the paper uses 5)",
+        "steps": "UniPC sampling steps (default: the checkpoint's, 10 for the tiny one; the paper uses 50)",
+        "guidance": "classifier-free guidance on the text (default: the checkpoint's, 1 = off for the tiny one; the paper uses 5)",
         "attention": "self-attention mask: mitty (conditions see only themselves) or full (bidirectional)",
         "use_human": "false = the paper's 'w/o human video' ablation (only meaningful with weights trained so)",
         "use_text": "false = the paper's 'w/o text' ablation",

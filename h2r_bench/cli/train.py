@@ -1,10 +1,10 @@
 """``h2r-bench train``: train a baseline model (today: Mitty) on a split.
 
     $ h2r-bench train mitty --split sim-h2r/tiny --max-steps 2 --out runs/train/mitty-smoke
-    $ h2r-bench train mitty --split sim-h2r/train --config h2r_bench/baselines/mitty/configs/tiny.json --out runs/train/mitty-tiny
+    $ h2r-bench train mitty --split sim-h2r/train --config baselines/mitty/configs/tiny.json --out runs/train/mitty-tiny
     $ h2r-bench train mitty --split sim-h2r/train --config ... --out runs/train/mitty-tiny --resume   # continue
     $ accelerate launch --multi_gpu --num_processes 8 -m h2r_bench.cli train mitty --split h2r/train \\
-          --config h2r_bench/baselines/mitty/configs/wan-ti2v-5b.json --out runs/train/mitty-5b
+          --config baselines/mitty/configs/wan-ti2v-5b.json --out runs/train/mitty-5b
     $ h2r-bench run --model mitty --model-arg weights=runs/train/mitty-tiny      # use the latest checkpoint
 
 Checkpoints land in OUT/checkpoints/step-N/ (safetensors weights + optimizer state), the loss curve in
@@ -25,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("model", choices=MODELS, help="which model to train")
     parser.add_argument("--split", default="sim-h2r/train", help="split name or root (default sim-h2r/train)")
     parser.add_argument("--config", type=Path, help="training config JSON (default: the tiny model's, "
-                        "h2r_bench/baselines/mitty/configs/tiny.json)")
+                        "baselines/mitty/configs/tiny.json)")
     parser.add_argument("--out", type=Path, required=True, help="output folder (checkpoints, loss curve, latent cache)")
     parser.add_argument("--max-steps", type=int, help="stop after N optimizer steps (overrides the config)")
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
