@@ -116,7 +116,7 @@ def test_schema_ranges_and_row_fields_match_the_metrics_registry():
 
     defs = load_schema()["$defs"]
     row = defs["clip_row"]["properties"]
-    assert set(row) == {"clip_id"} | {n for n, m in METRICS.items() if m.per_clip}
+    assert set(row) == {"clip_id", "diagnostics"} | {n for n, m in METRICS.items() if m.per_clip}  # diagnostics: a model's own, unscored
     aggregates = defs["metrics"]["properties"]["aggregates"]["properties"]
     for name, info in METRICS.items():
         bounds = aggregates[name]["properties"]["value"]
