@@ -139,3 +139,23 @@ def camera_points(points: np.ndarray, cam_to_world: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["SIDES", "HandTrack", "MediaPipeHands", "GroundTruthHands", "lift_to_world", "camera_points", "MJ_FROM_CV"]
+
+
+def keep_known_arms(tracks: dict[str, HandTrack], sides: set[str]) -> tuple[dict[str, HandTrack], int]:
+    """Only hands with a robot base get an arm: another label's frames move to a known side where it is free.
+
+    Returns the tracks and the number of frames whose extra hand was dropped (a second detection
+    while the known hand is seen: counted, never rendered at an invented base).
+    """
+    dropped = 0
+    for side in [s for s in tracks if s not in sides]:
+        extra = tracks[side]
+        for target in sorted(sides):
+            keep = tracks.setdefault(target, HandTrack.empty(target, len(extra.score)))
+            free = extra.present & ~keep.present
+            keep.kp2d[free], keep.kp3d[free], keep.score[free] = extra.kp2d[free], extra.kp3d[free], extra.score[free]
+            keep.relabelled += int(free.sum())
+            extra.kp2d[free], extra.kp3d[free], extra.score[free] = np.nan, np.nan, 0.0
+        dropped += int(extra.present.sum())
+        tracks[side] = HandTrack.empty(side, len(extra.score))
+    return tracks, dropped

@@ -105,6 +105,9 @@ class Pipeline:
             clock = now
 
         tracks = self.hands(video, calib, privileged)
+        extra_hand = 0
+        if "robot_bases" not in calib.defaults and calib.robot_bases:  # the robots present are known
+            tracks, extra_hand = hands_mod.keep_known_arms(tracks, set(calib.robot_bases))
         lap("hands")
         hand_mask = self.segmenter(video, tracks, privileged)
         lap("segment")
@@ -147,6 +150,7 @@ class Pipeline:
             "frames_without_hand": int((~seen_any).sum()),
             **{f"frames_{side}_hand": int(tr.present.sum()) for side, tr in tracks.items()},
             "frames_handedness_relabelled": int(sum(tr.relabelled for tr in tracks.values())),
+            "frames_extra_hand_dropped": extra_hand,
             "frames_carried": int(sum(t.carried.sum() for t in targets.values())),
             "frames_held": int(sum(t.held.sum() for t in targets.values())),
             "frames_out_of_reach": int(sum(r.out_of_reach.sum() for r in runs.values())),

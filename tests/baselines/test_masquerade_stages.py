@@ -81,3 +81,14 @@ def test_camera_file(tmp_path):
             load_camera(path)
     with pytest.raises(SourceError, match="does not exist"):
         load_camera(tmp_path / "none.json")
+
+
+def test_hands_without_a_robot_base_are_relabelled_or_dropped():
+    from h2r_bench.baselines.masquerade.hands import HandTrack, keep_known_arms
+
+    right, left = HandTrack.empty("right", 4), HandTrack.empty("left", 4)
+    right.kp3d[[0, 1]], right.kp2d[[0, 1]] = 1.0, 1.0
+    left.kp3d[[1, 2]], left.kp2d[[1, 2]] = 2.0, 2.0
+    tracks, dropped = keep_known_arms({"right": right, "left": left}, {"right"})
+    assert tracks["right"].present.tolist() == [True, True, True, False] and tracks["right"].relabelled == 1
+    assert dropped == 1 and not tracks["left"].present.any()  # frame 1: a second hand with no arm for it
