@@ -185,8 +185,7 @@ NOTES = (
     "each submission) for PSNR, SSIM, MSE and embodiment; FVD: a paired bootstrap over clips shifted by its bias "
     "estimate (resampled sets hold duplicate clips, which inflates FVD); SR as reported.",
     "n/a: the metric was not computed; the submission records why. *oracle*: the model read the reference "
-    "robot video (a ceiling, not a method). *privileged*: the model read the split's labels (hand "
-    "keypoints, masks as labelled): the ceiling of its own method.",
+    "robot video (a ceiling, not a method).",
 )
 
 
