@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 
@@ -21,7 +22,7 @@ def test_splits_models_and_info(capsys):
     assert "sim-h2r/tiny" in capsys.readouterr().out
     assert main(["models"]) == 0
     out = capsys.readouterr().out
-    assert "copy-human" in out and "first-frame    hi2r" in out and "[oracle]" in out
+    assert "copy-human" in out and re.search(r"first-frame +hi2r ", out) and "[oracle]" in out  # column width: longest name
     assert main(["data", "info", "sim-epic/tiny", "--verify", "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["clips"] == 4 and info["verified"] and len(info["tasks"]) == 4
