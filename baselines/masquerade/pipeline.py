@@ -67,7 +67,7 @@ class PipelineOutput:
     hand_mask: np.ndarray
     robot_mask: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
-    states: dict[str, np.ndarray] = field(default_factory=dict)  # per arm: (T, 8) grip site pos, quat wxyz, opening
+    states: dict[str, np.ndarray] = field(default_factory=dict)  # per arm: (T, 8) tracked grip-site position, target quaternion wxyz, opening
 
 
 class Pipeline:

@@ -141,7 +141,7 @@ def synthesize(sources: Iterator[HumanClip], pipeline, qc_dir: Path, review: lis
         contact_sheet(src.human, out.video, sheet)
         review.append(review_row(src.clip_id, out.diagnostics, sheet.name))
         extras = {"human_mask": out.hand_mask, "robot_mask": out.robot_mask}
-        # per arm, (T, 8): grip-site target position, quaternion wxyz, finger opening (arms vary per clip,
+        # per arm, (T, 8): tracked grip-site position, target quaternion wxyz, finger opening (arms vary per clip,
         # so this lives in the extras, not in a LeRobot feature every episode must have)
         extras.update({f"arm_state_{side}": state for side, state in out.states.items()})
         meta = {**src.meta, "source": "synth", "synth": out.diagnostics, "qc_sheet": sheet.name}
