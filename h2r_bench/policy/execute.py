@@ -101,8 +101,8 @@ def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str,
     if sub_path.is_file():  # the run's leaderboard entry carries the same numbers
         from h2r_bench.leaderboard.submission import make_submission, write_submission
 
-        method = json.loads(sub_path.read_text())["method"]
-        write_submission(make_submission(result, method), sub_path)
+        previous = json.loads(sub_path.read_text())  # written by this run: its method and I3D features stand
+        write_submission(make_submission(result, previous["method"], features=previous["features"]), sub_path)
     return True
 
 
