@@ -499,13 +499,13 @@ def validate_entry(
     path: str | Path, *, board_dir: str | Path | None = None, manifests: dict[str, dict] | None = None
 ) -> tuple[dict[str, Any], Facts]:
     """`validate_file` plus what the data shows (`Facts`: oracle, tier)."""
-    manifests = known_manifests(board_dir) if manifests is None else manifests
     try:
-        sub = safejson.load_path(path)
+        sub = safejson.load_path(path)  # the file's own limits first: nothing else is read for an oversized one
     except safejson.JSONProblems as err:
         raise SubmissionError(path, err.problems) from None
     except OSError as err:
         raise SubmissionError(path, [f"(file): cannot read: {err.strerror}"]) from None
+    manifests = known_manifests(board_dir) if manifests is None else manifests
     problems = cheap_problems(sub, manifests)  # before the schema and any bootstrap
     if problems:
         raise SubmissionError(path, problems)
