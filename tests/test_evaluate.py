@@ -54,9 +54,14 @@ def test_embodiment_components_and_feature_cache(tmp_path, tiny_clip_dir):
     cached = list((tmp_path / "cache").rglob("*.npy"))
     assert sorted(p.stem for p in cached) == sorted(ids)  # real-video features, reused by the next model
 
-    manifests = {split.manifest_hash: {"split": split.name, "clip_ids": ids}}
+    from h2r_bench.leaderboard.features import encode_features
+
+    manifests = {split.manifest_hash: {"split": split.name, "clip_ids": ids,
+                                       "features": encode_features(result["_features"]["reference"])}}
     method = {"name": "unit", "description": "", "url": None, "authors": None, "baseline": False}
-    assert check_submission(make_submission(result, method), manifests) == []
+    problems = check_submission(make_submission(result, method), manifests)
+    # human scores come only from an expert study's scores file: a submission carrying them is refused
+    assert problems and all("no study scores file is attached" in p for p in problems), problems
 
     again = evaluate(tmp_path / "pred", split, config=config, clip_ids=ids)
     assert again["per_clip"] == result["per_clip"] and again["aggregates"] == result["aggregates"]

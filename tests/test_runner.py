@@ -63,9 +63,11 @@ def test_copy_human_is_worse_on_every_metric(runs):
 
 
 def test_outputs_and_submission_validate(runs, split_root):
+    from h2r_bench.leaderboard.features import encode_features
+
     split = resolve_split(split_root)
-    record = manifest_record(split.manifest)
     for result in runs.values():
+        record = {**manifest_record(split.manifest), "features": encode_features(result["_features"]["reference"])}
         folder = result["_folder"]
         assert sorted(p.name for p in (folder / "predictions").iterdir()) == [f"{c}.mp4" for c in split.clip_ids]
         for file in ("metrics.json", "per_clip.jsonl", "submission.json", "preview.mp4", "metrics.png", "run.json"):
