@@ -88,14 +88,11 @@ def test_decoded_split_keeps_colors_and_timing(converted):
 
 
 def _bad(path, reason_part, tmp_path, h2r_source):
-    out = tmp_path / "out"
-    (out / "test").mkdir(parents=True)
-    (out / "test" / "keep.txt").write_text("already here")
+    out = tmp_path / "out"  # (a non-split folder at out/test is refused before the sources are read)
     with pytest.raises(SourceError) as err:
         convert_h2r(h2r_source, out, num_test=2, progress=False, overwrite=True)
     assert str(path) in str(err.value) and reason_part in str(err.value)
-    assert (out / "test" / "keep.txt").read_text() == "already here"
-    assert sorted(p.name for p in out.iterdir()) == ["test"]
+    assert not out.exists() or not any(p for p in out.iterdir() if not p.name.startswith("."))
 
 
 def test_missing_key(h2r_source, tmp_path):
