@@ -14,9 +14,19 @@ OUT=${BOARD_RUNS:-runs/board}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 
 RUNS=(
-  "ground-truth sim-h2r/tiny h2r"
-  "copy-human sim-h2r/tiny h2r"
-  "first-frame sim-h2r/tiny hi2r"
+  "ground-truth sim-h2r/tiny h2r --execute"
+  "copy-human sim-h2r/tiny h2r --execute"
+  "first-frame sim-h2r/tiny hi2r --execute"
+  "masquerade sim-h2r/tiny h2r --execute"
+  "masquerade sim-h2r/tiny hi2r"
+  "masquerade-gt-pose sim-h2r/tiny h2r --execute"
+  "masquerade-gt-pose sim-h2r/tiny hi2r"
+  "mitty sim-h2r/tiny h2r --execute"
+  "mitty sim-h2r/tiny hi2r --execute"
+  "masquerade sim-epic/tiny h2r"
+  "masquerade sim-epic/tiny hi2r"
+  "masquerade-gt-pose sim-epic/tiny h2r"
+  "masquerade-gt-pose sim-epic/tiny hi2r"
   "ground-truth sim-epic/tiny h2r"
   "copy-human sim-epic/tiny h2r"
   "first-frame sim-epic/tiny hi2r"

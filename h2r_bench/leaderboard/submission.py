@@ -37,6 +37,7 @@ def make_submission(metrics: dict[str, Any], method: dict[str, Any], features=No
     (description "", url None, authors None, baseline False). ``features``: the generated clips' I3D
     features (N, 400) in ``per_clip`` order; default: the evaluator's ``metrics["_features"]["generated"]``."""
     from h2r_bench.leaderboard.features import encode_features
+    from h2r_bench.study.scores import submission_study
 
     if not isinstance(metrics, dict) or metrics.get("format") != METRICS_FORMAT:
         got = metrics.get("format") if isinstance(metrics, dict) else type(metrics).__name__
@@ -58,7 +59,7 @@ def make_submission(metrics: dict[str, Any], method: dict[str, Any], features=No
         "method": {"name": method["name"], **{k: method.get(k, v) for k, v in _METHOD_DEFAULTS.items()}},
         "metrics": {k: v for k, v in metrics.items() if not k.startswith("_")},
         "features": features if isinstance(features, dict) else encode_features(features),
-        "study": None,
+        "study": submission_study(metrics),
         "verification": None,
     }
 

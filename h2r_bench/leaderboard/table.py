@@ -160,8 +160,8 @@ NOTES = (
     "n/a: the metric was not computed; the submission records why. *oracle*: recognised from the data "
     "(generated I3D features equal to the reference, or PSNR at its cap on every clip): a ceiling, shown unranked. "
     "*privileged*: the model read the split's labels (ground-truth keypoints, masks): the ceiling of its own method.",
-    "*verified*: `h2r-bench leaderboard verify` recomputed every number from the prediction videos (their sha256 "
-    "are in the submission) and checked the run record's mode; *self-reported*: consistent (aggregates, intervals and "
+    "*verified*: `h2r-bench leaderboard verify` recomputed every number but exec SR from the prediction videos (their "
+    "sha256 are in the submission) and checked the run record's mode; *self-reported*: consistent (aggregates, intervals and "
     "FVD recomputed from the rows and features), not recomputed from videos. SR and preference come only from "
     "expert-study scores files, never from a submission's own claim.",
     "exec SR is **automatic and sim-only**: the share of clips whose video, read by h2r-bench's pose estimator "

@@ -369,14 +369,10 @@ def check_study_claims(sub: dict[str, Any]) -> list[str]:
 def validate_study_scores(study: dict[str, Any], metrics: dict[str, Any]) -> list[str]:
     """Problems with an attached study scores file against the metrics it supports (empty when it checks out).
 
-    The file format belongs to the study tools (``h2r_bench.study``); until their checker is wired in
-    here, an attached file cannot be checked and is refused rather than trusted.
+    The file format and its checker belong to the study tools (``h2r_bench.study.scores``).
     """
-    try:
-        from h2r_bench.study.scores import check_submission_scores  # type: ignore[import-not-found]
-    except ImportError:
-        return [f"study: a {str(study.get('format'))[:60]!r} scores file is attached, but this h2r-bench cannot check "
-                "study scores yet (h2r_bench.study.scores.check_submission_scores is missing); nothing unchecked is accepted"]
+    from h2r_bench.study.scores import check_submission_scores
+
     return list(check_submission_scores(study, metrics))
 
 

@@ -51,6 +51,11 @@ def _close(a: float | None, b: float | None, rel: float, abs_: float = 1e-9) -> 
     return math.isclose(a, b, rel_tol=rel, abs_tol=abs_)
 
 
+# Not recomputed from the videos: a model's own diagnostics (unscored) and exec SR, which needs the
+# simulator (`h2r-bench execute`); the validator still checks exec SR against its per-clip rows.
+NOT_RECOMPUTED = frozenset({"diagnostics", "exec_sr"})
+
+
 def compare_results(sub: dict[str, Any], result: dict[str, Any], features: np.ndarray) -> list[str]:
     """Where the recomputed ``result`` differs from the submission (empty when every number agrees)."""
     from h2r_bench.leaderboard.features import decode_features
@@ -60,10 +65,12 @@ def compare_results(sub: dict[str, Any], result: dict[str, Any], features: np.nd
     problems: list[str] = []
     for i, (mine, theirs) in enumerate(zip(result["per_clip"], m["per_clip"], strict=True)):
         keys = set(mine) | set(theirs)
-        for key in sorted(keys - {"clip_id"}):
+        for key in sorted(keys - {"clip_id"} - NOT_RECOMPUTED):
             if not _close(mine.get(key), theirs.get(key), ROW_REL_TOL):
                 problems.append(f"metrics.per_clip[{i}].{key}: submitted {theirs.get(key)!r}, recomputed {mine.get(key)!r}")
     for name, agg in m["aggregates"].items():
+        if name in NOT_RECOMPUTED:
+            continue
         got = result["aggregates"].get(name)
         rel, abs_ = (FVD_REL_TOL, FVD_ABS_TOL) if name == "fvd" else (ROW_REL_TOL, 1e-9)
         value, ci = (agg or {}).get("value"), (agg or {}).get("ci95")

@@ -36,6 +36,7 @@ from h2r_bench.errors import ScoreFileError
 
 FORMAT = "h2r-bench.human-scores"
 FORMAT_VERSION = 1
+SUBMITTED_FIELDS = ("sr", "preference", "human_score")  # what a submission's attached study carries
 _KIND_FIELDS = {"success": ("sr", "per_clip_success"), "preference": ("preference",),
                 "embodiment": ("human_score", "human_score_mean")}
 
@@ -131,8 +132,50 @@ def method_scores(path: str | Path, model: str | None, mode: str | None, manifes
     studies = [s["study"] for s in doc["studies"] if any(
         (entry.get(f) or {}).get("study") == s["study"] for f in ("sr", "preference", "human_score_mean"))]
     source = {"file": str(path), "label": label, "studies": studies,
-              "raters": {s["study"]: len(s["raters"]) for s in doc["studies"] if s["study"] in studies}}
+              "raters": {s["study"]: len(s["raters"]) for s in doc["studies"] if s["study"] in studies},
+              "manifest_hash": doc["manifest_hash"], "model": entry["model"], "mode": entry["mode"],
+              "scores": {k: entry[k] for k in SUBMITTED_FIELDS if k in entry}}
     return MethodScores(agg("sr"), agg("preference"), human, source)
+
+
+def submission_study(metrics: dict[str, Any]) -> dict[str, Any] | None:
+    """The ``study`` a submission attaches: this method's slice of the scores file that ``eval`` read."""
+    source = metrics.get("human_study")
+    if not source:
+        return None
+    keep = ("studies", "raters", "manifest_hash", "model", "mode", "scores")
+    return {"format": FORMAT, "format_version": FORMAT_VERSION, **{k: source[k] for k in keep if k in source}}
+
+
+def check_submission_scores(study: dict[str, Any], metrics: dict[str, Any]) -> list[str]:
+    """Problems between an attached study and the numbers it must support (empty when they agree).
+
+    SR and preference must equal the study's, and every per-clip ``human_score`` the study's rating
+    of that clip. The file is not signed: this proves consistency, not that the study took place.
+    """
+    if study.get("format") != FORMAT or study.get("format_version") != FORMAT_VERSION:
+        return [f"study: format {study.get('format')!r} v{study.get('format_version')!r}, expected {FORMAT} v{FORMAT_VERSION}"]
+    problems = []
+    for key, want in (("manifest_hash", metrics["manifest_hash"]), ("mode", metrics["mode"]),
+                      ("model", metrics["model"]["name"])):
+        if study.get(key) != want:
+            problems.append(f"study.{key}: {study.get(key)!r}, but the metrics are for {want!r}")
+    scores = study.get("scores") if isinstance(study.get("scores"), dict) else {}
+    for name in ("sr", "preference"):
+        claimed, rated = metrics["aggregates"].get(name), scores.get(name)
+        if claimed is None:
+            continue
+        if not isinstance(rated, dict):
+            problems.append(f"metrics.aggregates.{name}: claimed, but the attached study has no {name}")
+        elif (claimed.get("value"), list(claimed.get("ci95") or [])) != (rated.get("value"), list(rated.get("ci95") or [])):
+            problems.append(f"metrics.aggregates.{name}: {claimed.get('value')} {claimed.get('ci95')}, the study says "
+                            f"{rated.get('value')} {rated.get('ci95')}")
+    human = scores.get("human_score") if isinstance(scores.get("human_score"), dict) else {}
+    for row in metrics["per_clip"]:
+        if "human_score" in row and human.get(row["clip_id"]) != row["human_score"]:
+            problems.append(f"metrics.per_clip[{row['clip_id']}].human_score: {row['human_score']}, the study says "
+                            f"{human.get(row['clip_id'])}")
+    return problems
 
 
 def write_scores(doc: dict[str, Any], path: str | Path) -> Path:
