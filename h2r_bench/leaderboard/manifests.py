@@ -47,10 +47,10 @@ def installed_board_dir() -> Path:
     import importlib.util
 
     spec = importlib.util.find_spec("h2r_bench.leaderboard_files")
-    if spec is None or not spec.submission_search_locations:
+    if spec is None or not spec.submodule_search_locations:
         raise SubmissionError("h2r_bench.leaderboard_files", ["the installed package lacks the leaderboard files; "
                                                               "reinstall h2r-bench or pass --board DIR"])
-    return Path(list(spec.submission_search_locations)[0])
+    return Path(list(spec.submodule_search_locations)[0])
 
 
 def manifest_filename(split: str) -> str:
