@@ -52,7 +52,7 @@ DEFAULTS: dict[str, Any] = {
 
 
 def hand_masks(video: np.ndarray) -> np.ndarray:
-    """(T, H, W) bool hand masks from the synthesis pipeline's segmentation stage (issue 8's module)."""
+    """(T, H, W) bool hand masks from the synthesis pipeline's segmentation stage (Masquerade's segment stage)."""
     import importlib
 
     module, _, attr = HAND_MASK_HOOK.partition(":")

@@ -101,3 +101,15 @@ class GroundTruthMask:
             return masks.astype(bool)
         kernel = _disk(self.dilate)
         return np.stack([cv2.dilate(m, kernel) for m in masks]).astype(bool)
+
+
+def hand_masks(video: np.ndarray) -> np.ndarray:
+    """(T, H, W) bool hand + forearm masks of a human video from the default stages (MediaPipe keypoints,
+    then ``KeypointSegmenter``), for tools that need only the mask (the edit-api adapter's ``mask=hand``).
+    The camera is the documented default field of view: only the 2-D keypoints matter here."""
+    from h2r_bench.baselines.masquerade.hands import MediaPipeHands
+    from h2r_bench.calibration import default_calibration
+
+    height, width = video.shape[1:3]
+    tracks = MediaPipeHands()(video, default_calibration(width, height))
+    return KeypointSegmenter()(video, tracks)

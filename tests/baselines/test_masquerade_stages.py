@@ -92,3 +92,16 @@ def test_hands_without_a_robot_base_are_relabelled_or_dropped():
     tracks, dropped = keep_known_arms({"right": right, "left": left}, {"right"})
     assert tracks["right"].present.tolist() == [True, True, True, False] and tracks["right"].relabelled == 1
     assert dropped == 1 and not tracks["left"].present.any()  # frame 1: a second hand with no arm for it
+
+
+def test_hand_masks_hook_for_the_edit_api_covers_the_hand():
+    """edit-api's ``mask=hand`` reads the segmentation stage through ``segment.hand_masks``."""
+    from h2r_bench.baselines.edit_api.adapter import hand_masks
+    from h2r_bench.dataset.loader import PairedClipDataset
+
+    ds = PairedClipDataset("h2r_bench/data/sim-h2r/tiny", with_labels=True)
+    clip = ds.clip(ds.clip_ids[0])
+    masks, truth = hand_masks(clip.human[:12]), clip.extras["human_mask"][:12]
+    assert masks.shape == truth.shape and masks.dtype == bool
+    seen = truth.any(axis=(1, 2)) & masks.any(axis=(1, 2))
+    assert seen.sum() >= 6 and (masks & truth)[seen].sum() > 0.5 * truth[seen].sum()  # most of the hand is covered
