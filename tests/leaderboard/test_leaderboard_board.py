@@ -56,7 +56,7 @@ def test_readme_tables_intervals_and_header(filled):
     assert "not comparable** to the single-digit FVDs" in md
     assert md.count("| # | Method | Mode | SR ↑ | Preference ↑ | exec SR (auto, sim) ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ "
                     "| Embodiment ↑ |") == 2
-    gt = next(line for line in md.splitlines() if "ground-truth" in line)
+    gt = next(line for line in md.splitlines() if line.startswith("|") and "ground-truth" in line)
     assert gt.startswith("| – | ground-truth *(baseline, oracle, self-reported)* | h2r | n/a | n/a | n/a | 0.0 [0.0, 0.0] | "
                          "100.00 [100.00, 100.00] |")
     assert re.search(r"\| 1 \| copy-human \*\(baseline, self-reported\)\* \| h2r \| n/a \| n/a \| n/a \| 812\.4 "
