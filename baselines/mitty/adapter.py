@@ -93,8 +93,10 @@ class Mitty(VideoModel):
                     "a simulation-trained stand-in, not the paper's TI2V-5B model")
         else:
             what = f"Mitty on Wan 2.2 ({cfg.base}), LoRA r={(cfg.lora or {}).get('r')}"
-        return {**super().info(), "weights": {
-            "source": "shipped tiny checkpoint" if self.shipped else self.components.source,
+        # `weights` is the one-line statement the schema and the board read; `checkpoint` holds the details.
+        return {**super().info(), "weights": f"{what} ({'shipped' if self.shipped else self.components.source})",
+                "checkpoint": {
+            "source": "shipped tiny checkpoint" if self.shipped else str(self.components.source),
             "path": str(self.components.source), "kind": cfg.kind, "what": what, "parameters": self.parameters,
             "training": training, "attention": cfg.variant, "use_human": cfg.use_human, "use_text": cfg.use_text,
             "sampler": {"scheduler": "UniPCMultistepScheduler (flow_prediction)", "flow_shift": cfg.flow_shift,

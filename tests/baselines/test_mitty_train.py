@@ -50,7 +50,8 @@ def test_train_writes_a_checkpoint_that_run_loads(trained):
         assert (ckpt / name).is_file(), name
     assert (trained / "loss.png").is_file() and (trained / "loss.jsonl").read_text().strip()
     model = load_model("mitty", weights=str(trained), steps=1)
-    info = model.info()["weights"]
+    assert "tiny" in model.info()["weights"]
+    info = model.info()["checkpoint"]
     assert info["kind"] == "tiny" and info["training"]["steps"] == 2 and info["training"]["split"] == "sim-h2r/tiny"
     assert "tiny" in info["what"] and info["parameters"]["transformer"] > 1e6
     for mode in ("h2r", "hi2r"):
@@ -104,7 +105,7 @@ def test_missing_or_wrong_weights_dir_is_a_clear_error(tmp_path):
 @pytest.mark.skipif(not (SHIPPED / "mitty.json").is_file(), reason="the tiny checkpoint is not shipped in this checkout")
 def test_shipped_checkpoint_is_the_default():
     model = load_model("mitty", steps=1)
-    info = model.info()["weights"]
+    info = model.info()["checkpoint"]
     assert info["source"] == "shipped tiny checkpoint" and info["training"]["split"] == "sim-h2r/train"
     assert info["training"]["steps"] > 100
     size = sum(p.stat().st_size for p in SHIPPED.rglob("*") if p.is_file())
