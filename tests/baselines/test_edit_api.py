@@ -79,8 +79,9 @@ def test_robot_mask_needs_the_privileged_name_and_options_are_checked():
         load_model("edit-api", api_key=KEY)
     with pytest.raises(ModelError, match=r"\{task\}"):
         load_model("edit-api", prompt="no placeholder")
-    with pytest.raises(ModelError, match="mask=hand needs"):
-        load_model("edit-api", mask="hand", cache="off")._mask(None, 0, np.zeros((41, 224, 416, 3), np.uint8))
+    # mask=hand runs Masquerade's segment stage: a video without a hand gives an empty mask, not an error
+    mask = load_model("edit-api", mask="hand", cache="off")._mask(None, 0, np.zeros((41, 224, 416, 3), np.uint8))
+    assert mask.shape == (41, 224, 416) and not mask.any()
 
 
 def test_faults_are_retried_and_the_cache_never_pays_twice(mock, batch):
