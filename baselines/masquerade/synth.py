@@ -48,7 +48,11 @@ def folder_sources(folder: Path, camera: Calibration | None, default_task: str =
     from h2r_bench.video import read_video
 
     calib = camera.to_protocol() if camera is not None else None
-    for path in _listing(folder, VIDEO_SUFFIXES, "human video"):
+    problems: list[str] = []
+    files = _listing(folder, VIDEO_SUFFIXES, "human video", problems)  # {stem: path}, sorted by name
+    if problems:
+        raise SourceError(folder, "; ".join(problems))
+    for path in files.values():
         frames, stamps = read_video(path)
         stamps = stamps - stamps[0]
         start = clip_starts(stamps, PROTOCOL, max_clips=1, source=path)[0]
