@@ -137,11 +137,11 @@ def run(config: RunConfig) -> dict[str, Any] | None:
     """Generate, evaluate and write a run; returns metrics.json's dict on rank 0."""
     config.check()
     split = resolve_split(config.split)
+    split.require_robot("evaluate against")  # an argument error: before torch.distributed and the model
     clip_ids = split.clip_ids[: config.limit] if config.limit else split.clip_ids
     enough_clips_for_fvd(len(clip_ids), f"{split.name}" + (f" with --limit {config.limit}" if config.limit else ""))
     rank, world = _distributed()
     device = _rank_device(config.device)
-    split.require_robot("evaluate against")
     model = load_model(config.model, device=device, **config.model_args)
     mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
     if mode not in MODES:
