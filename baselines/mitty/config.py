@@ -80,6 +80,7 @@ class TrainConfig:
     betas: tuple[float, float] = (0.9, 0.95)
     weight_decay: float = 1e-2
     warmup_steps: int = 0
+    decay_steps: int = 0  # the learning rate falls linearly to 0 over the last decay_steps of max_steps
     max_steps: int = 20000
     time_budget_s: float | None = None  # stop (and save) after this many seconds of training
     save_every_steps: int = 500

@@ -3,7 +3,7 @@
 One step: a batch of cached clip latents; per step the mode is drawn (``hi2r`` with probability
 ``hi2r_prob``, else ``h2r``) so one checkpoint serves both; text dropped per sample with probability
 ``text_drop``; sigma = shift u / (1 + (shift - 1) u), u ~ U(0, 1); x_t = (1 - sigma) x0 + sigma noise;
-loss = MSE(v, noise - x0) on the robot tokens. This is the released code's flow matching, not the
+loss = MSE(v, noise - x0) on the robot tokens; the learning rate warms up, stays, then decays linearly (`lr_factor`). This is the released code's flow matching, not the
 DDPM epsilon objective the paper writes. AdamW (0.9, 0.95), lr scaled by sqrt(grad_accum x processes),
 weight decay 1e-2. The tiny model trains everything; the real one only its LoRA and the condition
 patch embedding. All randomness comes from one seeded generator whose state is checkpointed, so a run
@@ -69,6 +69,14 @@ def trainable_parameters(comps: MittyComponents) -> list[torch.nn.Parameter]:
                 p.requires_grad_(True)
         params = [p for p in comps.transformer.parameters() if p.requires_grad]
     return params
+
+
+def lr_factor(step: int, cfg: TrainConfig) -> float:
+    """Linear warmup over ``warmup_steps``, constant, then linear decay to 0 over the last ``decay_steps``."""
+    warm = min(1.0, (step + 1) / max(1, cfg.warmup_steps))
+    if cfg.decay_steps <= 0:
+        return warm
+    return min(warm, max(0.0, (cfg.max_steps - step) / cfg.decay_steps))
 
 
 # -- data: encode the split once ---------------------------------------------------------------------------
@@ -241,8 +249,7 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
             p.data = p.data.float()
     lr = cfg.lr * math.sqrt(cfg.grad_accum * accelerator.num_processes)
     optimizer = torch.optim.AdamW(params, lr=lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
-    warm = max(1, cfg.warmup_steps)
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: min(1.0, (s + 1) / warm))
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_factor(s, cfg))
     gen = torch.Generator().manual_seed(cfg.seed * 1000 + accelerator.process_index)
     if previous is not None:
         saved = torch.load(previous / OPTIMIZER_FILE, weights_only=True)
