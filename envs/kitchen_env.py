@@ -223,6 +223,13 @@ class H2RKitchenEnv(gym.Env):
         reward = -tracking + (self.success_bonus if truncated and success else 0.0)
         return self._obs(), float(reward), False, truncated, self._info(tracking_error=tracking, success=success)
 
+    @property
+    def camera(self) -> tuple[np.ndarray, float]:
+        """The dressed clip's camera: poses (41, 12: position, row-major MuJoCo camera frame) and fovy (degrees)."""
+        if self._clip is None:
+            raise EnvOptionError("call reset() before reading the camera")
+        return self._clip["cameras"].copy(), self._clip["fovy"]
+
     def render(self):
         if self.render_mode == "rgb_array" and self._image is not None:
             return self._image.copy()

@@ -1,9 +1,10 @@
 """Video-to-policy: read a robot video's gripper trajectory and execute it in ``H2R-Kitchen-v0``.
 
-* ``net``        ``PoseNet``, a small CNN: one robot frame -> grip-site pose and finger opening
-* ``estimator``  ``PoseEstimator``: shipped weights, a video -> ``Trajectory`` -> the env's actions
-* ``train``      trains ``PoseNet`` on a sim split's renders and ground-truth ``eef_pose`` / ``gripper``
-* ``execute``    runs a predictions folder through the env: per-clip success, tracking error, ``exec_sr``
+* ``net``         ``KeypointNet``, a small fully convolutional net: one robot frame -> the Panda's keypoints
+* ``kinematics``  the Panda's keypoints by forward kinematics, their projection, the fit back to joint angles
+* ``estimator``   ``KeypointEstimator``: shipped weights, a video + its camera -> ``Trajectory`` -> the env's actions
+* ``train``       trains ``KeypointNet`` on a sim split's renders and recorded joint angles / cameras
+* ``execute``     runs a predictions folder through the env: per-clip success, tracking error, ``exec_sr``
 
 Importing this package is cheap; torch, MuJoCo and Gymnasium load inside the functions that need them.
 """

@@ -47,9 +47,10 @@ def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray) ->
     """Run one predicted video; returns its per-clip row."""
     from h2r_bench.envs.kitchen_env import normalize_action
 
-    traj = estimator.estimate(video)
-    actions = normalize_action(traj.actions())
     obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video})
+    camera_poses, fovy = env.camera
+    traj = estimator.estimate(video, camera_poses, fovy)
+    actions = normalize_action(traj.actions())
     tracking, reached = [], []
     for k in range(1, len(video)):
         obs, _, _, truncated, info = env.step(actions[k])

@@ -1,13 +1,15 @@
-"""Train ``PoseNet`` on a sim split's robot renders with their ground-truth grip-site pose and opening.
+"""Train ``KeypointNet`` on a sim split's robot renders; the targets are the Panda's keypoints projected from
+the recorded joint angles, finger opening and camera poses of every frame.
 
-    $ OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split sim-h2r/train --minutes 28 \\
-          --out h2r_bench/policy/weights/posenet-sim-h2r.safetensors
+    $ OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split sim-h2r/train --minutes 30 \\
+          --out h2r_bench/policy/weights/keypointnet-sim-h2r.safetensors
 
-The last ``--val-clips`` clips of the split are held out and scored after every epoch (position error
-in cm, yaw error modulo a half turn in degrees, opening error in mm); training stops after
-``--minutes`` of wall time with a cosine learning-rate schedule over that budget. The weights, the
-config, the target normalization, the split's manifest hash, the camera rig and the held-out scores
-go into one safetensors file (written atomically).
+The last ``--val-clips`` clips of the split are held out and scored after every epoch: keypoint pixel
+error, and on the first six held-out clips the whole estimator (keypoints, then the kinematic fit)
+against the recorded grip site (cm), yaw modulo a half turn (degrees) and opening (mm). Training stops
+after ``--minutes`` of wall time with a cosine learning-rate schedule over that budget. The weights,
+the config, the split's manifest hash, the camera rig and the held-out scores go into one safetensors
+file (written atomically).
 """
 
 from __future__ import annotations
@@ -28,45 +30,76 @@ log = logging.getLogger(__name__)
 def _yaw_of_grip(quat: np.ndarray) -> np.ndarray:
     """Yaw (rad) of grip-site orientations (T, 4 wxyz), the gripper pointing down: R = rot_z(yaw) @ DOWN."""
     from h2r_bench.envs.geometry import mat_from_quat
+
+    return np.array([yaw_of_mat(mat_from_quat(q)) for q in quat])
+
+
+def yaw_of_mat(mat: np.ndarray) -> float:
     from h2r_bench.envs.robot import DOWN
 
-    out = np.empty(len(quat))
-    for i, q in enumerate(quat):
-        r = mat_from_quat(q) @ DOWN.T
-        out[i] = math.atan2(r[1, 0], r[0, 0])
-    return out
+    r = mat @ DOWN.T
+    return math.atan2(r[1, 0], r[0, 0])
 
 
-def targets_of(eef_pose: np.ndarray, gripper: np.ndarray) -> np.ndarray:
-    """(T, 6): position (3), cos 2 yaw, sin 2 yaw, opening."""
-    yaw = _yaw_of_grip(eef_pose[:, 3:7])
-    return np.concatenate([eef_pose[:, :3], np.cos(2 * yaw)[:, None], np.sin(2 * yaw)[:, None], gripper[:, None]], 1).astype(np.float32)
+LABEL_KEYS = ("joint_positions", "gripper", "camera_poses", "eef_pose")
 
 
-def load_split(root: Path, config, clip_ids: list[str] | None = None):
-    """Frames (N, 3, h, w) uint8 at the net's size, targets (N, 6), clip index per frame."""
+def load_labels(root: Path, clip_ids: list[str]) -> dict[str, np.ndarray]:
+    """Per-frame labels of ``clip_ids`` (frames in clip order): the extras in ``LABEL_KEYS``, clip index."""
+    from h2r_bench.dataset.layout import load_extras
+    from h2r_bench.errors import DatasetError
+
+    out: dict[str, list] = {k: [] for k in LABEL_KEYS + ("clip",)}
+    for i, cid in enumerate(clip_ids):
+        extras = load_extras(root, cid, keys=LABEL_KEYS)
+        missing = [k for k in LABEL_KEYS if k not in extras]
+        if missing:
+            raise DatasetError(f"{root}: clip {cid} has no {'/'.join(missing)} extras; the estimator trains on sim splits")
+        for k in LABEL_KEYS:
+            out[k].append(np.asarray(extras[k], dtype=np.float64))
+        out["clip"].append(np.full(len(extras["gripper"]), i))
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def keypoint_targets(labels: dict[str, np.ndarray], kin) -> tuple[np.ndarray, np.ndarray]:
+    """Projected keypoints (N, K, 2) full-size pixels and inside-the-frame flags (N, K) of every labelled frame."""
+    uv = np.stack([kin.keypoints_2d(q, g, cam) for q, g, cam in
+                   zip(labels["joint_positions"], labels["gripper"], labels["camera_poses"])])
+    inside = (uv[..., 0] >= 0) & (uv[..., 0] < kin.width) & (uv[..., 1] >= 0) & (uv[..., 1] < kin.height)
+    return uv.astype(np.float32), inside
+
+
+def load_frames(root: Path, config, clip_ids: list[str]):
+    """Robot frames (N, 3, h, w) uint8 at the net's size, clips in order."""
     import torch
     from tqdm import tqdm
 
-    from h2r_bench.dataset.layout import load_extras
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.policy.net import prepare
 
     ds = PairedClipDataset(root)
-    ids = clip_ids or ds.clip_ids
-    frames, targets, owner = [], [], []
-    for i, cid in enumerate(tqdm(ids, desc=f"decoding {root.name}", unit="clip")):
-        extras = load_extras(root, cid, keys=("eef_pose", "gripper"))
-        if "eef_pose" not in extras or "gripper" not in extras:
-            from h2r_bench.errors import DatasetError
+    frames = []
+    try:
+        for cid in tqdm(clip_ids, desc=f"decoding {root.name}", unit="clip"):
+            frames.append((prepare(ds.video(cid), config) * 255).round().to(torch.uint8))
+    finally:
+        ds.close()
+    return torch.cat(frames)
 
-            raise DatasetError(f"{root}: clip {cid} has no eef_pose/gripper extras; PoseNet trains on sim splits")
-        video = ds.video(cid)
-        frames.append((prepare(video, config) * 255).round().to(torch.uint8))
-        targets.append(torch.from_numpy(targets_of(extras["eef_pose"], extras["gripper"])))
-        owner.append(torch.full((len(video),), i))
-    ds.close()
-    return torch.cat(frames), torch.cat(targets), torch.cat(owner)
+
+def trajectory_scores(estimator, frames_by_clip, labels: dict[str, np.ndarray]) -> dict[str, float]:
+    """Errors of the fitted trajectories against the labels: grip-site cm, yaw degrees (mod a half turn), opening mm."""
+    pos, yaw, opening = [], [], []
+    for i, frames in enumerate(frames_by_clip):
+        sel = labels["clip"] == i
+        traj = estimator.estimate_prepared(frames, labels["camera_poses"][sel])
+        pos.append(np.linalg.norm(traj.pos - labels["eef_pose"][sel, :3], axis=1) * 100)
+        yaw_t = _yaw_of_grip(labels["eef_pose"][sel, 3:7])
+        yaw.append(np.degrees(np.abs((traj.yaw - yaw_t + np.pi / 2) % np.pi - np.pi / 2)))
+        opening.append(np.abs(traj.opening - labels["gripper"][sel]) * 1000)
+    pos, yaw, opening = map(np.concatenate, (pos, yaw, opening))
+    return {"pos_cm_mean": float(pos.mean()), "pos_cm_p90": float(np.percentile(pos, 90)),
+            "yaw_deg_mean": float(yaw.mean()), "opening_mm_mean": float(opening.mean())}
 
 
 def _augment(x, gen):
@@ -77,37 +110,67 @@ def _augment(x, gen):
     chan = 1 + 0.05 * (torch.rand(b, 3, 1, 1, generator=gen) - 0.5) * 2
     bias = 0.05 * (torch.rand(b, 1, 1, 1, generator=gen) - 0.5) * 2
     noise = 0.02 * torch.randn(x.shape, generator=gen)
-    return (x * gain * chan + bias + noise).clamp(0, 1)
+    x = (x * gain * chan + bias + noise).clamp(0, 1)
+    blur = torch.rand(b, generator=gen) < 0.3  # generated videos are often softer than renders
+    if blur.any():
+        from torch.nn import functional as F
+
+        x[blur] = F.avg_pool2d(x[blur], 3, 1, 1, count_include_pad=False)
+    return x
 
 
-def scores(pred: np.ndarray, target: np.ndarray) -> dict[str, float]:
-    """Held-out errors of de-normalized outputs (N, 6)."""
-    pos = np.linalg.norm(pred[:, :3] - target[:, :3], axis=1) * 100
-    yaw_p = np.arctan2(pred[:, 4], pred[:, 3]) / 2
-    yaw_t = np.arctan2(target[:, 4], target[:, 3]) / 2
-    dyaw = np.degrees(np.abs((yaw_p - yaw_t + np.pi / 2) % np.pi - np.pi / 2))
-    opening = np.abs(pred[:, 5] - target[:, 5]) * 1000
-    return {"pos_cm_mean": float(pos.mean()), "pos_cm_p90": float(np.percentile(pos, 90)),
-            "yaw_deg_mean": float(dyaw.mean()), "opening_mm_mean": float(opening.mean())}
-
-
-def _cached(local, config, clip_ids: list[str], cache: Path | None):
-    """Decoded frames and targets of ``clip_ids``, kept as .npy in ``cache`` (keyed by manifest, ids, size)."""
+def _cached_frames(local, config, clip_ids: list[str], cache: Path | None):
+    """Decoded frames of ``clip_ids``, kept as .npy in ``cache`` (keyed by manifest, ids and size)."""
     import hashlib
 
     import torch
 
     if cache is None:
-        return load_split(local.root, config, clip_ids)[:2]
+        return load_frames(local.root, config, clip_ids)
     key = hashlib.sha256(f"{local.manifest_hash}:{config.height}x{config.width}:{','.join(clip_ids)}".encode()).hexdigest()[:16]
-    xf, yf = Path(cache) / f"posenet-{key}-x.npy", Path(cache) / f"posenet-{key}-y.npy"
-    if xf.is_file() and yf.is_file():
-        return torch.from_numpy(np.load(xf)), torch.from_numpy(np.load(yf))
-    x, y, _ = load_split(local.root, config, clip_ids)
+    path = Path(cache) / f"frames-{key}.npy"
+    if path.is_file():
+        return torch.from_numpy(np.load(path))
+    x = load_frames(local.root, config, clip_ids)
     Path(cache).mkdir(parents=True, exist_ok=True)
-    np.save(xf, x.numpy())
-    np.save(yf, y.numpy())
-    return x, y
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.npy")
+    np.save(tmp, x.numpy())
+    os.replace(tmp, path)
+    return x
+
+
+def keypoint_loss(net, out, uv, inside, sigma_px: float = 4.0):
+    """Over in-frame keypoints: |soft-argmax - target| / sigma plus the heatmap's cross-entropy with a Gaussian of
+    ``sigma_px`` around the target; over all keypoints: the in-frame logit's binary cross-entropy."""
+    import torch
+    from torch.nn import functional as F
+
+    h, w = out.log_heat.shape[-2:]
+    gx, gy = net.grid(h, w, uv.device)
+    dx = (gx.view(1, 1, 1, -1) - uv[..., 0, None, None]) ** 2
+    dy = (gy.view(1, 1, -1, 1) - uv[..., 1, None, None]) ** 2
+    target = torch.exp(-(dx + dy) / (2 * sigma_px**2))
+    target = target / target.sum((-2, -1), keepdim=True).clamp_min(1e-12)
+    ce = -(target * out.log_heat).sum((-2, -1))
+    l1 = (out.uv - uv).abs().sum(-1) / sigma_px
+    m = inside.float()
+    per_point = ((l1 + ce) * m).sum() / m.sum().clamp_min(1.0)
+    return per_point + F.binary_cross_entropy_with_logits(out.inside, m)
+
+
+def pixel_scores(net, frames, uv, inside) -> dict[str, float]:
+    """Held-out pixel error of in-frame keypoints (full-size px) and the in-frame accuracy."""
+    import torch
+
+    net.eval()
+    with torch.no_grad():
+        outs = [net(frames[i : i + 64].float() / 255) for i in range(0, len(frames), 64)]
+    net.train()
+    pred = torch.cat([o.uv for o in outs])
+    flag = torch.cat([o.inside for o in outs]) > 0
+    err = (pred - uv).norm(dim=-1)[inside]
+    return {"px_mean": float(err.mean()), "px_median": float(err.median()), "px_p90": float(err.quantile(0.9)),
+            "inside_acc": float((flag == inside).float().mean())}
 
 
 def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int, lr: float, seed: int,
@@ -115,31 +178,38 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
     import torch
 
     from h2r_bench.envs.splits import get_split
-    from h2r_bench.policy.estimator import save_weights
-    from h2r_bench.policy.net import PoseNet, PoseNetConfig
+    from h2r_bench.policy.estimator import KeypointEstimator, save_weights
+    from h2r_bench.policy.kinematics import KEYPOINTS, PandaKinematics
+    from h2r_bench.policy.net import KeypointNet, KeypointNetConfig
     from h2r_bench.splits import resolve_split
 
     torch.manual_seed(seed)
     local = resolve_split(split)
     camera = get_split(local.name).camera
-    config = PoseNetConfig()
+    config = KeypointNetConfig(keypoints=len(KEYPOINTS))
     ids = local.clip_ids
     train_ids, val_ids = ids[: len(ids) - val_clips], ids[len(ids) - val_clips :]
-    x_tr, y_tr = _cached(local, config, train_ids, cache)
-    x_va, y_va = _cached(local, config, val_ids, cache)
-    mean, std = y_tr.mean(0), y_tr.std(0).clamp_min(1e-4)
-    net = PoseNet(config)
+    kin = PandaKinematics()
+    x_tr, x_va = _cached_frames(local, config, train_ids, cache), _cached_frames(local, config, val_ids, cache)
+    lab_tr, lab_va = load_labels(local.root, train_ids), load_labels(local.root, val_ids)
+    uv_tr, in_tr = (torch.from_numpy(a) for a in keypoint_targets(lab_tr, kin))
+    uv_va, in_va = (torch.from_numpy(a) for a in keypoint_targets(lab_va, kin))
+    log.info("%d training frames, %d held out; %.1f%% of keypoints outside the frame", len(x_tr), len(x_va),
+             100 * (1 - in_tr.float().mean().item()))
+    net = KeypointNet(config)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     gen = torch.Generator().manual_seed(seed)
     budget, start, step, epoch, history = minutes * 60, time.time(), 0, 0, []
-    weight = torch.tensor([4.0, 4.0, 4.0, 1.0, 1.0, 2.0])  # position first: it decides the grasp
+    fit_clips = min(6, len(val_ids))
+    val_frames = [x_va[lab_va["clip"] == i] for i in range(fit_clips)]
 
     def evaluate() -> dict[str, float]:
+        scores = pixel_scores(net, x_va, uv_va, in_va)
         net.eval()
-        with torch.no_grad():
-            pred = torch.cat([net(x_va[i : i + 64].float() / 255) for i in range(0, len(x_va), 64)]) * std + mean
+        estimator = KeypointEstimator(net, {"camera": camera}, kinematics=kin)
+        scores.update(trajectory_scores(estimator, val_frames, lab_va))
         net.train()
-        return scores(pred.numpy(), y_va.numpy())
+        return scores
 
     done = False
     while not done:
@@ -153,8 +223,7 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
             for group in opt.param_groups:
                 group["lr"] = lr * 0.5 * (1 + math.cos(math.pi * elapsed / budget))
             idx = order[i : i + batch_size]
-            x = _augment(x_tr[idx].float() / 255, gen)
-            loss = (((net(x) - (y_tr[idx] - mean) / std) ** 2) * weight).mean()
+            loss = keypoint_loss(net, net(_augment(x_tr[idx].float() / 255, gen)), uv_tr[idx], in_tr[idx])
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -164,12 +233,12 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
         val = evaluate()
         history.append({"epoch": epoch, "step": step, "seconds": round(time.time() - start), **val})
         log.info("epoch %d held-out %s", epoch, json.dumps(val))
-    meta = {"split": local.name, "manifest_hash": local.manifest_hash, "camera": camera, "train_clips": len(train_ids),
-            "val_clips": len(val_ids), "steps": step, "epochs": epoch, "minutes": minutes, "batch_size": batch_size,
-            "lr": lr, "seed": seed, "val": history[-1] if history else {}, "history": history,
+    meta = {"split": local.name, "manifest_hash": local.manifest_hash, "camera": camera, "keypoints": list(KEYPOINTS),
+            "train_clips": len(train_ids), "val_clips": len(val_ids), "steps": step, "epochs": epoch, "minutes": minutes,
+            "batch_size": batch_size, "lr": lr, "seed": seed, "val": history[-1] if history else {}, "history": history,
             "command": f"OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split {split} --minutes {minutes} "
                        f"--val-clips {val_clips} --batch-size {batch_size} --lr {lr} --seed {seed} --out {out}"}
-    save_weights(out, net, mean.numpy(), std.numpy(), meta)
+    save_weights(out, net, meta)
     return meta
 
 
@@ -180,8 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="safetensors file to write")
     parser.add_argument("--minutes", type=float, default=28.0, help="wall-clock training budget (default 28)")
     parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20)")
-    parser.add_argument("--batch-size", type=int, default=32)
-    parser.add_argument("--lr", type=float, default=1e-3)
+    parser.add_argument("--batch-size", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--cache", type=Path, help="folder to keep the decoded frames in between runs")
     parser.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))

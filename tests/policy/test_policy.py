@@ -1,4 +1,4 @@
-"""Video-to-policy: trajectories in the dataset's action convention, PoseNet weights, execute and exec_sr."""
+"""Video-to-policy: trajectories in the dataset's action convention, the kinematic fit, KeypointNet weights, execute."""
 
 from __future__ import annotations
 
@@ -22,13 +22,43 @@ def _random_weights(path: Path, camera: str = "fixed") -> Path:
     import torch
 
     from h2r_bench.policy.estimator import save_weights
-    from h2r_bench.policy.net import PoseNet, PoseNetConfig
+    from h2r_bench.policy.net import KeypointNet, KeypointNetConfig
 
     torch.manual_seed(0)
-    net = PoseNet(PoseNetConfig(channels=(8, 8, 8, 8), hidden=16))
-    mean = np.array([-0.1, 0.0, 0.9, 1.0, 0.0, 0.06], np.float32)
-    std = np.array([0.1, 0.1, 0.05, 0.5, 0.5, 0.02], np.float32)
-    return save_weights(path, net, mean, std, {"split": "test", "camera": camera, "command": "random"})
+    net = KeypointNet(KeypointNetConfig(stem=4, channels=4, dilations=(1,)))
+    return save_weights(path, net, {"split": "test", "camera": camera, "command": "random"})
+
+
+def _tiny_labels(clip_id: str) -> dict:
+    from h2r_bench.dataset.layout import load_extras
+
+    return load_extras(TINY, clip_id, keys=("joint_positions", "gripper", "camera_poses", "eef_pose"))
+
+
+def test_kinematic_fit_recovers_the_recorded_pose_from_its_keypoints():
+    """Forward kinematics reproduce the recorded grip site; fitting their exact projections gives the pose back,
+    and pixel noise moves it by about a centimetre per pixel (the estimator's error budget)."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.envs.robot import GRIPPER_OPEN, REST_QPOS
+    from h2r_bench.policy.kinematics import PandaKinematics
+
+    kin = PandaKinematics()
+    cid = PairedClipDataset(TINY).clip_ids[0]
+    lab = _tiny_labels(cid)
+    rng = np.random.default_rng(0)
+    q, opening, errs, noisy = REST_QPOS.copy(), 2 * GRIPPER_OPEN, [], []
+    for t in range(0, 41, 4):
+        kin.points(lab["joint_positions"][t], lab["gripper"][t])
+        np.testing.assert_allclose(kin.grip()[0], lab["eef_pose"][t, :3], atol=2e-3)
+        uv = kin.keypoints_2d(lab["joint_positions"][t], lab["gripper"][t], lab["camera_poses"][t])
+        fit = kin.fit(uv, lab["camera_poses"][t], q, opening, iterations=30)
+        q, opening = fit.q, fit.opening
+        errs.append(np.linalg.norm(fit.pos - lab["eef_pose"][t, :3]))
+        assert abs(fit.opening - lab["gripper"][t]) < 2e-3
+        off = kin.fit(uv + rng.normal(0, 1.0, uv.shape), lab["camera_poses"][t], fit.q, fit.opening)
+        noisy.append(np.linalg.norm(off.pos - fit.pos))
+    assert max(errs) < 3e-3, errs
+    assert 1e-4 < np.mean(noisy) < 0.02, noisy
 
 
 def test_trajectory_actions_follow_the_dataset_convention():
@@ -48,28 +78,35 @@ def test_trajectory_actions_follow_the_dataset_convention():
 
 
 def test_weights_round_trip_and_bad_files(tmp_path):
+    from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.policy.estimator import load_estimator
+    from h2r_bench.policy.net import prepare
 
     path = _random_weights(tmp_path / "w.safetensors")
     est = load_estimator(path)
+    cid = PairedClipDataset(TINY).clip_ids[0]
     video = np.random.default_rng(0).integers(0, 255, (5, 224, 416, 3), dtype=np.uint8)
-    again = load_estimator(path).raw(video)
-    np.testing.assert_allclose(est.raw(video), again, rtol=1e-6)
-    traj = est.estimate(video)
+    frames = prepare(video, est.net.config)
+    np.testing.assert_allclose(est.keypoints(frames)[0], load_estimator(path).keypoints(frames)[0], rtol=1e-6)
+    traj = est.estimate(video, _tiny_labels(cid)["camera_poses"][:5])
     assert traj.pos.shape == (5, 3) and traj.quat.shape == (5, 4) and np.all((traj.opening >= 0) & (traj.opening <= 0.08))
     assert est.info()["camera"] == "fixed"
+    with pytest.raises(ValueError, match="5 frames but 3 camera poses"):
+        est.estimate(video, _tiny_labels(cid)["camera_poses"][:3])
     with pytest.raises(WeightsUnavailableError, match="policy.train"):
         load_estimator(tmp_path / "missing.safetensors")
     from safetensors.numpy import save_file
 
     save_file({"x": np.zeros(2, np.float32)}, str(tmp_path / "other.safetensors"))
-    with pytest.raises(H2RError, match="not a PoseNet weights file"):
+    with pytest.raises(H2RError, match="not a KeypointNet weights file"):
         load_estimator(tmp_path / "other.safetensors")
+    (tmp_path / "junk.safetensors").write_bytes(b"not safetensors at all")
+    with pytest.raises(H2RError, match="junk.safetensors: not a safetensors file"):
+        load_estimator(tmp_path / "junk.safetensors")
 
 
 def test_shipped_estimator_reads_a_reference_video():
     """The shipped weights (trained on sim-h2r/train) read the tiny split's reference videos."""
-    from h2r_bench.dataset.layout import load_extras
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.policy.estimator import DEFAULT_WEIGHTS, load_estimator
 
@@ -78,14 +115,15 @@ def test_shipped_estimator_reads_a_reference_video():
     assert DEFAULT_WEIGHTS.stat().st_size <= 20 * 2**20
     est = load_estimator()
     ds = PairedClipDataset(TINY)
-    errors, constant = [], []
+    errors, still = [], []
     for cid in ds.clip_ids:
-        traj = est.estimate(ds.video(cid))
-        truth = load_extras(TINY, cid, keys=("eef_pose",))["eef_pose"][:, :3]
+        lab = _tiny_labels(cid)
+        traj = est.estimate(ds.video(cid), lab["camera_poses"])
+        truth = lab["eef_pose"][:, :3]
         errors.append(np.linalg.norm(traj.pos - truth, axis=1).mean())
-        constant.append(np.linalg.norm(est.mean[:3] - truth, axis=1).mean())  # always answering the training mean
-    assert np.mean(errors) < 0.05, errors  # metres (held-out training clips: 2.7 cm)
-    assert np.mean(errors) < 0.6 * np.mean(constant), (errors, constant)
+        still.append(np.linalg.norm(truth[0] - truth, axis=1).mean())  # always answering the start pose
+    assert np.mean(errors) < 0.03, errors  # metres
+    assert np.mean(errors) < 0.3 * np.mean(still), (errors, still)
 
 
 def _predictions(tmp_path: Path, clip_ids: list[str]) -> Path:

@@ -1,0 +1,139 @@
+"""The Panda's keypoints, their projection, and the kinematic fit that turns 2-D keypoints into a pose.
+
+The estimator does what DREAM (Lee et al., 2020) does for camera-to-robot pose, the other way round:
+the camera is known (each sim clip stores its poses) and the joint angles are not. A network finds
+``KEYPOINTS`` (points along the arm and on the gripper) in the image; `PandaKinematics.fit` then finds
+the joint angles and finger opening whose forward kinematics project onto them (Levenberg-Marquardt on
+the pixel residuals, Huber-weighted, warm-started from the previous frame and pulled gently toward it).
+Depth, which a single small gripper hardly shows, comes from the whole arm: the base is fixed, so the
+shoulder, elbow and wrist pin the grip site in 3-D. The result is always a pose the Panda can take.
+
+The kinematics are the sim world's own MuJoCo model (`h2r_bench.envs.scene.get_world`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Bodies (and one site) whose origins are distinct points on the arm and gripper, base to fingertips.
+KEYPOINTS = ("robot0_link2", "robot0_link3", "robot0_link4", "robot0_link5", "robot0_link7", "robot0_right_hand",
+             "gripper0_grip_site", "gripper0_finger_joint1_tip", "gripper0_finger_joint2_tip",
+             "gripper0_ee_x", "gripper0_ee_y", "gripper0_ee_z")
+OPENING_MAX = 0.08  # m between the fingers (each finger joint 0 .. 0.04)
+
+
+def camera_of(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A clip's stored camera row (12: position, row-major 3x3 MuJoCo camera frame) -> (pos, mat)."""
+    row = np.asarray(camera_pose, dtype=np.float64)
+    return row[:3], row[3:12].reshape(3, 3)
+
+
+@dataclass
+class Fit:
+    """One frame's fit: joint angles, opening (m), grip-site position and 3x3 orientation, mean pixel error."""
+
+    q: np.ndarray
+    opening: float
+    pos: np.ndarray
+    mat: np.ndarray
+    error_px: float
+
+
+class PandaKinematics:
+    """Forward kinematics of the sim Panda's keypoints, projection into a clip's camera, and the inverse fit."""
+
+    def __init__(self, width: int = 416, height: int = 224, fovy: float | None = None):
+        import mujoco
+
+        from h2r_bench.envs.camera import FIXED_FOVY
+        from h2r_bench.envs.scene import get_world
+
+        world = get_world()
+        self.mj = mujoco
+        self.model = world.model
+        self.rig = world.panda
+        self.data = mujoco.MjData(self.model)
+        self.width, self.height = width, height
+        self.fovy = FIXED_FOVY if fovy is None else fovy
+        self._points = []
+        for name in KEYPOINTS:
+            site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+            if site >= 0:
+                self._points.append(("site", site))
+            else:
+                body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+                if body < 0:
+                    raise KeyError(f"keypoint {name!r} is neither a site nor a body of the sim world")
+                self._points.append(("body", body))
+
+    def points(self, q: np.ndarray, opening: float) -> np.ndarray:
+        """World positions (K, 3) of ``KEYPOINTS`` for joint angles ``q`` (7) and finger ``opening`` (m)."""
+        d = self.data
+        d.qpos[self.rig.qpos] = q
+        half = float(np.clip(opening, 0.0, OPENING_MAX)) / 2
+        d.qpos[self.rig.finger_qpos] = (half, -half)
+        self.mj.mj_kinematics(self.model, d)
+        return np.stack([d.site_xpos[i] if kind == "site" else d.xpos[i] for kind, i in self._points])
+
+    def grip(self) -> tuple[np.ndarray, np.ndarray]:
+        """Grip-site position and orientation of the last `points` call."""
+        return self.rig.eef(self.data)
+
+    def project(self, points: np.ndarray, camera_pose: np.ndarray) -> np.ndarray:
+        """Pixel coordinates (K, 2) of world ``points`` (K, 3) in the camera of one stored camera row."""
+        from h2r_bench.envs.camera import project
+
+        pos, mat = camera_of(camera_pose)
+        return project(points, pos, mat, self.fovy, self.width, self.height)
+
+    def keypoints_2d(self, q: np.ndarray, opening: float, camera_pose: np.ndarray) -> np.ndarray:
+        return self.project(self.points(q, opening), camera_pose)
+
+    def fit(self, uv: np.ndarray, camera_pose: np.ndarray, q0: np.ndarray, opening0: float,
+            weights: np.ndarray | None = None, prior: float = 0.5, iterations: int = 12, huber_px: float = 4.0) -> Fit:
+        """Joint angles and opening whose keypoints project onto ``uv`` (K, 2) px, starting from ``q0``.
+
+        Minimises sum_k w_k rho(|proj_k(q, o) - uv_k|) + prior * |(q, 10 o) - (q0, 10 o0)|^2 (pixels^2
+        per radian^2; the prior keeps redundant joints where they were), rho the Huber loss, by damped
+        Gauss-Newton with a forward-difference Jacobian, inside the joint limits.
+        """
+        x = np.concatenate([np.asarray(q0, dtype=np.float64), [float(opening0) * 10]])
+        x0 = x.copy()
+        w = np.ones(len(uv)) if weights is None else np.asarray(weights, dtype=np.float64)
+        lower = np.concatenate([self.rig.lower, [0.0]])
+        upper = np.concatenate([self.rig.upper, [OPENING_MAX * 10]])
+
+        def residual(v):
+            return (self.keypoints_2d(v[:7], v[7] / 10, camera_pose) - uv).reshape(-1)
+
+        lam, eps = 1e-2, 1e-5
+        r = residual(x)
+        for _ in range(iterations):
+            dist = np.linalg.norm(r.reshape(-1, 2), axis=1)
+            robust = np.where(dist <= huber_px, 1.0, huber_px / np.maximum(dist, 1e-9))
+            wr = np.repeat(w * robust, 2)
+            jac = np.empty((len(r), len(x)))
+            for j in range(len(x)):  # one-sided differences that stay inside the limits
+                step = np.zeros_like(x)
+                step[j] = eps if x[j] + eps <= upper[j] else -eps
+                jac[:, j] = (residual(x + step) - r) / step[j]
+            h = jac.T @ (wr[:, None] * jac) + prior * np.eye(len(x))
+            g = jac.T @ (wr * r) + prior * (x - x0)
+            dx = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), g)
+            cand = np.clip(x + dx, lower, upper)
+            r_cand = residual(cand)
+
+            def cost(v, res):
+                return float(np.sum(wr * res**2) + prior * np.sum((v - x0) ** 2))
+
+            if cost(cand, r_cand) < cost(x, r):
+                x, r, lam = cand, r_cand, max(lam / 3, 1e-6)
+                if np.max(np.abs(dx)) < 1e-5:
+                    break
+            else:
+                lam *= 5
+        self.points(x[:7], x[7] / 10)
+        pos, mat = self.grip()
+        return Fit(x[:7].copy(), float(x[7] / 10), pos, mat, float(np.mean(np.linalg.norm(r.reshape(-1, 2), axis=1))))
