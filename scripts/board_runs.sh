@@ -2,6 +2,7 @@
 # Regenerate every committed leaderboard submission from `h2r-bench run`, verify each one against its
 # prediction videos (tier "verified"), register the split manifests with their reference features, and
 # rebuild the board.  Usage:  scripts/board_runs.sh            (or: make board)
+#                             scripts/board_runs.sh REGEX      (only the entries whose name matches, e.g. 'mitty|sim-h2r__test')
 #
 # Each board entry is one line of RUNS below: "<model> <split> <mode> [--model-arg k=v ...]".
 # Add yours there (the lead merges them); the submission lands in
@@ -30,15 +31,34 @@ RUNS=(
   "ground-truth sim-epic/tiny h2r"
   "copy-human sim-epic/tiny h2r"
   "first-frame sim-epic/tiny hi2r"
+  "ground-truth sim-h2r/test h2r --execute"
+  "copy-human sim-h2r/test h2r --execute"
+  "first-frame sim-h2r/test hi2r --execute"
+  "masquerade-gt-pose sim-h2r/test h2r --execute"
+  "mitty sim-h2r/test h2r --execute"
+  "mitty sim-h2r/test hi2r --execute"
 )
 
-rm -rf "$OUT"
+ONLY=${1:-}
+if [[ -n "$ONLY" ]]; then
+  selected=()
+  for line in "${RUNS[@]}"; do
+    read -r model split mode extra <<<"$line"
+    name="${model}__${split/\//__}__${mode}"
+    [[ "$name" =~ $ONLY ]] && selected+=("$line")
+  done
+  (( ${#selected[@]} )) || { echo "no entry of RUNS matches '$ONLY'" >&2; exit 2; }
+  RUNS=("${selected[@]}")
+else
+  rm -rf "$OUT"
+fi
 mkdir -p "$OUT"
 splits=()
 for line in "${RUNS[@]}"; do
   read -r model split mode extra <<<"$line"
   name="${model}__${split/\//__}__${mode}"
   echo "== $name"
+  rm -rf "${OUT:?}/$name"
   # shellcheck disable=SC2086
   "$H2R" run --model "$model" --split "$split" --mode "$mode" --out "$OUT/$name" --no-progress ${extra:-} >"$OUT/$name.log"
   [[ " ${splits[*]} " == *" $split "* ]] || splits+=("$split")
