@@ -3,6 +3,7 @@
     $ h2r-bench data convert h2r --src ~/H2R/data/v1 --out ~/.cache/h2r-bench/data/h2r
     $ h2r-bench data convert folders --human human/ --robot robot/ --first first/ --out my-split
     $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --out ~/.cache/h2r-bench/data/epic-human
+    $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --fields EPIC_FIELDS/ --out epic-human
     $ h2r-bench data build-sim --split sim-h2r/test --num-clips 50 --out sim-test --seed 0
     $ h2r-bench data info sim-h2r/tiny --verify
 """
@@ -51,6 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     epic.add_argument("--seed", type=int, default=0, help="seed of the kitchen and segment draws (default 0)")
     epic.add_argument("--pad", action="store_true", help="centre a clip window on segments shorter than a clip "
                       "instead of skipping them")
+    epic.add_argument("--fields", type=Path, help="folder of EPIC-Fields JSONs (<video_id>.json): each clip's camera "
+                      "intrinsics and per-frame poses (format: h2r_bench/convert/epic_fields.py); a video without one "
+                      "gets the documented default field of view, recorded")
     epic.add_argument("--overwrite", action="store_true", help="replace existing splits (only once all is written)")
     epic.set_defaults(func=_convert_epic)
 
@@ -86,13 +90,18 @@ def _convert_epic(args: argparse.Namespace) -> int:
     from h2r_bench.convert.epic import convert_epic
 
     report = convert_epic(args.src, args.annotations, args.out, test_clips=args.test_clips, seed=args.seed, pad=args.pad,
-                          overwrite=args.overwrite)
+                          overwrite=args.overwrite, fields=args.fields)
     print(f"{report.segments} segments -> " + ", ".join(f"{k} {v} clips ({len(report.kitchens[k])} kitchens)"
                                                        for k, v in report.clips.items())
           + f"; {len(report.skipped_short)} segments skipped (shorter than a clip), {len(report.padded)} padded")
     for line in report.skipped_short[:20]:
         print(f"  skipped: {line}")
     print(f"rule: {report.rule}")
+    if args.fields:
+        print(f"EPIC-Fields: {len(report.fields_missing)} videos without a JSON (default field of view)"
+              f"{': ' + ', '.join(report.fields_missing[:20]) if report.fields_missing else ''}; "
+              f"{report.fields_interpolated} frame poses interpolated; {len(report.fields_poses_dropped)} segments' "
+              "clips kept only the intrinsics (registered frames too sparse)")
     return 0
 
 

@@ -9,6 +9,11 @@ as fit, spread at equal intervals. A segment shorter than one clip (5.0 s) is a 
 with ``pad`` a clip window centred on it where the video allows. The narration is the task text,
 the participant the kitchen.
 
+With ``fields`` (a folder of EPIC-Fields JSONs, ``DIR/<video_id>.json``) each clip's
+``meta["calibration"]`` holds the EPIC-Fields camera brought to the protocol frame and its per-frame
+poses (``h2r_bench.convert.epic_fields`` documents the format and the conversion); a video without
+a JSON gets the documented default field of view, recorded as such and counted in the report.
+
 Splits by kitchen (seeded): ``unseen`` = whole kitchens never in train, ``seen`` = test clips of
 kitchens also in train (drawn by whole segments, so no segment straddles seen and train), ``train``
 = the rest. Every input is checked before anything is written, and the three splits are written
@@ -58,6 +63,9 @@ class EpicReport:
     skipped_short: list[str] = field(default_factory=list)
     padded: list[str] = field(default_factory=list)
     rule: str = RULE_SEGMENT
+    fields_missing: list[str] = field(default_factory=list)  # videos without an EPIC-Fields JSON (default FOV)
+    fields_interpolated: int = 0  # protocol frames whose pose was interpolated
+    fields_poses_dropped: list[str] = field(default_factory=list)  # clips that kept only the intrinsics
 
 
 def parse_timestamp(text: str, where: str) -> float:
@@ -117,17 +125,21 @@ def plan_windows(seg: Segment, duration: float, pad: bool, spec: ClipSpec = PROT
 
 
 def pick_frames(frames: Iterator[tuple[float, np.ndarray]], times: np.ndarray, period: float, where: Path,
-                spec: ClipSpec = PROTOCOL) -> np.ndarray:
-    """The source frame nearest to each of ``times`` (ties: earlier), conformed, from one forward pass."""
+                spec: ClipSpec = PROTOCOL, picked: list[float] | None = None) -> np.ndarray:
+    """The source frame nearest to each of ``times`` (ties: earlier), conformed, from one forward pass.
+
+    ``picked``, when given, receives the source timestamp of each chosen frame.
+    """
     out: list[np.ndarray | None] = [None] * len(times)
+    chosen: list[float] = [0.0] * len(times)
     prev: tuple[float, np.ndarray] | None = None
     i = 0
     for t, frame in frames:
         while i < len(times) and t > times[i] + 1e-9:
             if prev is not None and abs(times[i] - prev[0]) <= abs(t - times[i]) + 1e-9:
-                out[i] = resize_cover_crop(prev[1], spec.width, spec.height)
+                out[i], chosen[i] = resize_cover_crop(prev[1], spec.width, spec.height), prev[0]
             else:
-                out[i] = resize_cover_crop(frame, spec.width, spec.height)
+                out[i], chosen[i] = resize_cover_crop(frame, spec.width, spec.height), t
             i += 1
         if i == len(times):
             break
@@ -135,8 +147,10 @@ def pick_frames(frames: Iterator[tuple[float, np.ndarray]], times: np.ndarray, p
     while i < len(times):  # past the last decoded frame: allowed by half a source frame, as the protocol does
         if prev is None or times[i] - prev[0] > 0.5 * period + 1e-9:
             raise SourceError(where, f"ends before {times[i]:.3f} s, which a clip needs")
-        out[i] = resize_cover_crop(prev[1], spec.width, spec.height)
+        out[i], chosen[i] = resize_cover_crop(prev[1], spec.width, spec.height), prev[0]
         i += 1
+    if picked is not None:
+        picked[:] = chosen
     return np.stack(out)
 
 
@@ -182,28 +196,56 @@ def clip_id_of(seg: Segment, start: float) -> str:
     return f"epic-{seg.narration_id}-{int(round(start * 100)):07d}".replace("_", "-")
 
 
-def _clips(src: Path, items: list[tuple[Segment, float]], split: str, rule: str, spec: ClipSpec) -> Iterator[PairedClip]:
+def _calibration(fields_dir: Path | None, cameras: dict[str, Any], seg: Segment, info: Any, picked: list[float],
+                 report: EpicReport, spec: ClipSpec) -> dict[str, Any]:
+    """``meta`` entries of a clip's camera: nothing without ``--fields``, else EPIC-Fields or the default FOV."""
+    from h2r_bench.convert.epic_fields import fallback_calibration, fields_calibration
+
+    if fields_dir is None:
+        return {}
+    if cameras[seg.video_id] is None:
+        calib, record = fallback_calibration(seg.video_id, fields_dir, spec)
+    else:
+        frames = [int(round(t * info.fps)) for t in picked]
+        calib, record = fields_calibration(cameras[seg.video_id], frames, (info.width, info.height), info.fps, spec)
+        report.fields_interpolated += len(record["interpolated_frames"])
+        if "poses_dropped" in record:
+            report.fields_poses_dropped.append(seg.narration_id)
+    return {"calibration": calib.to_dict(), "epic_fields": record}
+
+
+def _clips(src: Path, items: list[tuple[Segment, float]], split: str, rule: str, spec: ClipSpec,
+           fields_dir: Path | None = None, cameras: dict[str, Any] | None = None,
+           report: EpicReport | None = None) -> Iterator[PairedClip]:
     from h2r_bench.video import RangeReader, probe_video
 
     for seg, start in items:
         path = video_path(src, seg)
-        period = 1.0 / max(probe_video(path).fps, 1e-6)
+        info = probe_video(path)
+        period = 1.0 / max(info.fps, 1e-6)
         times = spec.frame_times(start)
+        picked: list[float] = []
         with RangeReader(path) as reader:
-            human = pick_frames(reader.frames_from(max(0.0, start - 1.0)), times, period, path, spec)
+            human = pick_frames(reader.frames_from(max(0.0, start - 1.0)), times, period, path, spec, picked)
+        camera = _calibration(fields_dir, cameras or {}, seg, info, picked, report or EpicReport(), spec)
         yield PairedClip(
             clip_id=clip_id_of(seg, start), task=seg.narration or "perform the task shown by the human", human=human,
             robot=None,
             meta={"source": "epic", "kitchen_id": seg.kitchen, "scene_id": seg.kitchen, "video_id": seg.video_id,
                   "narration_id": seg.narration_id, "clip_start_s": round(start, 6), "segment_start_s": seg.start,
                   "segment_stop_s": seg.stop, "seen": {"seen": True, "unseen": False}.get(split),
-                  "source_fps": round(1.0 / period, 3), "rule": rule, "human_only": True},
+                  "source_fps": round(1.0 / period, 3), "rule": rule, "human_only": True, **camera},
         )
 
 
 def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 100, seed: int = 0, pad: bool = False,
-                 overwrite: bool = False, spec: ClipSpec = PROTOCOL, progress: bool = True) -> EpicReport:
-    """Write OUT/train, OUT/seen, OUT/unseen (human-only); returns counts and skips."""
+                 overwrite: bool = False, spec: ClipSpec = PROTOCOL, progress: bool = True,
+                 fields: Path | None = None) -> EpicReport:
+    """Write OUT/train, OUT/seen, OUT/unseen (human-only); returns counts and skips.
+
+    ``fields``: a folder of EPIC-Fields JSONs (``<video_id>.json``), read and checked before anything is written.
+    """
+    from h2r_bench.convert.epic_fields import load_fields
     from h2r_bench.dataset.writer import write_paired_dataset
     from h2r_bench.video import probe_video
 
@@ -213,8 +255,11 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
     for name in SPLITS:
         if (out / name).exists() and not overwrite:
             raise DatasetError(f"{out / name}: already exists; choose another --out or pass --overwrite")
+    if fields is not None and not Path(fields).is_dir():
+        raise SourceError(fields, "--fields must be a folder of EPIC-Fields JSONs (<video_id>.json)")
     segments = read_annotations(annotations)
     durations: dict[str, float] = {}
+    cameras: dict[str, Any] = {}
     for seg in segments:  # every video checked before anything is written
         if seg.video_id not in durations:
             path = video_path(src, seg)
@@ -224,7 +269,11 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
             if info.fps <= 0 or info.num_frames <= 0:
                 raise SourceError(path, "cannot read its frame rate or frame count")
             durations[seg.video_id] = (info.num_frames - 1) / info.fps
-    report = EpicReport(segments=len(segments), rule=RULE_PAD if pad else RULE_SEGMENT)
+            if fields is not None:  # a malformed JSON stops here, before any split is written
+                json_path = Path(fields) / f"{seg.video_id}.json"
+                cameras[seg.video_id] = load_fields(json_path) if json_path.is_file() else None
+    report = EpicReport(segments=len(segments), rule=RULE_PAD if pad else RULE_SEGMENT,
+                        fields_missing=sorted(v for v, c in cameras.items() if c is None))
     planned = []
     for seg in segments:
         starts, why = plan_windows(seg, durations[seg.video_id], pad, spec)
@@ -245,8 +294,12 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
             report.clips[name], report.kitchens[name] = len(items), kitchens
             extra: dict[str, Any] = {"rule": report.rule, "seed": seed, "test_clips": test_clips, "kitchens": kitchens,
                                      "skipped_short": len(report.skipped_short), "padded": len(report.padded),
-                                     "human_only": True, "annotations": str(annotations)}
-            write_paired_dataset(tmp / name, _clips(src, items, name, report.rule, spec), repo_id=f"h2r-bench/epic-human-{name}",
+                                     "human_only": True, "annotations": str(annotations),
+                                     "calibration": ("epic-fields" if fields is not None else "none (models use the "
+                                                     "documented default field of view)"),
+                                     "fields": str(fields) if fields is not None else None,
+                                     "fields_missing": report.fields_missing}
+            write_paired_dataset(tmp / name, _clips(src, items, name, report.rule, spec, fields, cameras, report), repo_id=f"h2r-bench/epic-human-{name}",
                                  split=f"epic-human/{name}", source="epic", progress=progress, expected=len(items),
                                  extra_info=extra)
         for name in SPLITS:

@@ -101,3 +101,99 @@ def test_bad_input(epic_root, tmp_path):
         convert_epic(epic_root, short, tmp_path / "o3", test_clips=1, progress=False)
     for name in ("o1", "o2", "o3"):
         assert not (tmp_path / name).exists() or not any((tmp_path / name).iterdir())  # never a partial split
+
+
+# ---- EPIC-Fields cameras (--fields) ------------------------------------------------------------------------
+FX, FY, CX, CY, DIST = 230.0, 231.0, 228.0, 128.0, [0.01, -0.002, 0.0005, -0.0003]
+MISSING_FRAME = expected_indices(0.5, 50)[3] + 1  # P01_01's clip (start 0.5 s) frame 3: not registered
+
+
+def colmap_rotation(q):
+    """COLMAP's qvec2rotmat (w, x, y, z), written out as the reference."""
+    w, x, y, z = q
+    return np.array([[1 - 2 * y * y - 2 * z * z, 2 * x * y - 2 * w * z, 2 * z * x + 2 * w * y],
+                     [2 * x * y + 2 * w * z, 1 - 2 * x * x - 2 * z * z, 2 * y * z - 2 * w * x],
+                     [2 * z * x - 2 * w * y, 2 * y * z + 2 * w * x, 1 - 2 * x * x - 2 * y * y]])
+
+
+def w2c_pose(index):
+    """A camera turning about a fixed axis at a constant rate and moving on a line (slerp + lerp are exact)."""
+    angle = 0.002 * index
+    axis = np.array([0.3, 0.9, 0.2]) / np.linalg.norm([0.3, 0.9, 0.2])
+    q = np.array([np.cos(angle / 2), *(np.sin(angle / 2) * axis)])
+    centre = np.array([0.1, -0.2, 0.3]) + 0.001 * index * np.array([1.0, 0.5, -0.2])
+    t = -colmap_rotation(q) @ centre
+    return [*q.tolist(), *t.tolist()]
+
+
+def write_fields(folder, video, frames, layout="dict"):
+    folder.mkdir(exist_ok=True)
+    images = {f"frame_{i:010d}.jpg": w2c_pose(i) for i in frames}
+    if layout == "list":
+        images = [[*pose, name] for name, pose in images.items()]
+    camera = {"id": 1, "model": "OPENCV", "width": 456, "height": 256, "params": [FX, FY, CX, CY, *DIST]}
+    (folder / f"{video}.json").write_text(json.dumps({"camera": camera, "images": images, "points": []}))
+
+
+def test_convert_epic_fields(epic_root, tmp_path):
+    from h2r_bench.calibration import clip_calibration
+    from h2r_bench.dataset.loader import PairedClipDataset
+
+    fields = tmp_path / "fields"
+    write_fields(fields, "P01_01", [i for i in range(1, 8 * 50 + 1) if i != MISSING_FRAME])
+    write_fields(fields, "P02_01", range(1, 8 * 60 + 1, 60), layout="list")  # one frame a second: too sparse
+    out = tmp_path / "epic"
+    report = convert_epic(epic_root, epic_root / "EPIC_100_train.csv", out, test_clips=1, seed=0, progress=False,
+                          fields=fields)
+    assert report.fields_missing == ["P03_01"] and report.fields_interpolated == 1
+    assert sorted(report.fields_poses_dropped) == ["P02_01_0", "P02_01_1"]
+    clips = [ds.clip(c) for name in ("train", "seen", "unseen") for ds in [PairedClipDataset(out / name)] for c in ds.clip_ids]
+    assert len(clips) == 4
+    checked = 0
+    for clip in clips:
+        calib = clip_calibration(clip.meta, {})
+        video = clip.meta["video_id"]
+        if video == "P03_01":  # no JSON: the documented default, recorded
+            assert calib.source == "default" and "intrinsics" in calib.defaults
+            assert "no P03_01.json" in clip.meta["epic_fields"]["reason"]
+            continue
+        assert calib.source == "epic-fields" and calib.distortion == pytest.approx(DIST)
+        # 456x256 -> the 426x240 video (x 426/456, y 240/256) -> cover 416x235, crop 5 rows off the top
+        assert (calib.width, calib.height) == (416, 224)
+        assert calib.fx == pytest.approx(FX * 416 / 456) and calib.fy == pytest.approx(FY * 235 / 256)
+        assert calib.cx == pytest.approx(208.0) and calib.cy == pytest.approx(CY * 235 / 256 - 5)
+        if video == "P02_01":
+            assert calib.camera_to_world is None and "camera_to_world" in calib.defaults
+            assert "poses dropped" in clip.meta["epic_fields"]["poses_dropped"]
+            continue
+        assert clip.meta["clip_start_s"] == 0.5 and clip.meta["epic_fields"]["interpolated_frames"] == [3]
+        anchor = np.asarray(clip.meta["epic_fields"]["world_from_colmap"])
+        point = np.array([0.4, -0.1, 2.5, 1.0])  # a world point of the reconstruction, in view
+        poses = calib.poses(41)
+        for k, src in enumerate(expected_indices(0.5, 50)):
+            pose = w2c_pose(src + 1)
+            cam = colmap_rotation(pose[:4]) @ point[:3] + np.array(pose[4:])
+            u, v = FX * cam[0] / cam[2] + CX, FY * cam[1] / cam[2] + CY  # pixel in the 456x256 frame
+            want = (u * 416 / 456, v * 235 / 256 - 5)  # the same pixel in the protocol frame
+            ours = np.linalg.inv(poses[k]) @ (anchor @ point)
+            got = (calib.fx * ours[0] / ours[2] + calib.cx, calib.fy * ours[1] / ours[2] + calib.cy)
+            assert got == pytest.approx(want, abs=1e-3), k
+        checked += 1
+    assert checked == 1  # the P01_01 clip went through the round trip
+
+
+def test_fields_bad_input(epic_root, tmp_path):
+    fields = tmp_path / "fields"
+    write_fields(fields, "P01_01", range(1, 400))
+    (fields / "P02_01.json").write_text("{not json")
+    with pytest.raises(SourceError, match=r"P02_01.json: not readable JSON"):
+        convert_epic(epic_root, epic_root / "EPIC_100_train.csv", tmp_path / "o1", test_clips=1, progress=False, fields=fields)
+    (fields / "P02_01.json").write_text(json.dumps({"camera": {"model": "SIMPLE_RADIAL", "width": 456, "height": 256,
+                                                               "params": [1, 2, 3, 4]}, "images": {}}))
+    with pytest.raises(SourceError, match=r"P02_01.json: camera model 'SIMPLE_RADIAL'"):
+        convert_epic(epic_root, epic_root / "EPIC_100_train.csv", tmp_path / "o2", test_clips=1, progress=False, fields=fields)
+    with pytest.raises(SourceError, match="--fields must be a folder"):
+        convert_epic(epic_root, epic_root / "EPIC_100_train.csv", tmp_path / "o3", test_clips=1, progress=False,
+                     fields=tmp_path / "nowhere")
+    for name in ("o1", "o2", "o3"):
+        assert not (tmp_path / name).exists() or not any((tmp_path / name).iterdir())
