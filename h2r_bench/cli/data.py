@@ -5,6 +5,7 @@
     $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --out ~/.cache/h2r-bench/data/epic-human
     $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --fields EPIC_FIELDS/ --out epic-human
     $ h2r-bench data build-sim --split sim-h2r/test --num-clips 50 --out sim-test --seed 0
+    $ h2r-bench data merge --out data/epic/train     # data/epic/train.shard-<r>-of-<w> (torchrun synth) -> one split
     $ h2r-bench data info sim-h2r/tiny --verify
 """
 
@@ -66,6 +67,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sim.add_argument("--seed", type=int, help="base seed (default: the split's own)")
     sim.add_argument("--overwrite", action="store_true", help="replace an existing split (only once all is written)")
     sim.set_defaults(func=_build_sim)
+
+    merge = verbs.add_parser("merge", help="merge the shards ROOT.shard-<r>-of-<w> of a sharded run into one split",
+                             description="Check that every shard ROOT.shard-<r>-of-<w> (r = 0..w-1) of one run is present "
+                             "and complete, then write them as one split at ROOT (lerobot's aggregate_datasets + the "
+                             "h2r-bench sidecar, clips in the sources' order). The shards stay unless --remove-shards.")
+    merge.add_argument("--out", type=Path, required=True, help="the ROOT the shards were written for (e.g. synth's --out)")
+    merge.add_argument("--name", help="split name recorded in the manifest (default: the --out folder name)")
+    merge.add_argument("--remove-shards", action="store_true", help="delete the shards once the merged split is in place")
+    merge.add_argument("--overwrite", action="store_true", help="replace an existing split at ROOT (only once all is written)")
+    merge.set_defaults(func=_merge)
 
     info = verbs.add_parser("info", help="describe a split (registered name or dataset root)")
     info.add_argument("split", help="split name (e.g. sim-h2r/tiny) or path of a split root")
@@ -163,6 +174,15 @@ def _build_sim(args: argparse.Namespace) -> int:
                          extra_info={"seed": args.seed, "attempts": counts})
     bar.close()
     print(f"wrote {counts['kept']} clips to {out} ({counts['dropped']} attempts dropped: robot failed the task)")
+    return 0
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from h2r_bench.dataset.merge import merge_shards
+
+    report = merge_shards(args.out, name=args.name, overwrite=args.overwrite, remove_shards=args.remove_shards)
+    print(f"merged {len(report.shards)} shards ({report.clips} clips) into {report.root}"
+          + ("; shards removed" if report.removed else "; shards kept (--remove-shards deletes them)"))
     return 0
 
 
