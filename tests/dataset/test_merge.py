@@ -1,5 +1,6 @@
 """`h2r-bench data merge`: the per-rank shards of a sharded synth run become one split."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -37,9 +38,8 @@ def clips():
 def write_shards(root, clips, world=2, ids=None):
     for rank in range(world):
         mine = clips[rank::world]
-        if ids is not None:
-            for clip, new in zip(mine, ids[rank::world], strict=True):
-                clip.clip_id = new
+        if ids is not None:  # copies: the module's clips stay as they are
+            mine = [dataclasses.replace(c, clip_id=new) for c, new in zip(mine, ids[rank::world], strict=True)]
         out = shard_name(root, rank, world)
         write_paired_dataset(out, mine, f"h2r-bench/{out.name}", split=out.name, source="synth", progress=False,
                              extra_info={"pipeline": {"hands": "gt"}, "rank": rank, "world_size": world})
