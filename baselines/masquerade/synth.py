@@ -158,3 +158,29 @@ def synthesize(sources: Iterator[HumanClip], pipeline, qc_dir: Path, review: lis
 def write_review(qc_dir: Path, review: list[dict[str, Any]]) -> Path:
     return write_json_atomic(Path(qc_dir) / REVIEW_FILE, {"format": "h2r-bench.synth-review", "version": 1,
                                                          "reject_share": REJECT_SHARE, "clips": review})
+
+
+def merge_reviews(qc_dirs: list[Path], out_qc: Path, clip_ids: list[str]) -> Path:
+    """The shards' QC folders (``review.json`` + sheets) as one folder, rows in ``clip_ids``' order."""
+    import json
+    import shutil
+
+    rows: dict[str, tuple[Path, dict[str, Any]]] = {}
+    for qc in qc_dirs:
+        path = Path(qc) / REVIEW_FILE
+        try:
+            review = json.loads(path.read_text())
+            for row in review["clips"]:
+                rows[row["clip_id"]] = (Path(qc), row)
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise SourceError(path, f"cannot read the shard's review ({err})") from err
+    missing = [c for c in clip_ids if c not in rows]
+    if missing:
+        raise SourceError(out_qc, f"the shards' reviews lack clip(s) {', '.join(missing[:10])}")
+    out_qc = Path(out_qc)
+    out_qc.mkdir(parents=True, exist_ok=True)
+    for clip_id in clip_ids:
+        qc, row = rows[clip_id]
+        if (qc / row["sheet"]).is_file():
+            shutil.copyfile(qc / row["sheet"], out_qc / row["sheet"])
+    return write_review(out_qc, [rows[c][1] for c in clip_ids])

@@ -74,6 +74,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "h2r-bench sidecar, clips in the sources' order). The shards stay unless --remove-shards.")
     merge.add_argument("--out", type=Path, required=True, help="the ROOT the shards were written for (e.g. synth's --out)")
     merge.add_argument("--name", help="split name recorded in the manifest (default: the --out folder name)")
+    merge.add_argument("--qc", type=Path, help="the --qc synth was given (default ROOT.qc): the shards' QC folders "
+                       "are merged into it when every rank has one")
     merge.add_argument("--remove-shards", action="store_true", help="delete the shards once the merged split is in place")
     merge.add_argument("--overwrite", action="store_true", help="replace an existing split at ROOT (only once all is written)")
     merge.set_defaults(func=_merge)
@@ -180,9 +182,25 @@ def _build_sim(args: argparse.Namespace) -> int:
 def _merge(args: argparse.Namespace) -> int:
     from h2r_bench.dataset.merge import merge_shards
 
-    report = merge_shards(args.out, name=args.name, overwrite=args.overwrite, remove_shards=args.remove_shards)
-    print(f"merged {len(report.shards)} shards ({report.clips} clips) into {report.root}"
-          + ("; shards removed" if report.removed else "; shards kept (--remove-shards deletes them)"))
+    report = merge_shards(args.out, name=args.name, overwrite=args.overwrite, remove_shards=False)
+    print(f"merged {len(report.shards)} shards ({report.clips} clips) into {report.root}")
+    qc_dirs = [args.qc.with_name(f"{args.qc.name}.{shard.name.rsplit('.', 1)[-1]}") if args.qc
+               else shard.with_name(shard.name + ".qc") for shard in report.shards]
+    if all((qc / "review.json").is_file() for qc in qc_dirs):  # synth's QC folders: one review for the merged split
+        from h2r_bench.baselines.masquerade.synth import merge_reviews
+        from h2r_bench.dataset import layout
+
+        ids = [row["clip_id"] for row in layout.load_clips(report.root)]
+        review = merge_reviews(qc_dirs, args.qc or args.out.with_name(args.out.name + ".qc"), ids)
+        print(f"QC sheets and review.json of every shard in {review.parent}")
+    if args.remove_shards:
+        import shutil
+
+        for path in report.shards:
+            shutil.rmtree(path)
+        print("shards removed (their .qc folders stay)")
+    else:
+        print("shards kept (--remove-shards deletes them)")
     return 0
 
 

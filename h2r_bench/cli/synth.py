@@ -5,6 +5,7 @@
     $ h2r-bench synth --split sim-h2r/tiny --gt-pose --out /tmp/sim-synth            # sim labels as hand poses
     $ h2r-bench synth --human videos/ --camera cam.json --out data/my-paired --accept data/my-paired.qc/review.json
     $ torchrun --nproc-per-node 8 -m h2r_bench.cli synth --split S --out ROOT        # ROOT.shard-<r>-of-8 per rank
+    $ h2r-bench data merge --out ROOT                      # then: one split at ROOT (+ ROOT.qc/review.json)
 
 The first run writes every clip, a QC contact sheet per clip (human | synthesized) and
 ``review.json`` (a proposed accept/reject per clip with its reasons) under ``--qc`` (default
@@ -48,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
     out = args.out if world == 1 else args.out.with_name(f"{args.out.name}.shard-{rank}-of-{world}")
     qc = args.qc or out.with_name(out.name + ".qc")
+    if args.qc and world > 1:  # one QC folder per rank, or the ranks would overwrite each other's review.json
+        qc = args.qc.with_name(f"{args.qc.name}.shard-{rank}-of-{world}")
     camera = load_camera(args.camera) if args.camera else None
     accept = load_accept_list(args.accept) if args.accept else None
     if args.gt_pose and args.human:
@@ -70,4 +73,6 @@ def run(args: argparse.Namespace) -> int:
     kept = sum(r["accept"] for r in review)
     print(f"wrote {len(review)} clips to {out}; QC sheets and review.json in {qc} "
           f"({kept} proposed accept, {len(review) - kept} proposed reject)")
+    if world > 1:
+        print(f"rank {rank} of {world} done; once every rank is: h2r-bench data merge --out {args.out}")
     return 0

@@ -137,10 +137,20 @@ def test_labels_of_two_plus_dims_are_rewritten(tmp_path):
 
 
 def test_remove_shards_only_when_asked(clips, tmp_path, capsys):
+    from h2r_bench.baselines.masquerade.synth import write_review
+
     root = tmp_path / "done"
     write_shards(root, clips[:2])
+    for rank in (0, 1):  # synth's QC folder per rank: a sheet and a review row per clip
+        qc = tmp_path / f"done.shard-{rank}-of-2.qc"
+        qc.mkdir()
+        (qc / f"{clips[rank].clip_id}.png").write_bytes(b"png")
+        write_review(qc, [{"clip_id": clips[rank].clip_id, "accept": bool(rank), "sheet": f"{clips[rank].clip_id}.png"}])
     assert main(["data", "merge", "--out", str(root), "--remove-shards"]) == 0
     assert "shards removed" in capsys.readouterr().out
+    review = json.loads((tmp_path / "done.qc" / "review.json").read_text())
+    assert [(r["clip_id"], r["accept"]) for r in review["clips"]] == [(clips[0].clip_id, False), (clips[1].clip_id, True)]
+    assert (tmp_path / "done.qc" / f"{clips[1].clip_id}.png").read_bytes() == b"png"
     assert PairedClipDataset(root).clip_ids == [c.clip_id for c in clips[:2]]
-    assert not list(tmp_path.glob("done.shard-*"))
+    assert not list(tmp_path.glob("done.shard-*-of-2")) and (tmp_path / "done.shard-0-of-2.qc").is_dir()
     assert main(["data", "merge", "--out", str(root)]) == 2  # ROOT exists now: refused without --overwrite
