@@ -3,7 +3,8 @@
 A model may use it (``ModelInput.calibration``): it is how the scene was filmed, not a label of what
 happens in it. Sim splits publish it from their recipe (``meta["camera_fovy"]`` and the
 ``camera_poses`` extra); other splits carry it in ``meta["calibration"]``, written from a
-``cam.json`` given to ``h2r-bench data convert folders --camera`` or ``h2r-bench synth --camera``.
+``cam.json`` given to ``h2r-bench data convert folders --camera`` or ``h2r-bench synth --camera``, or
+from EPIC-Fields by ``h2r-bench data convert epic --fields`` (``h2r_bench/convert/epic_fields.py``).
 
 ``cam.json`` (every length in metres, pixels with x right, y down, pixel centres at +0.5)::
 

@@ -62,3 +62,24 @@ def test_synth_folder_then_accept(human_folder, tmp_path, capsys):
     (tmp_path / "bad.json").write_text(json.dumps(["no-such-clip"]))
     assert main(["synth", "--human", str(human_folder), "--out", str(tmp_path / "x"), "--accept", str(tmp_path / "bad.json")]) == 2
     assert "no-such-clip" in capsys.readouterr().err and not (tmp_path / "x").exists()
+
+
+def test_synth_shards_then_merge(tmp_path, monkeypatch, capsys):
+    """Two torchrun ranks (RANK / WORLD_SIZE) write their shards; `data merge` makes the split one process writes."""
+    out = tmp_path / "paired"
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    for rank in (0, 1):
+        monkeypatch.setenv("RANK", str(rank))
+        assert main(["synth", "--split", "sim-h2r/tiny", "--gt-pose", "--limit", "3", "--out", str(out)]) == 0
+    assert "h2r-bench data merge --out" in capsys.readouterr().out
+    shards = [PairedClipDataset(tmp_path / f"paired.shard-{r}-of-2") for r in (0, 1)]
+    assert [len(s.clip_ids) for s in shards] == [2, 1] and not out.exists()
+    assert main(["data", "merge", "--out", str(out)]) == 0
+    merged = PairedClipDataset(out)
+    tiny = PairedClipDataset(resolve_split("sim-h2r/tiny").root).clip_ids[:3]
+    assert merged.clip_ids == tiny  # the sources' order
+    for i, clip_id in enumerate(tiny):
+        np.testing.assert_array_equal(merged.video(clip_id), shards[i % 2].video(clip_id))
+    review = json.loads((tmp_path / "paired.qc" / "review.json").read_text())
+    assert [r["clip_id"] for r in review["clips"]] == tiny
+    assert main(["data", "info", str(out), "--verify"]) == 0
