@@ -113,8 +113,8 @@ def _convert_epic(args: argparse.Namespace) -> int:
     if args.fields:
         print(f"EPIC-Fields: {len(report.fields_missing)} videos without a JSON (default field of view)"
               f"{': ' + ', '.join(report.fields_missing[:20]) if report.fields_missing else ''}; "
-              f"{report.fields_interpolated} frame poses interpolated; {len(report.fields_poses_dropped)} segments' "
-              "clips kept only the intrinsics (registered frames too sparse)")
+              f"{report.fields_interpolated} frame poses interpolated; {len(report.fields_poses_dropped)} clips "
+              "kept only the intrinsics (registered frames too sparse)")
     return 0
 
 

@@ -65,7 +65,7 @@ class EpicReport:
     rule: str = RULE_SEGMENT
     fields_missing: list[str] = field(default_factory=list)  # videos without an EPIC-Fields JSON (default FOV)
     fields_interpolated: int = 0  # protocol frames whose pose was interpolated
-    fields_poses_dropped: list[str] = field(default_factory=list)  # clips that kept only the intrinsics
+    fields_poses_dropped: list[str] = field(default_factory=list)  # clip ids that kept only the intrinsics
 
 
 def parse_timestamp(text: str, where: str) -> float:
@@ -196,8 +196,8 @@ def clip_id_of(seg: Segment, start: float) -> str:
     return f"epic-{seg.narration_id}-{int(round(start * 100)):07d}".replace("_", "-")
 
 
-def _calibration(fields_dir: Path | None, cameras: dict[str, Any], seg: Segment, info: Any, picked: list[float],
-                 report: EpicReport, spec: ClipSpec) -> dict[str, Any]:
+def _calibration(fields_dir: Path | None, cameras: dict[str, Any], seg: Segment, clip_id: str, info: Any,
+                 picked: list[float], report: EpicReport, spec: ClipSpec) -> dict[str, Any]:
     """``meta`` entries of a clip's camera: nothing without ``--fields``, else EPIC-Fields or the default FOV."""
     from h2r_bench.convert.epic_fields import fallback_calibration, fields_calibration
 
@@ -210,7 +210,7 @@ def _calibration(fields_dir: Path | None, cameras: dict[str, Any], seg: Segment,
         calib, record = fields_calibration(cameras[seg.video_id], frames, (info.width, info.height), info.fps, spec)
         report.fields_interpolated += len(record["interpolated_frames"])
         if "poses_dropped" in record:
-            report.fields_poses_dropped.append(seg.narration_id)
+            report.fields_poses_dropped.append(clip_id)
     return {"calibration": calib.to_dict(), "epic_fields": record}
 
 
@@ -227,7 +227,8 @@ def _clips(src: Path, items: list[tuple[Segment, float]], split: str, rule: str,
         picked: list[float] = []
         with RangeReader(path) as reader:
             human = pick_frames(reader.frames_from(max(0.0, start - 1.0)), times, period, path, spec, picked)
-        camera = _calibration(fields_dir, cameras or {}, seg, info, picked, report or EpicReport(), spec)
+        camera = _calibration(fields_dir, cameras or {}, seg, clip_id_of(seg, start), info, picked,
+                              report or EpicReport(), spec)
         yield PairedClip(
             clip_id=clip_id_of(seg, start), task=seg.narration or "perform the task shown by the human", human=human,
             robot=None,

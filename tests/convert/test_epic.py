@@ -146,7 +146,7 @@ def test_convert_epic_fields(epic_root, tmp_path):
     report = convert_epic(epic_root, epic_root / "EPIC_100_train.csv", out, test_clips=1, seed=0, progress=False,
                           fields=fields)
     assert report.fields_missing == ["P03_01"] and report.fields_interpolated == 1
-    assert sorted(report.fields_poses_dropped) == ["P02_01_0", "P02_01_1"]
+    assert len(report.fields_poses_dropped) == 2 and all("P02-01" in c for c in report.fields_poses_dropped)
     clips = [ds.clip(c) for name in ("train", "seen", "unseen") for ds in [PairedClipDataset(out / name)] for c in ds.clip_ids]
     assert len(clips) == 4
     checked = 0
