@@ -83,7 +83,6 @@ def test_merged_split_loads_in_lerobot_and_verifies(merged, monkeypatch, capsys)
     assert json.loads(capsys.readouterr().out)["verified"] is True
 
 
-@pytest.mark.slow
 def test_eval_accepts_merged(merged, tmp_path):
     from h2r_bench.video import write_video
 
