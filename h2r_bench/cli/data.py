@@ -3,7 +3,9 @@
     $ h2r-bench data convert h2r --src ~/H2R/data/v1 --out ~/.cache/h2r-bench/data/h2r
     $ h2r-bench data convert folders --human human/ --robot robot/ --first first/ --out my-split
     $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --out ~/.cache/h2r-bench/data/epic-human
+    $ h2r-bench data convert epic --src EPIC_ROOT --annotations EPIC_100_train.csv --fields EPIC_FIELDS/ --out epic-human
     $ h2r-bench data build-sim --split sim-h2r/test --num-clips 50 --out sim-test --seed 0
+    $ h2r-bench data merge --out data/epic/train     # data/epic/train.shard-<r>-of-<w> (torchrun synth) -> one split
     $ h2r-bench data info sim-h2r/tiny --verify
 """
 
@@ -51,6 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     epic.add_argument("--seed", type=int, default=0, help="seed of the kitchen and segment draws (default 0)")
     epic.add_argument("--pad", action="store_true", help="centre a clip window on segments shorter than a clip "
                       "instead of skipping them")
+    epic.add_argument("--fields", type=Path, help="folder of EPIC-Fields JSONs (<video_id>.json): each clip's camera "
+                      "intrinsics and per-frame poses (format: h2r_bench/convert/epic_fields.py); a video without one "
+                      "gets the documented default field of view, recorded")
     epic.add_argument("--overwrite", action="store_true", help="replace existing splits (only once all is written)")
     epic.set_defaults(func=_convert_epic)
 
@@ -62,6 +67,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sim.add_argument("--seed", type=int, help="base seed (default: the split's own)")
     sim.add_argument("--overwrite", action="store_true", help="replace an existing split (only once all is written)")
     sim.set_defaults(func=_build_sim)
+
+    merge = verbs.add_parser("merge", help="merge the shards ROOT.shard-<r>-of-<w> of a sharded run into one split",
+                             description="Check that every shard ROOT.shard-<r>-of-<w> (r = 0..w-1) of one run is present "
+                             "and complete, then write them as one split at ROOT (lerobot's aggregate_datasets + the "
+                             "h2r-bench sidecar, clips in the sources' order). The shards stay unless --remove-shards.")
+    merge.add_argument("--out", type=Path, required=True, help="the ROOT the shards were written for (e.g. synth's --out)")
+    merge.add_argument("--name", help="split name recorded in the manifest (default: the --out folder name)")
+    merge.add_argument("--qc", type=Path, help="the --qc synth was given (default ROOT.qc): the shards' QC folders "
+                       "are merged into it when every rank has one")
+    merge.add_argument("--remove-shards", action="store_true", help="delete the shards once the merged split is in place")
+    merge.add_argument("--overwrite", action="store_true", help="replace an existing split at ROOT (only once all is written)")
+    merge.set_defaults(func=_merge)
 
     info = verbs.add_parser("info", help="describe a split (registered name or dataset root)")
     info.add_argument("split", help="split name (e.g. sim-h2r/tiny) or path of a split root")
@@ -86,13 +103,18 @@ def _convert_epic(args: argparse.Namespace) -> int:
     from h2r_bench.convert.epic import convert_epic
 
     report = convert_epic(args.src, args.annotations, args.out, test_clips=args.test_clips, seed=args.seed, pad=args.pad,
-                          overwrite=args.overwrite)
+                          overwrite=args.overwrite, fields=args.fields)
     print(f"{report.segments} segments -> " + ", ".join(f"{k} {v} clips ({len(report.kitchens[k])} kitchens)"
                                                        for k, v in report.clips.items())
           + f"; {len(report.skipped_short)} segments skipped (shorter than a clip), {len(report.padded)} padded")
     for line in report.skipped_short[:20]:
         print(f"  skipped: {line}")
     print(f"rule: {report.rule}")
+    if args.fields:
+        print(f"EPIC-Fields: {len(report.fields_missing)} videos without a JSON (default field of view)"
+              f"{': ' + ', '.join(report.fields_missing[:20]) if report.fields_missing else ''}; "
+              f"{report.fields_interpolated} frame poses interpolated; {len(report.fields_poses_dropped)} clips "
+              "kept only the intrinsics (registered frames too sparse)")
     return 0
 
 
@@ -154,6 +176,31 @@ def _build_sim(args: argparse.Namespace) -> int:
                          extra_info={"seed": args.seed, "attempts": counts})
     bar.close()
     print(f"wrote {counts['kept']} clips to {out} ({counts['dropped']} attempts dropped: robot failed the task)")
+    return 0
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from h2r_bench.dataset.merge import merge_shards
+
+    report = merge_shards(args.out, name=args.name, overwrite=args.overwrite, remove_shards=False)
+    print(f"merged {len(report.shards)} shards ({report.clips} clips) into {report.root}")
+    qc_dirs = [args.qc.with_name(f"{args.qc.name}.{shard.name.rsplit('.', 1)[-1]}") if args.qc
+               else shard.with_name(shard.name + ".qc") for shard in report.shards]
+    if all((qc / "review.json").is_file() for qc in qc_dirs):  # synth's QC folders: one review for the merged split
+        from h2r_bench.baselines.masquerade.synth import merge_reviews
+        from h2r_bench.dataset import layout
+
+        ids = [row["clip_id"] for row in layout.load_clips(report.root)]
+        review = merge_reviews(qc_dirs, args.qc or args.out.with_name(args.out.name + ".qc"), ids)
+        print(f"QC sheets and review.json of every shard in {review.parent}")
+    if args.remove_shards:
+        import shutil
+
+        for path in report.shards:
+            shutil.rmtree(path)
+        print("shards removed (their .qc folders stay)")
+    else:
+        print("shards kept (--remove-shards deletes them)")
     return 0
 
 
