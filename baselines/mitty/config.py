@@ -40,6 +40,11 @@ class ModelConfig:
     # latents themselves; a tiny-model choice (not the released Mitty's), and with a linear codec the decoded
     # difference is added to the human pixels. False (default, the released formulation) for the real model.
     residual: bool = False
+    # A number: precondition the output as EDM does (Karras et al. 2022), v = F + c_skip(sigma) x_t, with c_skip the
+    # best linear predictor of the flow noise - x0 from x_t for data of this standard deviation; the network learns
+    # only what that misses. A tiny-model choice: its 128-wide tokens cannot carry a 192-value latent patch through,
+    # so without the skip it cannot even pass the noise on. None (the released formulation) for the real model.
+    sigma_data: float | None = None
     flow_shift: float = 5.0
     num_train_timesteps: int = 1000
     sample_steps: int = 50
@@ -57,6 +62,8 @@ class ModelConfig:
             raise MittyConfigError(f"model.variant must be 'mitty' or 'full', got {self.variant!r}")
         if self.residual and self.kind != "tiny":
             raise MittyConfigError("model.residual is a tiny-model option (it needs the linear patch codec)")
+        if self.sigma_data is not None and (self.kind != "tiny" or not self.sigma_data > 0):
+            raise MittyConfigError(f"model.sigma_data is a positive tiny-model option, got {self.sigma_data!r} for kind {self.kind!r}")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "config") -> ModelConfig:

@@ -76,12 +76,15 @@ def attention_mask(segments: Segments, variant: str, device=None) -> torch.Tenso
 class MittyTransformer(torch.nn.Module):
     """A Wan transformer plus the condition patch embedding; ``forward`` predicts the flow of the robot latents."""
 
-    def __init__(self, wan: WanTransformer3DModel, variant: str = "mitty", cond_patch_embedding: torch.nn.Conv3d | None = None):
+    def __init__(self, wan: WanTransformer3DModel, variant: str = "mitty", cond_patch_embedding: torch.nn.Conv3d | None = None,
+                 sigma_data: float | None = None, num_train_timesteps: int = 1000):
         super().__init__()
         if variant not in VARIANTS:
             raise ValueError(f"attention variant must be one of {VARIANTS}, got {variant!r}")
         self.wan = wan
         self.variant = variant
+        self.sigma_data = sigma_data  # EDM-style output skip (`c_skip`), tiny model only
+        self.num_train_timesteps = num_train_timesteps
         self.cond_patch_embedding = cond_patch_embedding if cond_patch_embedding is not None else copy.deepcopy(wan.patch_embedding)
         for block in wan.blocks:
             block.attn1.set_processor(MittyAttnProcessor())
@@ -149,7 +152,20 @@ class MittyTransformer(torch.nn.Module):
         hidden = (w.norm_out(hidden.float()) * (1 + scale.squeeze(2)) + shift.squeeze(2)).type_as(hidden)
         hidden = w.proj_out(hidden)
         hidden = hidden.reshape(b, f // p_t, h // p_h, wd // p_w, p_t, p_h, p_w, -1).permute(0, 7, 1, 4, 2, 5, 3, 6)
-        return hidden.flatten(6, 7).flatten(4, 5).flatten(2, 3)
+        flow = hidden.flatten(6, 7).flatten(4, 5).flatten(2, 3)
+        if self.sigma_data is None:
+            return flow
+        sigma = timestep.to(noisy.device, torch.float32).view(-1, 1, 1, 1, 1) / self.num_train_timesteps  # t = sigma x T
+        return flow + c_skip(sigma, self.sigma_data).to(flow.dtype) * noisy
+
+
+
+
+def c_skip(sigma: torch.Tensor, sigma_data: float) -> torch.Tensor:
+    """The best linear predictor of the flow from x_t: Cov(noise - x0, x_t) / Var(x_t) for x_t = (1 - sigma) x0 + sigma noise,
+    x0 of standard deviation ``sigma_data`` and unit noise; 1 at sigma = 1 (pass the noise on), -1 at sigma = 0."""
+    s2 = sigma_data**2
+    return (sigma - (1 - sigma) * s2) / ((1 - sigma) ** 2 * s2 + sigma**2)
 
 
 def tiny_wan_config(**overrides) -> dict:

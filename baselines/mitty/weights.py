@@ -59,7 +59,9 @@ def build_tiny(config: ModelConfig, seed: int = 0) -> MittyComponents:
     text = HashTextEncoder(**config.text_encoder)
     if text.config.dim != wan.config.text_dim:
         raise MittyConfigError(f"text_encoder.dim {text.config.dim} != transformer.text_dim {wan.config.text_dim}")
-    return MittyComponents(config, MittyTransformer(wan, config.variant), PatchPCACodec(**config.codec), text, "fresh")
+    transformer = MittyTransformer(wan, config.variant, sigma_data=config.sigma_data,
+                                   num_train_timesteps=config.num_train_timesteps)
+    return MittyComponents(config, transformer, PatchPCACodec(**config.codec), text, "fresh")
 
 
 def build_wan(config: ModelConfig, base: str | Path, dtype: torch.dtype = torch.bfloat16) -> MittyComponents:
@@ -205,7 +207,8 @@ def load_components(folder: str | Path, base: str | Path | None = None, dtype: t
             if not (folder / sub / "config.json").is_file():
                 raise MittyConfigError(f"{folder}: tiny Mitty weights lack {sub}/config.json")
         wan = WanTransformer3DModel.from_pretrained(folder / "transformer")
-        transformer = MittyTransformer(wan, config.variant)
+        transformer = MittyTransformer(wan, config.variant, sigma_data=config.sigma_data,
+                                       num_train_timesteps=config.num_train_timesteps)
         codec = PatchPCACodec.from_pretrained(folder / "codec")
         text = HashTextEncoder.from_pretrained(folder / "text_encoder")
         comps = MittyComponents(config, transformer, codec, text, str(folder))

@@ -162,3 +162,28 @@ def test_patch_codec_grid_round_trip_and_linear_delta():
     summed = codec.decode(lat + delta).float()
     split = (codec.decode(lat).float() + codec.decode_delta(delta)).round().clamp(0, 255)
     assert (summed - split).abs().max() <= 1.0  # linear: decoding a latent change = the pixel change
+
+
+def test_c_skip_is_the_best_linear_flow_predictor_and_wraps_the_output():
+    """c_skip(sigma) minimises E|noise - x0 - c x_t|^2 (checked against least squares on samples), passes the noise on
+    at sigma = 1 and returns -x0 at sigma = 0; a sigma_data transformer adds exactly c_skip x_t to the plain output."""
+    from h2r_bench.baselines.mitty.config import MittyConfigError, ModelConfig
+    from h2r_bench.baselines.mitty.transformer import c_skip
+
+    gen = torch.Generator().manual_seed(0)
+    x0, noise = 0.9 * torch.randn(200_000, generator=gen, dtype=torch.float64), torch.randn(200_000, generator=gen, dtype=torch.float64)
+    for s in (0.05, 0.3, 0.6, 0.95):
+        xt = (1 - s) * x0 + s * noise
+        best = float((xt * (noise - x0)).sum() / (xt * xt).sum())
+        assert float(c_skip(torch.tensor(s, dtype=torch.float64), 0.9)) == pytest.approx(best, abs=0.01)
+    assert float(c_skip(torch.tensor(1.0), 0.9)) == pytest.approx(1.0)
+    assert float(c_skip(torch.tensor(0.0), 0.9)) == pytest.approx(-1.0)
+
+    plain, skipped = MittyTransformer(tiny_wan()), MittyTransformer(tiny_wan(), sigma_data=0.9)
+    x = {k: v for k, v in inputs().items() if k != "first"}
+    with torch.no_grad():
+        diff = skipped(**x) - plain(**x)
+    expected = c_skip(x["timestep"].view(-1, 1, 1, 1, 1) / 1000, 0.9) * x["noisy"]
+    torch.testing.assert_close(diff, expected, atol=1e-5, rtol=1e-4)
+    with pytest.raises(MittyConfigError, match="sigma_data"):
+        ModelConfig(kind="wan", base="x", sigma_data=0.9)
