@@ -5,7 +5,7 @@
 Makes the env once (world compile and GL context, not timed), then for each clip of the split times
 ``reset`` (dress the scene, decode the plan), 40 ``step`` calls with the clip's recorded actions
 (physics at 480 Hz, IK, one robot render per step) and, separately, the whole ``execute_clip``
-(PoseNet reads the reference video, the Panda follows it). Prints the means; numbers on a shared
+(the keypoint estimator reads the reference video, the Panda follows it). Prints the means; numbers on a shared
 machine are only comparable as ratios within one run.
 """
 
@@ -60,7 +60,7 @@ def main() -> None:
     print(f"{len(reset_s)} clips of {split.name}")
     print(f"reset: {np.mean(reset_s):.2f} s/clip")
     print(f"step: {steps / step_s:.1f} steps/s ({1000 * step_s / steps:.1f} ms/step; physics + IK + one 416x224 render)")
-    print(f"executed clip (PoseNet on 41 frames + reset + 40 steps): {np.mean(exec_s):.2f} s/clip; "
+    print(f"executed clip (estimator on 41 frames + reset + 40 steps): {np.mean(exec_s):.2f} s/clip; "
           f"successes {sum(ok)}/{len(ok)}")
 
 

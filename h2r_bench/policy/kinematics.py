@@ -22,6 +22,18 @@ KEYPOINTS = ("robot0_link2", "robot0_link3", "robot0_link4", "robot0_link5", "ro
              "gripper0_grip_site", "gripper0_finger_joint1_tip", "gripper0_finger_joint2_tip",
              "gripper0_ee_x", "gripper0_ee_y", "gripper0_ee_z")
 OPENING_MAX = 0.08  # m between the fingers (each finger joint 0 .. 0.04)
+# The two fingertips look alike, so a net cannot tell which is which: its targets name them by image
+# position (`order_symmetric`: the left one in the image first) and the fit matches either way round.
+FINGERTIPS = (KEYPOINTS.index("gripper0_finger_joint1_tip"), KEYPOINTS.index("gripper0_finger_joint2_tip"))
+
+
+def order_symmetric(uv: np.ndarray) -> np.ndarray:
+    """Keypoints (..., K, 2) with the fingertip pair ordered by image x (left first); a copy."""
+    uv = np.array(uv, copy=True)
+    a, b = FINGERTIPS
+    swap = uv[..., a, 0] > uv[..., b, 0]
+    uv[swap, a], uv[swap, b] = uv[swap, b].copy(), uv[swap, a].copy()
+    return uv
 
 
 def camera_of(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -97,11 +109,12 @@ class PandaKinematics:
 
         Minimises sum_k w_k rho(|proj_k(q, o) - uv_k|) + prior * |(q, 10 o) - (q0, 10 o0)|^2 (pixels^2
         per radian^2; the prior keeps redundant joints where they were), rho the Huber loss, by damped
-        Gauss-Newton with a forward-difference Jacobian, inside the joint limits.
+        Gauss-Newton with a forward-difference Jacobian, inside the joint limits. The observed fingertips are
+        matched to the model's either way round (`FINGERTIPS`), re-decided at every iteration.
         """
         x = np.concatenate([np.asarray(q0, dtype=np.float64), [float(opening0) * 10]])
         x0 = x.copy()
-        w = np.ones(len(uv)) if weights is None else np.asarray(weights, dtype=np.float64)
+        w = np.ones(len(uv)) if weights is None else np.array(weights, dtype=np.float64)
         lower = np.concatenate([self.rig.lower, [0.0]])
         upper = np.concatenate([self.rig.upper, [OPENING_MAX * 10]])
 
@@ -109,8 +122,16 @@ class PandaKinematics:
             return (self.keypoints_2d(v[:7], v[7] / 10, camera_pose) - uv).reshape(-1)
 
         lam, eps = 1e-2, 1e-5
+        uv = np.array(uv, dtype=np.float64)
+        fa, fb = FINGERTIPS
         r = residual(x)
         for _ in range(iterations):
+            res = r.reshape(-1, 2)  # match the observed fingertips to the model's the cheaper way round
+            swapped = res.copy()
+            swapped[fa], swapped[fb] = res[fa] + uv[fa] - uv[fb], res[fb] + uv[fb] - uv[fa]
+            if w[fa] * (swapped[fa] ** 2).sum() + w[fb] * (swapped[fb] ** 2).sum() < w[fa] * (res[fa] ** 2).sum() + w[fb] * (res[fb] ** 2).sum():
+                uv[[fa, fb]], w[[fa, fb]] = uv[[fb, fa]], w[[fb, fa]]
+                r = residual(x)
             dist = np.linalg.norm(r.reshape(-1, 2), axis=1)
             robust = np.where(dist <= huber_px, 1.0, huber_px / np.maximum(dist, 1e-9))
             wr = np.repeat(w * robust, 2)
