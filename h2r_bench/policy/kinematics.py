@@ -22,24 +22,8 @@ KEYPOINTS = ("robot0_link2", "robot0_link3", "robot0_link4", "robot0_link5", "ro
              "gripper0_grip_site", "gripper0_finger_joint1_tip", "gripper0_finger_joint2_tip",
              "gripper0_ee_x", "gripper0_ee_y", "gripper0_ee_z")
 OPENING_MAX = 0.08  # m between the fingers (each finger joint 0 .. 0.04)
-# The two fingertips look alike, so a net cannot tell which is which: its targets name them by image
-# position (`order_symmetric`: the left one in the image first) and the fit matches either way round.
+# The two fingertips look alike: the fit matches the observed pair to the model's either way round.
 FINGERTIPS = (KEYPOINTS.index("gripper0_finger_joint1_tip"), KEYPOINTS.index("gripper0_finger_joint2_tip"))
-
-
-def order_symmetric(uv: np.ndarray) -> np.ndarray:
-    """Keypoints (..., K, 2) with the fingertip pair ordered by image x (left first); a copy."""
-    uv = np.array(uv, copy=True)
-    a, b = FINGERTIPS
-    swap = uv[..., a, 0] > uv[..., b, 0]
-    uv[swap, a], uv[swap, b] = uv[swap, b].copy(), uv[swap, a].copy()
-    return uv
-
-
-def camera_of(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A clip's stored camera row (12: position, row-major 3x3 MuJoCo camera frame) -> (pos, mat)."""
-    row = np.asarray(camera_pose, dtype=np.float64)
-    return row[:3], row[3:12].reshape(3, 3)
 
 
 @dataclass

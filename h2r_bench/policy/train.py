@@ -62,11 +62,9 @@ def load_labels(root: Path, clip_ids: list[str]) -> dict[str, np.ndarray]:
 
 
 def keypoint_targets(labels: dict[str, np.ndarray], kin) -> tuple[np.ndarray, np.ndarray]:
-    """Projected keypoints (N, K, 2) full-size pixels (fingertips by image position) and in-frame flags (N, K)."""
-    from h2r_bench.policy.kinematics import order_symmetric
-
-    uv = order_symmetric(np.stack([kin.keypoints_2d(q, g, cam) for q, g, cam in
-                                   zip(labels["joint_positions"], labels["gripper"], labels["camera_poses"])]))
+    """Projected keypoints (N, K, 2) full-size pixels and inside-the-frame flags (N, K) of every labelled frame."""
+    uv = np.stack([kin.keypoints_2d(q, g, cam) for q, g, cam in
+                   zip(labels["joint_positions"], labels["gripper"], labels["camera_poses"])])
     inside = (uv[..., 0] >= 0) & (uv[..., 0] < kin.width) & (uv[..., 1] >= 0) & (uv[..., 1] < kin.height)
     return uv.astype(np.float32), inside
 

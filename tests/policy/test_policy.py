@@ -40,7 +40,7 @@ def test_kinematic_fit_recovers_the_recorded_pose_from_its_keypoints():
     and pixel noise moves it by about a centimetre per pixel (the estimator's error budget)."""
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.envs.robot import GRIPPER_OPEN, REST_QPOS
-    from h2r_bench.policy.kinematics import FINGERTIPS, PandaKinematics, order_symmetric
+    from h2r_bench.policy.kinematics import FINGERTIPS, PandaKinematics
 
     kin = PandaKinematics()
     cid = PairedClipDataset(TINY).clip_ids[0]
@@ -61,8 +61,6 @@ def test_kinematic_fit_recovers_the_recorded_pose_from_its_keypoints():
         swapped[list(FINGERTIPS)] = uv[list(FINGERTIPS[::-1])]
         again = kin.fit(swapped, lab["camera_poses"][t], fit.q, fit.opening)
         assert np.linalg.norm(again.pos - fit.pos) < 1e-3 and abs(again.opening - fit.opening) < 1e-3
-        ordered = order_symmetric(uv)
-        assert ordered[FINGERTIPS[0], 0] <= ordered[FINGERTIPS[1], 0]
     assert max(errs) < 3e-3, errs
     assert 1e-4 < np.mean(noisy) < 0.02, noisy
 
