@@ -26,6 +26,12 @@ OPENING_MAX = 0.08  # m between the fingers (each finger joint 0 .. 0.04)
 FINGERTIPS = (KEYPOINTS.index("gripper0_finger_joint1_tip"), KEYPOINTS.index("gripper0_finger_joint2_tip"))
 
 
+def camera_of(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A clip's stored camera row (12: position, row-major 3x3 MuJoCo camera frame) -> (pos, mat)."""
+    row = np.asarray(camera_pose, dtype=np.float64)
+    return row[:3], row[3:12].reshape(3, 3)
+
+
 @dataclass
 class Fit:
     """One frame's fit: joint angles, opening (m), grip-site position and 3x3 orientation, mean pixel error."""
