@@ -202,7 +202,7 @@ def bench(args) -> None:
                 floor = _measure(floor_cmd)
                 floor.update(json.loads(floor.pop("stdout").strip().splitlines()[-1]))
                 eval_cmd = EVAL + ["--pred", str(pred_dir), "--split", split.name, "--limit", str(count),
-                                   "--out", str(work / f"n{count}"),
+                                   "--out", str(work / f"n{count}-{phase}"),  # eval refuses to overwrite results
                                    "--cache-dir", str(cache), "--device", args.device]
                 evaluation = _measure(eval_cmd, marker=f"evaluating {split.name}", gpu=gpu)
                 evaluation.pop("stdout")
