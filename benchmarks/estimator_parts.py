@@ -13,8 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -159,8 +159,6 @@ class MittyTransformer(torch.nn.Module):
         return flow + c_skip(sigma, self.sigma_data).to(flow.dtype) * noisy
 
 
-
-
 def c_skip(sigma: torch.Tensor, sigma_data: float) -> torch.Tensor:
     """The best linear predictor of the flow from x_t: Cov(noise - x0, x_t) / Var(x_t) for x_t = (1 - sigma) x0 + sigma noise,
     x0 of standard deviation ``sigma_data`` and unit noise; 1 at sigma = 1 (pass the noise on), -1 at sigma = 0."""

@@ -132,7 +132,7 @@ class KeypointEstimator:
 
     def estimate_prepared(self, frames, camera_poses: np.ndarray, fovy: float | None = None) -> Trajectory:
         from h2r_bench.envs.robot import GRIPPER_OPEN, REST_QPOS
-        from h2r_bench.policy.train import yaw_of_mat
+        from h2r_bench.policy.kinematics import grip_yaw
 
         uv, weights = self.keypoints(frames)
         kin = self.kinematics
@@ -144,7 +144,7 @@ class KeypointEstimator:
             fit = kin.fit(uv[t], camera_poses[t], q, opening, weights[t], iterations=30 if t == 0 else 12)
             q, opening = fit.q, fit.opening
             pos.append(fit.pos)
-            yaw.append(yaw_of_mat(fit.mat))
+            yaw.append(grip_yaw(fit.mat))
             open_.append(fit.opening)
         return smooth_trajectory(np.stack(pos), np.array(yaw), np.array(open_))
 
@@ -178,11 +178,11 @@ class LabelPoses:
 
     def estimate(self, video: np.ndarray, camera_poses: np.ndarray | None = None, fovy: float | None = None) -> Trajectory:
         from h2r_bench.dataset.layout import load_extras
-        from h2r_bench.policy.train import _yaw_of_grip
+        from h2r_bench.policy.kinematics import grip_yaws
 
         extras = load_extras(self.root, self.clip_id, keys=("eef_pose", "gripper"))
         pose = extras["eef_pose"].astype(np.float64)
-        yaw = np.unwrap(2 * _yaw_of_grip(pose[:, 3:7])) / 2
+        yaw = np.unwrap(2 * grip_yaws(pose[:, 3:7])) / 2
         return Trajectory(pose[:, :3], yaw, pose[:, 3:7], extras["gripper"].astype(np.float64))
 
 

@@ -32,6 +32,32 @@ def camera_of(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return row[:3], row[3:12].reshape(3, 3)
 
 
+def _match_fingertips(projected: np.ndarray, uv: np.ndarray, w: np.ndarray) -> bool:
+    """Swap the observed fingertips (rows of ``uv`` and ``w``, in place) when that fits ``projected`` better."""
+    a, b = FINGERTIPS
+    keep = w[a] * np.sum((projected[a] - uv[a]) ** 2) + w[b] * np.sum((projected[b] - uv[b]) ** 2)
+    swap = w[b] * np.sum((projected[a] - uv[b]) ** 2) + w[a] * np.sum((projected[b] - uv[a]) ** 2)
+    if swap < keep:
+        uv[[a, b]], w[[a, b]] = uv[[b, a]], w[[b, a]]
+        return True
+    return False
+
+
+def grip_yaw(mat: np.ndarray) -> float:
+    """Yaw (rad) of a grip-site orientation pointing down: ``mat = rot_z(yaw) @ DOWN``."""
+    from h2r_bench.envs.robot import DOWN
+
+    r = mat @ DOWN.T
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
+def grip_yaws(quat: np.ndarray) -> np.ndarray:
+    """`grip_yaw` of grip-site quaternions (T, 4 wxyz)."""
+    from h2r_bench.envs.geometry import mat_from_quat
+
+    return np.array([grip_yaw(mat_from_quat(q)) for q in quat])
+
+
 @dataclass
 class Fit:
     """One frame's fit: joint angles, opening (m), grip-site position and 3x3 orientation, mean pixel error."""
@@ -104,6 +130,7 @@ class PandaKinematics:
         """
         x = np.concatenate([np.asarray(q0, dtype=np.float64), [float(opening0) * 10]])
         x0 = x.copy()
+        uv = np.array(uv, dtype=np.float64)  # copies: the fingertip matching may swap rows
         w = np.ones(len(uv)) if weights is None else np.array(weights, dtype=np.float64)
         lower = np.concatenate([self.rig.lower, [0.0]])
         upper = np.concatenate([self.rig.upper, [OPENING_MAX * 10]])
@@ -111,16 +138,13 @@ class PandaKinematics:
         def residual(v):
             return (self.keypoints_2d(v[:7], v[7] / 10, camera_pose) - uv).reshape(-1)
 
+        def cost(v, res, wr):
+            return float(np.sum(wr * res**2) + prior * np.sum((v - x0) ** 2))
+
         lam, eps = 1e-2, 1e-5
-        uv = np.array(uv, dtype=np.float64)
-        fa, fb = FINGERTIPS
         r = residual(x)
         for _ in range(iterations):
-            res = r.reshape(-1, 2)  # match the observed fingertips to the model's the cheaper way round
-            swapped = res.copy()
-            swapped[fa], swapped[fb] = res[fa] + uv[fa] - uv[fb], res[fb] + uv[fb] - uv[fa]
-            if w[fa] * (swapped[fa] ** 2).sum() + w[fb] * (swapped[fb] ** 2).sum() < w[fa] * (res[fa] ** 2).sum() + w[fb] * (res[fb] ** 2).sum():
-                uv[[fa, fb]], w[[fa, fb]] = uv[[fb, fa]], w[[fb, fa]]
+            if _match_fingertips(r.reshape(-1, 2) + uv, uv, w):
                 r = residual(x)
             dist = np.linalg.norm(r.reshape(-1, 2), axis=1)
             robust = np.where(dist <= huber_px, 1.0, huber_px / np.maximum(dist, 1e-9))
@@ -135,11 +159,7 @@ class PandaKinematics:
             dx = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), g)
             cand = np.clip(x + dx, lower, upper)
             r_cand = residual(cand)
-
-            def cost(v, res):
-                return float(np.sum(wr * res**2) + prior * np.sum((v - x0) ** 2))
-
-            if cost(cand, r_cand) < cost(x, r):
+            if cost(cand, r_cand, wr) < cost(x, r, wr):
                 x, r, lam = cand, r_cand, max(lam / 3, 1e-6)
                 if np.max(np.abs(dx)) < 1e-5:
                     break

@@ -27,20 +27,6 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 
-def _yaw_of_grip(quat: np.ndarray) -> np.ndarray:
-    """Yaw (rad) of grip-site orientations (T, 4 wxyz), the gripper pointing down: R = rot_z(yaw) @ DOWN."""
-    from h2r_bench.envs.geometry import mat_from_quat
-
-    return np.array([yaw_of_mat(mat_from_quat(q)) for q in quat])
-
-
-def yaw_of_mat(mat: np.ndarray) -> float:
-    from h2r_bench.envs.robot import DOWN
-
-    r = mat @ DOWN.T
-    return math.atan2(r[1, 0], r[0, 0])
-
-
 LABEL_KEYS = ("joint_positions", "gripper", "camera_poses", "eef_pose")
 
 
@@ -89,12 +75,14 @@ def load_frames(root: Path, config, clip_ids: list[str]):
 
 def trajectory_scores(estimator, frames_by_clip, labels: dict[str, np.ndarray]) -> dict[str, float]:
     """Errors of the fitted trajectories against the labels: grip-site cm, yaw degrees (mod a half turn), opening mm."""
+    from h2r_bench.policy.kinematics import grip_yaws
+
     pos, yaw, opening = [], [], []
     for i, frames in enumerate(frames_by_clip):
         sel = labels["clip"] == i
         traj = estimator.estimate_prepared(frames, labels["camera_poses"][sel])
         pos.append(np.linalg.norm(traj.pos - labels["eef_pose"][sel, :3], axis=1) * 100)
-        yaw_t = _yaw_of_grip(labels["eef_pose"][sel, 3:7])
+        yaw_t = grip_yaws(labels["eef_pose"][sel, 3:7])
         yaw.append(np.degrees(np.abs((traj.yaw - yaw_t + np.pi / 2) % np.pi - np.pi / 2)))
         opening.append(np.abs(traj.opening - labels["gripper"][sel]) * 1000)
     pos, yaw, opening = map(np.concatenate, (pos, yaw, opening))
