@@ -20,6 +20,7 @@ def main() -> None:
     parser.add_argument("--clips", type=int, default=10)
     parser.add_argument("--tasks", nargs="+", default=["pick_place", "grab_cup"])
     parser.add_argument("--variants", nargs="+", default=["NNN", "NNL", "LLN"])
+    parser.add_argument("--estimator", help="estimator weights (default: the shipped ones)")
     args = parser.parse_args()
     import torch
 
@@ -33,7 +34,7 @@ def main() -> None:
     torch.set_num_threads(1)
     local = resolve_split(args.split)
     ids = [r["clip_id"] for r in load_clips(local.root) if r["meta"]["task_name"] in args.tasks][: args.clips]
-    ds, est, labels, env = PairedClipDataset(local.root), load_estimator(), LabelPoses(local.root), make_env(args.split)
+    ds, est, labels, env = PairedClipDataset(local.root), load_estimator(args.estimator), LabelPoses(local.root), make_env(args.split)
     wins = {v: [] for v in args.variants}
     for cid in ids:
         video = ds.video(cid)

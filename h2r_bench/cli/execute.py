@@ -3,7 +3,8 @@
     $ h2r-bench execute --pred runs/sim-h2r_tiny/copy-human-h2r/predictions --split sim-h2r/tiny
     $ h2r-bench execute --pred runs/gt/predictions --split sim-h2r/test --out runs/gt     # adds exec_sr to runs/gt/metrics.json
     $ h2r-bench run --model ground-truth --split sim-h2r/test --out runs/gt --execute      # generate, evaluate, execute
-    $ h2r-bench execute --pred preds/ --split sim-epic/seen --estimator keypointnet-sim-epic.safetensors
+    $ h2r-bench execute --pred preds/ --split sim-epic/seen       # the shipped egocentric-camera estimator
+    $ h2r-bench execute --pred preds/ --split sim-h2r/test --estimator mine.safetensors
 
 Each video's gripper trajectory is read by the pose estimator (h2r_bench.policy), the Panda follows it
 in the clip's own sim kitchen, and the simulator's success test decides. Writes execute.json (exec_sr
@@ -30,8 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_options(parser: argparse.ArgumentParser) -> None:
     """Options shared with `run --execute`."""
     parser.add_argument("--estimator", type=Path,
-                        help="KeypointNet safetensors (default: the shipped sim-h2r weights); `labels`: the split's "
-                        "ground-truth gripper poses instead of reading the video (calibrates the controller alone)")
+                        help="pose-estimator safetensors (default: the shipped weights for the split's camera: "
+                        "estimator-sim-h2r for the fixed one, estimator-sim-epic for the egocentric one); `labels`: the "
+                        "split's ground-truth gripper poses instead of reading the video (calibrates the controller alone)")
     parser.add_argument("--exec-resample", action="store_true", dest="exec_resample",
                         help="conform predictions of another length, fps or size before executing")
 

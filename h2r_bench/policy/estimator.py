@@ -4,13 +4,17 @@ Per frame, ``KeypointNet`` finds the Panda's keypoints (`kinematics.KEYPOINTS`);
 (`kinematics.PandaKinematics.fit`) turns them, with the clip's known camera, into joint angles and a
 finger opening, warm-started from the previous frame (the first from the rest posture every sim clip
 starts in). Each keypoint counts by the net's confidence: its in-frame probability over its
-heatmap's spread. The grip site's position is then smoothed over time (Savitzky-Golay, 5 frames, order
-2), its yaw unwrapped, and the orientation rebuilt as the sim tasks' top-down grasp
-``rot_z(yaw) @ DOWN``. The gripper command of a frame is "close" when the fitted opening is below
-``CLOSE_BELOW`` (the open gripper measures 8 cm).
+heatmap's spread. Where the weights hold a ``GripNet`` (`grip`), it re-reads the opening from a
+full-resolution crop around the fitted gripper, which the half-resolution keypoints are too coarse
+for. The grip site's position is then smoothed over time (Savitzky-Golay, 5 frames, order 2), its yaw
+unwrapped, the opening median-filtered over 3 frames, and the orientation rebuilt as the sim tasks'
+top-down grasp ``rot_z(yaw) @ DOWN``. The gripper command of a frame is "close" when the opening is
+below ``CLOSE_BELOW`` (the open gripper measures 8 cm, one closed on a cup 6.4 cm).
 
-Weights ship as safetensors beside this module (``weights/keypointnet-sim-h2r.safetensors``, trained
-by the command recorded in their metadata); ``load_estimator(path)`` reads another file.
+Weights ship as one safetensors file per camera rig beside this module (``weights/estimator-sim-h2r.safetensors``
+for the fixed camera, ``weights/estimator-sim-epic.safetensors`` for the egocentric one; tensors
+``keypoints.*`` and ``grip.*``, trained by the commands recorded in their metadata);
+``load_estimator(path)`` reads another file.
 """
 
 from __future__ import annotations
@@ -25,8 +29,10 @@ import numpy as np
 from h2r_bench.errors import WeightsUnavailableError
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
-DEFAULT_WEIGHTS = WEIGHTS_DIR / "keypointnet-sim-h2r.safetensors"
-FORMAT = "h2r-bench.keypointnet/1"
+SHIPPED = {"fixed": WEIGHTS_DIR / "estimator-sim-h2r.safetensors"}
+DEFAULT_WEIGHTS = SHIPPED["fixed"]
+FORMAT = "h2r-bench.pose-estimator/2"  # tensors "<part>.<name>"; metadata configs[part], meta
+PARTS = ("keypoints", "grip")
 CLOSE_BELOW = 0.07  # m: finger opening below which the gripper is commanded closed
 SMOOTH_WINDOW = 5
 
@@ -50,12 +56,16 @@ class Trajectory:
         return np.concatenate([self.pos, rotvec, close[:, None]], 1)
 
 
-def save_weights(path: Path, net, meta: dict) -> Path:
-    """One safetensors file: the net's tensors; its config and ``meta`` as JSON metadata."""
+def save_weights(path: Path, nets: dict, meta: dict) -> Path:
+    """One safetensors file: each part's tensors under ``<part>.``; the parts' configs and ``meta`` as JSON metadata."""
     from safetensors.torch import save_file
 
-    tensors = {k: v.detach().contiguous() for k, v in net.state_dict().items()}
-    metadata = {"format": FORMAT, "config": json.dumps(net.config.to_dict()), "meta": json.dumps(meta)}
+    unknown = set(nets) - set(PARTS)
+    if "keypoints" not in nets or unknown:
+        raise ValueError(f"parts {sorted(nets)}: need 'keypoints', may add 'grip'")
+    tensors = {f"{part}.{k}": v.detach().contiguous() for part, net in nets.items() for k, v in net.state_dict().items()}
+    configs = {part: net.config.to_dict() for part, net in nets.items()}
+    metadata = {"format": FORMAT, "configs": json.dumps(configs), "meta": json.dumps(meta)}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -83,14 +93,28 @@ def smooth_trajectory(pos: np.ndarray, yaw: np.ndarray, opening: np.ndarray) -> 
     yaw = np.unwrap(2 * np.asarray(yaw, dtype=np.float64)) / 2  # a parallel-jaw gripper repeats every half turn
     yaw -= np.pi * np.round(yaw[0] / np.pi)
     quat = np.stack([quat_from_mat(rot_z(y) @ DOWN) for y in yaw])
-    return Trajectory(pos, yaw, quat, np.clip(np.asarray(opening, dtype=np.float64), 0.0, 0.08))
+    opening = np.clip(np.asarray(opening, dtype=np.float64), 0.0, 0.08)
+    if len(opening) >= 3:  # a lone misread frame must not toggle the gripper
+        from scipy.ndimage import median_filter
+
+        opening = median_filter(opening, size=3, mode="nearest")
+    return Trajectory(pos, yaw, quat, opening)
+
+
+def trajectory_of(fits: list, opening: np.ndarray | None = None) -> Trajectory:
+    """The smoothed trajectory of per-frame fits; ``opening`` (T,) m replaces the fitted one when given."""
+    from h2r_bench.policy.kinematics import grip_yaw
+
+    opening = np.array([f.opening for f in fits]) if opening is None else opening
+    return smooth_trajectory(np.stack([f.pos for f in fits]), np.array([grip_yaw(f.mat) for f in fits]), opening)
 
 
 class KeypointEstimator:
     """``estimate(video, camera_poses)`` -> :class:`Trajectory`; ``meta`` says what the weights were trained on."""
 
-    def __init__(self, net, meta: dict, path: Path | None = None, kinematics=None):
+    def __init__(self, net, meta: dict, path: Path | None = None, kinematics=None, grip=None):
         self.net = net.eval()
+        self.grip = grip.eval() if grip is not None else None
         self.meta = meta
         self.path = path
         self._kin = kinematics
@@ -110,12 +134,15 @@ class KeypointEstimator:
     def info(self) -> dict:
         import hashlib
 
-        shipped = self.path is not None and Path(self.path).resolve() == DEFAULT_WEIGHTS.resolve()
-        where = f"h2r_bench/policy/weights/{DEFAULT_WEIGHTS.name} (shipped)" if shipped else str(self.path)
+        shipped = self.path is not None and Path(self.path).resolve() in {p.resolve() for p in SHIPPED.values()}
+        where = f"h2r_bench/policy/weights/{Path(self.path).name} (shipped)" if shipped else str(self.path)
         digest = "sha256:" + hashlib.sha256(Path(self.path).read_bytes()).hexdigest() if self.path else None
+        grip = self.meta.get("grip", {})
         return {"weights": where if self.path else None, "sha256": digest, "trained_on": self.meta.get("split"),
-                "camera": self.camera, "method": "keypoints + kinematic fit", "held_out": self.meta.get("val"),
-                "command": self.meta.get("command")}
+                "camera": self.camera, "method": "keypoints + kinematic fit" + (" + grip crop" if self.grip else ""),
+                "opening": "GripNet on a full-resolution crop" if self.grip else "kinematic fit (no grip head in the weights)",
+                "held_out": self.meta.get("val"), "grip_held_out": grip.get("val"),
+                "command": self.meta.get("command"), "grip_command": grip.get("command")}
 
     def keypoints(self, frames) -> tuple[np.ndarray, np.ndarray]:
         """Net-sized frames (T, 3, h, w) (uint8, or float in [0, 1]) -> keypoints (T, K, 2) px and fit weights (T, K)."""
@@ -130,23 +157,20 @@ class KeypointEstimator:
         inside = torch.sigmoid(torch.cat([o.inside for o in outs])).numpy().astype(np.float64)
         return uv, inside * (4.0 / np.maximum(spread, 4.0)) ** 2
 
-    def estimate_prepared(self, frames, camera_poses: np.ndarray, fovy: float | None = None) -> Trajectory:
+    def fit(self, frames, camera_poses: np.ndarray, fovy: float | None = None) -> list:
+        """Net-sized frames -> one `kinematics.Fit` per frame, each warm-started from the one before."""
         from h2r_bench.envs.robot import GRIPPER_OPEN, REST_QPOS
-        from h2r_bench.policy.kinematics import grip_yaw
 
         uv, weights = self.keypoints(frames)
         kin = self.kinematics
         if fovy is not None:
             kin.fovy = float(fovy)
-        q, opening = REST_QPOS.copy(), 2 * GRIPPER_OPEN
-        pos, yaw, open_ = [], [], []
+        q, opening, fits = REST_QPOS.copy(), 2 * GRIPPER_OPEN, []
         for t in range(len(uv)):
             fit = kin.fit(uv[t], camera_poses[t], q, opening, weights[t], iterations=30 if t == 0 else 12)
             q, opening = fit.q, fit.opening
-            pos.append(fit.pos)
-            yaw.append(grip_yaw(fit.mat))
-            open_.append(fit.opening)
-        return smooth_trajectory(np.stack(pos), np.array(yaw), np.array(open_))
+            fits.append(fit)
+        return fits
 
     def estimate(self, video: np.ndarray, camera_poses: np.ndarray, fovy: float | None = None) -> Trajectory:
         """A robot video (T, H, W, 3) uint8 and its camera (T, 12 rows as stored with sim clips) -> trajectory."""
@@ -154,7 +178,14 @@ class KeypointEstimator:
 
         if len(camera_poses) != len(video):
             raise ValueError(f"{len(video)} frames but {len(camera_poses)} camera poses")
-        return self.estimate_prepared(prepare(video, self.net.config), camera_poses, fovy)
+        fits = self.fit(prepare(video, self.net.config), camera_poses, fovy)
+        opening = None
+        if self.grip is not None:
+            from h2r_bench.policy.grip import crop_geometry, read_openings
+
+            geometry = crop_geometry(self.kinematics, np.stack([f.q for f in fits]), camera_poses, self.grip.config)
+            opening = read_openings(self.grip, video, geometry)
+        return trajectory_of(fits, opening)
 
 
 class LabelPoses:
@@ -186,19 +217,22 @@ class LabelPoses:
         return Trajectory(pose[:, :3], yaw, pose[:, 3:7], extras["gripper"].astype(np.float64))
 
 
-def load_estimator(path: str | Path | None = None) -> KeypointEstimator:
-    """The estimator of a safetensors file (default: the shipped weights)."""
+def load_estimator(path: str | Path | None = None, camera: str = "fixed") -> KeypointEstimator:
+    """The estimator of a safetensors file (default: the shipped weights for ``camera``'s rig)."""
     from safetensors import safe_open
     from safetensors.torch import load_file
 
     from h2r_bench.errors import H2RError
+    from h2r_bench.policy.grip import GripNet, GripNetConfig
     from h2r_bench.policy.net import KeypointNet, KeypointNetConfig
 
-    path = Path(path) if path else DEFAULT_WEIGHTS
+    path = Path(path) if path else SHIPPED.get(camera, WEIGHTS_DIR / f"estimator-{camera}.safetensors")
     if not path.is_file():
+        split = {"fixed": "sim-h2r/train", "egocentric": "sim-epic/train"}.get(camera, "sim-h2r/train")
         raise WeightsUnavailableError(
-            "pose estimator", path, "Train it with `OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split sim-h2r/train "
-            f"--out {path}` or pass --estimator PATH."
+            "pose estimator", path, f"Train it with `OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split {split} "
+            f"--steps 2400 --out K.safetensors`, then `python -m h2r_bench.policy.train_grip --split {split} "
+            f"--keypoints K.safetensors --out {path}`, or pass --estimator PATH."
         )
     try:
         with safe_open(str(path), framework="pt") as f:
@@ -206,8 +240,13 @@ def load_estimator(path: str | Path | None = None) -> KeypointEstimator:
     except Exception as err:  # safetensors raises its own error types for a damaged header
         raise H2RError(f"{path}: not a safetensors file ({err})") from err
     if metadata.get("format") != FORMAT:
-        raise H2RError(f"{path}: not a KeypointNet weights file (metadata format {metadata.get('format')!r}, "
+        raise H2RError(f"{path}: not a pose-estimator weights file (metadata format {metadata.get('format')!r}, "
                        f"expected {FORMAT!r})")
-    net = KeypointNet(KeypointNetConfig.from_dict(json.loads(metadata["config"])))
-    net.load_state_dict(load_file(str(path)))
-    return KeypointEstimator(net, json.loads(metadata["meta"]), path)
+    configs, tensors = json.loads(metadata["configs"]), load_file(str(path))
+    nets = {}
+    for part, (cls, config_cls) in {"keypoints": (KeypointNet, KeypointNetConfig), "grip": (GripNet, GripNetConfig)}.items():
+        if part in configs:
+            nets[part] = cls(config_cls.from_dict(configs[part]))
+            prefix = f"{part}."
+            nets[part].load_state_dict({k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)})
+    return KeypointEstimator(nets["keypoints"], json.loads(metadata["meta"]), path, grip=nets.get("grip"))

@@ -132,12 +132,15 @@ def prepare(split: str, estimator_path: Path | str | None = None):
     from h2r_bench.policy.estimator import LabelPoses, load_estimator
 
     local, spec = check_executable(split)
-    estimator = LabelPoses(local.root) if str(estimator_path) == "labels" else load_estimator(estimator_path)
+    if str(estimator_path) == "labels":
+        estimator = LabelPoses(local.root)
+    else:  # without a path: the shipped weights for the split's camera rig
+        estimator = load_estimator(estimator_path, camera=spec.camera)
     if estimator.camera not in (spec.camera, "any"):
         raise EnvOptionError(
             f"--split {local.name} uses the {spec.camera} camera but the estimator ({estimator.path}) was trained on "
-            f"{estimator.camera}-camera renders; train one with `python -m h2r_bench.policy.train --split "
-            f"{local.name.split('/')[0]}/train --out W.safetensors` and pass --estimator W.safetensors")
+            f"{estimator.camera}-camera renders; pass the estimator of that rig (leave --estimator out for the shipped "
+            f"one) or train one on {local.name.split('/')[0]}/train (`python -m h2r_bench.policy.train`, then `train_grip`)")
     return local, spec, estimator
 
 

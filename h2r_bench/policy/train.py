@@ -1,13 +1,14 @@
 """Train ``KeypointNet`` on a sim split's robot renders; the targets are the Panda's keypoints projected from
 the recorded joint angles, finger opening and camera poses of every frame.
 
-    $ OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split sim-h2r/train --minutes 30 \\
-          --out h2r_bench/policy/weights/keypointnet-sim-h2r.safetensors
+    $ OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split sim-h2r/train --steps 2400 \\
+          --out runs/train/keypointnet-sim-h2r.safetensors
 
 The last ``--val-clips`` clips of the split are held out and scored after every epoch: keypoint pixel
 error, and on the first six held-out clips the whole estimator (keypoints, then the kinematic fit)
-against the recorded grip site (cm), yaw modulo a half turn (degrees) and opening (mm). Training stops
-after ``--minutes`` of wall time with a cosine learning-rate schedule over that budget. The weights,
+against the recorded grip site (cm), yaw modulo a half turn (degrees) and opening (mm). Training runs
+``--steps`` steps (reproducible for a seed) or, without it, ``--minutes`` of wall time, with a cosine
+learning-rate schedule over that budget. The weights,
 the config, the split's manifest hash, the camera rig and the held-out scores go into one safetensors
 file (written atomically).
 """
@@ -47,6 +48,17 @@ def load_labels(root: Path, clip_ids: list[str]) -> dict[str, np.ndarray]:
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+def split_fovy(local) -> float:
+    """The vertical field of view (degrees) all clips of a sim split share (``meta["camera_fovy"]``)."""
+    from h2r_bench.dataset.layout import load_clips
+    from h2r_bench.errors import DatasetError
+
+    values = {float(r.get("meta", {}).get("camera_fovy", "nan")) for r in load_clips(local.root)}
+    if len(values) != 1 or not all(np.isfinite(list(values))):
+        raise DatasetError(f"{local.root}: clips need one shared meta.camera_fovy to train an estimator, found {sorted(values)}")
+    return values.pop()
+
+
 def keypoint_targets(labels: dict[str, np.ndarray], kin) -> tuple[np.ndarray, np.ndarray]:
     """Projected keypoints (N, K, 2) full-size pixels and inside-the-frame flags (N, K) of every labelled frame."""
     uv = np.stack([kin.keypoints_2d(q, g, cam) for q, g, cam in
@@ -75,12 +87,13 @@ def load_frames(root: Path, config, clip_ids: list[str]):
 
 def trajectory_scores(estimator, frames_by_clip, labels: dict[str, np.ndarray]) -> dict[str, float]:
     """Errors of the fitted trajectories against the labels: grip-site cm, yaw degrees (mod a half turn), opening mm."""
+    from h2r_bench.policy.estimator import trajectory_of
     from h2r_bench.policy.kinematics import grip_yaws
 
     pos, yaw, opening = [], [], []
     for i, frames in enumerate(frames_by_clip):
         sel = labels["clip"] == i
-        traj = estimator.estimate_prepared(frames, labels["camera_poses"][sel])
+        traj = trajectory_of(estimator.fit(frames, labels["camera_poses"][sel]))
         pos.append(np.linalg.norm(traj.pos - labels["eef_pose"][sel, :3], axis=1) * 100)
         yaw_t = grip_yaws(labels["eef_pose"][sel, 3:7])
         yaw.append(np.degrees(np.abs((traj.yaw - yaw_t + np.pi / 2) % np.pi - np.pi / 2)))
@@ -161,8 +174,8 @@ def pixel_scores(net, frames, uv, inside) -> dict[str, float]:
             "inside_acc": float((flag == inside).float().mean())}
 
 
-def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int, lr: float, seed: int,
-          cache: Path | None = None) -> dict:
+def train(split: str, out: Path, minutes: float | None, val_clips: int, batch_size: int, lr: float, seed: int,
+          cache: Path | None = None, steps: int | None = None) -> dict:
     import torch
 
     from h2r_bench.envs.splits import get_split
@@ -177,7 +190,7 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
     config = KeypointNetConfig(keypoints=len(KEYPOINTS))
     ids = local.clip_ids
     train_ids, val_ids = ids[: len(ids) - val_clips], ids[len(ids) - val_clips :]
-    kin = PandaKinematics()
+    kin = PandaKinematics(fovy=split_fovy(local))
     x_tr, x_va = _cached_frames(local, config, train_ids, cache), _cached_frames(local, config, val_ids, cache)
     lab_tr, lab_va = load_labels(local.root, train_ids), load_labels(local.root, val_ids)
     uv_tr, in_tr = (torch.from_numpy(a) for a in keypoint_targets(lab_tr, kin))
@@ -187,7 +200,7 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
     net = KeypointNet(config)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     gen = torch.Generator().manual_seed(seed)
-    budget, start, step, epoch, history = minutes * 60, time.time(), 0, 0, []
+    budget, start, step, epoch, history = (minutes or 0) * 60, time.time(), 0, 0, []
     fit_clips = min(6, len(val_ids))
     val_frames = [x_va[lab_va["clip"] == i] for i in range(fit_clips)]
 
@@ -205,11 +218,12 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
         order = torch.randperm(len(x_tr), generator=gen)
         for i in range(0, len(order) - batch_size + 1, batch_size):
             elapsed = time.time() - start
-            if elapsed >= budget:
+            progress = step / steps if steps else elapsed / budget
+            if progress >= 1:
                 done = True
                 break
             for group in opt.param_groups:
-                group["lr"] = lr * 0.5 * (1 + math.cos(math.pi * elapsed / budget))
+                group["lr"] = lr * 0.5 * (1 + math.cos(math.pi * progress))
             idx = order[i : i + batch_size]
             loss = keypoint_loss(net, net(_augment(x_tr[idx].float() / 255, gen)), uv_tr[idx], in_tr[idx])
             opt.zero_grad()
@@ -221,12 +235,13 @@ def train(split: str, out: Path, minutes: float, val_clips: int, batch_size: int
         val = evaluate()
         history.append({"epoch": epoch, "step": step, "seconds": round(time.time() - start), **val})
         log.info("epoch %d held-out %s", epoch, json.dumps(val))
-    meta = {"split": local.name, "manifest_hash": local.manifest_hash, "camera": camera, "keypoints": list(KEYPOINTS),
-            "train_clips": len(train_ids), "val_clips": len(val_ids), "steps": step, "epochs": epoch, "minutes": minutes,
-            "batch_size": batch_size, "lr": lr, "seed": seed, "val": history[-1] if history else {}, "history": history,
-            "command": f"OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split {split} --minutes {minutes} "
-                       f"--val-clips {val_clips} --batch-size {batch_size} --lr {lr} --seed {seed} --out {out}"}
-    save_weights(out, net, meta)
+        meta = {"split": local.name, "manifest_hash": local.manifest_hash, "camera": camera, "keypoints": list(KEYPOINTS),
+                "train_clips": len(train_ids), "val_clips": len(val_ids), "steps": step, "epochs": epoch, "minutes": minutes,
+                "batch_size": batch_size, "lr": lr, "seed": seed, "val": val, "history": history,
+                "command": f"OMP_NUM_THREADS=1 python -m h2r_bench.policy.train --split {split} "
+                           + (f"--steps {steps} " if steps else f"--minutes {minutes} ")
+                           + f"--val-clips {val_clips} --batch-size {batch_size} --lr {lr} --seed {seed} --out {out}"}
+        save_weights(out, {"keypoints": net}, meta)  # after every epoch: a stopped run leaves its last epoch
     return meta
 
 
@@ -235,7 +250,9 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--split", default="sim-h2r/train", help="sim split with eef_pose/gripper extras")
     parser.add_argument("--out", type=Path, required=True, help="safetensors file to write")
-    parser.add_argument("--minutes", type=float, default=28.0, help="wall-clock training budget (default 28)")
+    budget = parser.add_mutually_exclusive_group(required=True)
+    budget.add_argument("--steps", type=int, help="optimizer steps (reproducible for a seed)")
+    budget.add_argument("--minutes", type=float, help="wall-clock training budget instead of --steps")
     parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20)")
     parser.add_argument("--batch-size", type=int, default=16)
     parser.add_argument("--lr", type=float, default=2e-3)
@@ -247,7 +264,8 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(args.threads)
-    meta = train(args.split, args.out, args.minutes, args.val_clips, args.batch_size, args.lr, args.seed, args.cache)
+    meta = train(args.split, args.out, args.minutes, args.val_clips, args.batch_size, args.lr, args.seed, args.cache,
+                 args.steps)
     print(json.dumps(meta["val"]))
     return 0
 

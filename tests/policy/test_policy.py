@@ -26,7 +26,20 @@ def _random_weights(path: Path, camera: str = "fixed") -> Path:
 
     torch.manual_seed(0)
     net = KeypointNet(KeypointNetConfig(stem=4, channels=4, dilations=(1,)))
-    return save_weights(path, net, {"split": "test", "camera": camera, "command": "random"})
+    return save_weights(path, {"keypoints": net}, {"split": "test", "camera": camera, "command": "random"})
+
+
+def _random_grip_weights(path: Path) -> Path:
+    import torch
+
+    from h2r_bench.policy.estimator import save_weights
+    from h2r_bench.policy.grip import GripNet, GripNetConfig
+    from h2r_bench.policy.net import KeypointNet, KeypointNetConfig
+
+    torch.manual_seed(0)
+    nets = {"keypoints": KeypointNet(KeypointNetConfig(stem=4, channels=4, dilations=(1,))),
+            "grip": GripNet(GripNetConfig(channels=(4, 4, 4), hidden=8))}
+    return save_weights(path, nets, {"split": "test", "camera": "fixed", "command": "random", "grip": {"command": "random"}})
 
 
 def _tiny_labels(clip_id: str) -> dict:
@@ -63,6 +76,40 @@ def test_kinematic_fit_recovers_the_recorded_pose_from_its_keypoints():
         assert np.linalg.norm(again.pos - fit.pos) < 1e-3 and abs(again.opening - fit.opening) < 1e-3
     assert max(errs) < 3e-3, errs
     assert 1e-4 < np.mean(noisy) < 0.02, noisy
+
+
+def test_grip_crop_shows_the_gripper_upright_at_the_centre():
+    """Dots drawn where the gripper projects land where the crop promises: the crop centre at the centre, a point
+    along the finger axis on the horizontal midline to one side, the hand above (on the midline when the gripper is
+    seen edge-on, its fingers in line with the hand: frame 20 of this clip)."""
+    import torch
+
+    from h2r_bench.policy.grip import GripNetConfig, crop, crop_geometry
+    from h2r_bench.policy.kinematics import PandaKinematics
+
+    kin, config = PandaKinematics(), GripNetConfig(size=48)
+    cid = TINY_IDS()[0]
+    lab = _tiny_labels(cid)
+    for t in (0, 20, 35):
+        q, cam = lab["joint_positions"][t], lab["camera_poses"][t]
+        geo = crop_geometry(kin, q[None], cam[None], config)
+        kin.points(q, 0.08)
+        pos, mat = kin.grip()
+        centre = pos + mat[:, 2] * config.center_z
+        dots = {"centre": centre, "finger": centre + 0.03 * mat[:, 0], "hand": centre - 0.04 * mat[:, 2]}
+        where = {}
+        for name, point in dots.items():
+            frame = torch.zeros(1, 3, 224, 416)
+            u, v = kin.project(point[None], cam)[0]
+            frame[0, :, int(v), int(u)] = 1.0  # pixel (int(v), int(u)) covers [u, u + 1) around its centre + 0.5
+            out = crop(frame, geo, config.size)[0, 0]
+            iy, ix = divmod(int(out.argmax()), config.size)
+            where[name] = (ix - config.size / 2 + 0.5, iy - config.size / 2 + 0.5)  # crop pixels from the centre
+        assert np.hypot(*where["centre"]) < 2.0, where
+        assert abs(where["finger"][1]) < 2.0 and abs(where["finger"][0]) > 3.0, where
+        edge_on = abs(geo.view[0, 2]) < 0.2
+        assert where["hand"][1] < (1.0 if edge_on else -3.0), (t, where)
+        assert edge_on == (t == 20), geo.view
 
 
 def test_trajectory_actions_follow_the_dataset_convention():
@@ -102,32 +149,69 @@ def test_weights_round_trip_and_bad_files(tmp_path):
     from safetensors.numpy import save_file
 
     save_file({"x": np.zeros(2, np.float32)}, str(tmp_path / "other.safetensors"))
-    with pytest.raises(H2RError, match="not a KeypointNet weights file"):
+    with pytest.raises(H2RError, match="not a pose-estimator weights file"):
         load_estimator(tmp_path / "other.safetensors")
+    with pytest.raises(ValueError, match="need 'keypoints'"):
+        from h2r_bench.policy.estimator import save_weights
+
+        save_weights(tmp_path / "x.safetensors", {"grip": est.net}, {})
     (tmp_path / "junk.safetensors").write_bytes(b"not safetensors at all")
     with pytest.raises(H2RError, match="junk.safetensors: not a safetensors file"):
         load_estimator(tmp_path / "junk.safetensors")
 
 
-def test_shipped_estimator_reads_a_reference_video():
-    """The shipped weights (trained on sim-h2r/train) read the tiny split's reference videos."""
-    from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.policy.estimator import DEFAULT_WEIGHTS, load_estimator
+def test_grip_head_round_trips_and_reads_the_opening(tmp_path):
+    from h2r_bench.policy.estimator import load_estimator
+    from h2r_bench.policy.grip import crop_geometry, read_openings
 
-    if not DEFAULT_WEIGHTS.is_file():
-        pytest.fail(f"{DEFAULT_WEIGHTS} is missing: it ships with the package")
-    assert DEFAULT_WEIGHTS.stat().st_size <= 20 * 2**20
-    est = load_estimator()
-    ds = PairedClipDataset(TINY)
-    errors, still = [], []
-    for cid in ds.clip_ids:
-        lab = _tiny_labels(cid)
-        traj = est.estimate(ds.video(cid), lab["camera_poses"])
+    est = load_estimator(_random_grip_weights(tmp_path / "g.safetensors"))
+    assert est.grip is not None and "GripNet" in est.info()["opening"] and est.info()["grip_command"] == "random"
+    cid = TINY_IDS()[0]
+    lab = _tiny_labels(cid)
+    video = np.random.default_rng(1).integers(0, 255, (6, 224, 416, 3), dtype=np.uint8)
+    traj = est.estimate(video, lab["camera_poses"][:6])
+    geo = crop_geometry(est.kinematics, lab["joint_positions"][:6], lab["camera_poses"][:6], est.grip.config)
+    direct = read_openings(est.grip, video, geo)
+    assert direct.shape == (6,) and np.all((direct > 0) & (direct < 0.08))
+    assert np.all((traj.opening > 0) & (traj.opening < 0.08))
+    assert "kinematic fit" in load_estimator(_random_weights(tmp_path / "k.safetensors")).info()["opening"]
+
+
+def TINY_IDS() -> list[str]:
+    from h2r_bench.dataset.loader import PairedClipDataset
+
+    return PairedClipDataset(TINY).clip_ids
+
+
+@pytest.mark.parametrize("camera, split", [("fixed", "sim-h2r")])
+def test_shipped_estimator_reads_a_reference_video(camera, split):
+    """The shipped weights of each camera rig (trained on <split>/train) read that tiny split's reference videos:
+    the grip site to under 3 cm, and the opening to under 5 mm with the gripper command right on 90% of frames."""
+    from h2r_bench.dataset.layout import load_clips, load_extras
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.policy.estimator import CLOSE_BELOW, SHIPPED, load_estimator
+
+    path = SHIPPED[camera]
+    if not path.is_file():
+        pytest.fail(f"{path} is missing: it ships with the package")
+    assert path.stat().st_size <= 20 * 2**20
+    est = load_estimator(camera=camera)
+    assert est.camera == camera and est.grip is not None, "the shipped weights carry the grip head"
+    tiny = TINY.parent.parent / split / "tiny"
+    ds = PairedClipDataset(tiny)
+    errors, still, opening, agree = [], [], [], []
+    for row in load_clips(tiny):
+        lab = load_extras(tiny, row["clip_id"], keys=("gripper", "camera_poses", "eef_pose"))
+        traj = est.estimate(ds.video(row["clip_id"]), lab["camera_poses"], row["meta"]["camera_fovy"])
         truth = lab["eef_pose"][:, :3]
         errors.append(np.linalg.norm(traj.pos - truth, axis=1).mean())
         still.append(np.linalg.norm(truth[0] - truth, axis=1).mean())  # always answering the start pose
+        opening.append(np.abs(traj.opening - lab["gripper"]).mean())
+        agree.append(np.mean((traj.opening < CLOSE_BELOW) == (lab["gripper"] < CLOSE_BELOW)))
     assert np.mean(errors) < 0.03, errors  # metres
     assert np.mean(errors) < 0.3 * np.mean(still), (errors, still)
+    assert np.mean(opening) < 0.005, opening  # metres; the fit's own opening was off by 6-7 mm
+    assert np.mean(agree) > 0.9, agree
 
 
 def _predictions(tmp_path: Path, clip_ids: list[str]) -> Path:
@@ -194,3 +278,21 @@ def test_run_execute_puts_a_valid_exec_sr_on_the_submission(tmp_path):
     assert sub["metrics"]["aggregates"]["exec_sr"] == metrics["aggregates"]["exec_sr"]
     check = subprocess.run([*CLI, "leaderboard", "validate", str(out / "submission.json")], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout + check.stderr
+
+
+def test_training_both_parts_writes_a_loadable_estimator(tmp_path):
+    """The two training commands, a few steps each on the tiny split: keypoints, then the grip head on top of them."""
+    from h2r_bench.policy import train, train_grip
+    from h2r_bench.policy.estimator import load_estimator
+
+    keypoints, both = tmp_path / "k.safetensors", tmp_path / "kg.safetensors"
+    assert train.main(["--split", "sim-h2r/tiny", "--out", str(keypoints), "--steps", "2", "--val-clips", "1",
+                       "--batch-size", "4"]) == 0
+    assert load_estimator(keypoints).grip is None
+    assert train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--out", str(both), "--steps", "3",
+                            "--val-clips", "1", "--batch-size", "4"]) == 0
+    est = load_estimator(both)
+    grip = est.meta["grip"]
+    assert est.grip is not None and grip["steps"] == 3 and "train_grip" in grip["command"]
+    assert {"opening_mm_mean", "command_agreement"} <= set(grip["val"]) and "opening_mm_mean" in grip["fit_opening_val"]
+    assert est.meta["split"] == "sim-h2r/tiny"  # the keypoint net's own record is kept
