@@ -10,6 +10,9 @@ error (shift, turn, scale), and the target is the recorded finger opening. The l
 the crop at the fitted gripper. They are scored after every epoch for the opening error (mm) and for how
 often the gripper command (opening < ``CLOSE_BELOW``) agrees with the recorded one, beside the same two
 figures for the fit's own opening. The output file is rewritten (atomically) after every epoch.
+
+``--init W`` starts from the grip head of another weights file; with ``--steps 0`` it only scores that head on the
+fits of ``--keypoints`` and writes the pair (how a grip head joins a retrained keypoint net, its record kept).
 """
 
 from __future__ import annotations
@@ -82,7 +85,7 @@ def opening_scores(opening: np.ndarray, truth: np.ndarray) -> dict[str, float]:
 
 
 def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, batch_size: int, lr: float, seed: int,
-          cache: Path | None = None) -> dict:
+          cache: Path | None = None, init: Path | None = None) -> dict:
     import torch
 
     from h2r_bench.envs.splits import get_split
@@ -102,7 +105,14 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
                        f"{local.name} uses the {camera} camera; train one with `python -m h2r_bench.policy.train --split {split}`")
     if estimator.meta.get("manifest_hash") not in (None, local.manifest_hash):
         log.warning("%s was trained on another version of %s", keypoints, local.name)
-    net = GripNet(GripNetConfig())
+    init_record = None
+    if init is not None:
+        donor = load_estimator(init)
+        if donor.grip is None:
+            raise H2RError(f"{init}: holds no grip head to start from (--init)")
+        net, init_record = donor.grip, {"path": str(init), **{k: v for k, v in donor.meta["grip"].items() if k != "history"}}
+    else:
+        net = GripNet(GripNetConfig())
     estimator.grip = net
     ids = local.clip_ids
     train_ids, val_ids = ids[: len(ids) - val_clips], ids[len(ids) - val_clips :]
@@ -131,9 +141,10 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
             "config": net.config.to_dict(), "jitter": JITTER, "steps": step, "epochs": epoch, "batch_size": batch_size,
             "lr": lr, "seed": seed, "split": local.name, "manifest_hash": local.manifest_hash,
             "train_clips": len(train_ids), "val_clips": len(val_ids), "fit_opening_val": fit_scores, "val": val,
-            "history": history, "keypoints_from": str(keypoints),
+            "history": history, "keypoints_from": str(keypoints), "init": init_record,
             "command": f"OMP_NUM_THREADS=1 python -m h2r_bench.policy.train_grip --split {split} --keypoints {keypoints} "
-                       f"--steps {steps} --val-clips {val_clips} --batch-size {batch_size} --lr {lr} --seed {seed} --out {out}"}
+                       + (f"--init {init} " if init else "")
+                       + f"--steps {steps} --val-clips {val_clips} --batch-size {batch_size} --lr {lr} --seed {seed} --out {out}"}
         save_weights(out, {"keypoints": estimator.net, "grip": net}, meta)
 
     net.train()
@@ -162,6 +173,9 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
         history.append({"epoch": epoch, "step": step, "seconds": round(time.time() - start), **val})
         log.info("epoch %d held-out %s", epoch, json.dumps(val))
         save(val)
+    if steps == 0:  # scoring an --init head on these fits only
+        net.eval()
+        save(opening_scores(read_openings(net, x_va, geo_va), truth_va))
     return meta
 
 
@@ -172,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--keypoints", type=Path, required=True,
                         help="weights of a trained keypoint net (`python -m h2r_bench.policy.train`) to build on")
     parser.add_argument("--out", type=Path, required=True, help="safetensors file to write (keypoint net + grip head)")
-    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--steps", type=int, default=4000, help="optimizer steps (0 with --init: score and write only)")
+    parser.add_argument("--init", type=Path, help="weights file whose grip head to start from")
     parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20, as the keypoint net)")
     parser.add_argument("--batch-size", type=int, default=64)
     parser.add_argument("--lr", type=float, default=2e-3)
@@ -185,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(args.threads)
     meta = train(args.split, args.keypoints, args.out, args.steps, args.val_clips, args.batch_size, args.lr, args.seed,
-                 args.cache)
+                 args.cache, args.init)
     print(json.dumps(meta["grip"]["val"]))
     return 0
 

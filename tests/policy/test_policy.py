@@ -296,3 +296,13 @@ def test_training_both_parts_writes_a_loadable_estimator(tmp_path):
     assert est.grip is not None and grip["steps"] == 3 and "train_grip" in grip["command"]
     assert {"opening_mm_mean", "command_agreement"} <= set(grip["val"]) and "opening_mm_mean" in grip["fit_opening_val"]
     assert est.meta["split"] == "sim-h2r/tiny"  # the keypoint net's own record is kept
+    joined = tmp_path / "joined.safetensors"  # a grip head joins another keypoint net, scored on its fits, untouched
+    assert train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--init", str(both), "--out",
+                            str(joined), "--steps", "0", "--val-clips", "1"]) == 0
+    again = load_estimator(joined)
+    assert again.meta["grip"]["init"]["command"] == grip["command"] and "--init" in again.meta["grip"]["command"]
+    for a, b in zip(again.grip.state_dict().values(), est.grip.state_dict().values()):
+        assert (a == b).all()
+    with pytest.raises(H2RError, match="holds no grip head"):
+        train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--init", str(keypoints), "--out",
+                         str(joined), "--steps", "0", "--val-clips", "1"])
