@@ -26,9 +26,9 @@ VIEW = 3  # numbers per frame beside the crop (`crop_geometry`)
 
 @dataclass(frozen=True)
 class GripNetConfig:
-    size: int = 56  # crop side, pixels (about the fixed camera's own resolution at the gripper)
-    extent: float = 0.16  # crop side, metres at the gripper's depth
-    center_z: float = -0.01  # crop centre along the grip frame's z (towards the hand), m
+    size: int = 48  # crop side, pixels
+    extent: float = 0.12  # crop side, metres at the gripper's depth
+    center_z: float = 0.0  # crop centre along the grip frame's z (towards the hand), m
     channels: tuple[int, ...] = (32, 64, 96)
     hidden: int = 128
 
@@ -121,7 +121,7 @@ def read_openings(net: GripNet, frames: np.ndarray, geometry: CropGeometry, batc
     out = []
     with torch.no_grad():
         for i in range(0, len(frames), batch):
-            x = torch.as_tensor(np.ascontiguousarray(frames[i : i + batch])).permute(0, 3, 1, 2).float() / 255
+            x = torch.from_numpy(np.array(frames[i : i + batch])).permute(0, 3, 1, 2).float() / 255  # a copy: frames may be read-only
             g = CropGeometry(*(a[i : i + batch] for a in (geometry.center, geometry.half, geometry.angle, geometry.view)))
             out.append(net(crop(x, g, net.config.size), torch.as_tensor(g.view, dtype=torch.float32)))
     return torch.cat(out).numpy().astype(np.float64)
