@@ -21,6 +21,7 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="+", default=["pick_place", "grab_cup"])
     parser.add_argument("--variants", nargs="+", default=["NNN", "NNL", "LLN"])
     parser.add_argument("--estimator", help="estimator weights (default: the shipped ones)")
+    parser.add_argument("--ids", nargs="+", help="these clips instead of the first --clips of --tasks")
     args = parser.parse_args()
     import torch
 
@@ -33,7 +34,7 @@ def main() -> None:
 
     torch.set_num_threads(1)
     local = resolve_split(args.split)
-    ids = [r["clip_id"] for r in load_clips(local.root) if r["meta"]["task_name"] in args.tasks][: args.clips]
+    ids = args.ids or [r["clip_id"] for r in load_clips(local.root) if r["meta"]["task_name"] in args.tasks][: args.clips]
     ds, est, labels, env = PairedClipDataset(local.root), load_estimator(args.estimator), LabelPoses(local.root), make_env(args.split)
     wins = {v: [] for v in args.variants}
     for cid in ids:

@@ -29,7 +29,7 @@ import numpy as np
 from h2r_bench.errors import WeightsUnavailableError
 
 WEIGHTS_DIR = Path(__file__).parent / "weights"
-SHIPPED = {"fixed": WEIGHTS_DIR / "estimator-sim-h2r.safetensors"}
+SHIPPED = {"fixed": WEIGHTS_DIR / "estimator-sim-h2r.safetensors", "egocentric": WEIGHTS_DIR / "estimator-sim-epic.safetensors"}
 DEFAULT_WEIGHTS = SHIPPED["fixed"]
 FORMAT = "h2r-bench.pose-estimator/2"  # tensors "<part>.<name>"; metadata configs[part], meta
 PARTS = ("keypoints", "grip")

@@ -183,7 +183,7 @@ def TINY_IDS() -> list[str]:
     return PairedClipDataset(TINY).clip_ids
 
 
-@pytest.mark.parametrize("camera, split", [("fixed", "sim-h2r")])
+@pytest.mark.parametrize("camera, split", [("fixed", "sim-h2r"), ("egocentric", "sim-epic")])
 def test_shipped_estimator_reads_a_reference_video(camera, split):
     """The shipped weights of each camera rig (trained on <split>/train) read that tiny split's reference videos:
     the grip site to under 3 cm, and the opening to under 5 mm with the gripper command right on 90% of frames."""
