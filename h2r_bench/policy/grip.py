@@ -40,6 +40,11 @@ class GripNetConfig:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
+# The crop per camera rig: the egocentric head camera is nearer, so 16 cm still has about its own resolution at
+# 56 px; for the fixed camera, 16 cm / 56 px was tried and read the held-out openings worse (2.0 mm against 1.6).
+RIG_CONFIGS = {"fixed": GripNetConfig(), "egocentric": GripNetConfig(size=56, extent=0.16, center_z=-0.01)}
+
+
 @dataclass
 class CropGeometry:
     """Per frame: crop centre (T, 2) px, half side (T,) px, rotation (T,) rad, view (T, 3) (see the module)."""

@@ -91,7 +91,7 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
     from h2r_bench.envs.splits import get_split
     from h2r_bench.errors import H2RError
     from h2r_bench.policy.estimator import load_estimator, save_weights
-    from h2r_bench.policy.grip import CropGeometry, GripNet, GripNetConfig, crop, crop_geometry, read_openings
+    from h2r_bench.policy.grip import RIG_CONFIGS, CropGeometry, GripNet, crop, crop_geometry, read_openings
     from h2r_bench.policy.train import _augment, load_labels, split_fovy
     from h2r_bench.splits import resolve_split
 
@@ -112,7 +112,7 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
             raise H2RError(f"{init}: holds no grip head to start from (--init)")
         net, init_record = donor.grip, {"path": str(init), **{k: v for k, v in donor.meta["grip"].items() if k != "history"}}
     else:
-        net = GripNet(GripNetConfig())
+        net = GripNet(RIG_CONFIGS[camera])  # the crop of this camera rig
     estimator.grip = net
     ids = local.clip_ids
     train_ids, val_ids = ids[: len(ids) - val_clips], ids[len(ids) - val_clips :]

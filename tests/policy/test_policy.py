@@ -197,6 +197,9 @@ def test_shipped_estimator_reads_a_reference_video(camera, split):
     assert path.stat().st_size <= 20 * 2**20
     est = load_estimator(camera=camera)
     assert est.camera == camera and est.grip is not None, "the shipped weights carry the grip head"
+    from h2r_bench.policy.grip import RIG_CONFIGS
+
+    assert est.grip.config == RIG_CONFIGS[camera]  # what `train_grip` builds for this rig: the file is reproducible
     tiny = TINY.parent.parent / split / "tiny"
     ds = PairedClipDataset(tiny)
     errors, still, opening, agree = [], [], [], []
