@@ -88,7 +88,7 @@ def test_grip_crop_shows_the_gripper_upright_at_the_centre():
     from h2r_bench.policy.kinematics import PandaKinematics
 
     kin, config = PandaKinematics(), GripNetConfig(size=48)
-    cid = TINY_IDS()[0]
+    cid = _tiny_ids()[0]
     lab = _tiny_labels(cid)
     for t in (0, 20, 35):
         q, cam = lab["joint_positions"][t], lab["camera_poses"][t]
@@ -166,7 +166,7 @@ def test_grip_head_round_trips_and_reads_the_opening(tmp_path):
 
     est = load_estimator(_random_grip_weights(tmp_path / "g.safetensors"))
     assert est.grip is not None and "GripNet" in est.info()["opening"] and est.info()["grip_command"] == "random"
-    cid = TINY_IDS()[0]
+    cid = _tiny_ids()[0]
     lab = _tiny_labels(cid)
     video = np.random.default_rng(1).integers(0, 255, (6, 224, 416, 3), dtype=np.uint8)
     traj = est.estimate(video, lab["camera_poses"][:6])
@@ -177,7 +177,7 @@ def test_grip_head_round_trips_and_reads_the_opening(tmp_path):
     assert "kinematic fit" in load_estimator(_random_weights(tmp_path / "k.safetensors")).info()["opening"]
 
 
-def TINY_IDS() -> list[str]:
+def _tiny_ids() -> list[str]:
     from h2r_bench.dataset.loader import PairedClipDataset
 
     return PairedClipDataset(TINY).clip_ids
@@ -285,15 +285,20 @@ def test_run_execute_puts_a_valid_exec_sr_on_the_submission(tmp_path):
 
 def test_training_both_parts_writes_a_loadable_estimator(tmp_path):
     """The two training commands, a few steps each on the tiny split: keypoints, then the grip head on top of them."""
+    import torch
+
     from h2r_bench.policy import train, train_grip
     from h2r_bench.policy.estimator import load_estimator
 
+    # `main` sets torch's thread count; passing the worker's own keeps later tests' float results as they were
+    threads = ["--threads", str(torch.get_num_threads())]
+
     keypoints, both = tmp_path / "k.safetensors", tmp_path / "kg.safetensors"
     assert train.main(["--split", "sim-h2r/tiny", "--out", str(keypoints), "--steps", "2", "--val-clips", "1",
-                       "--batch-size", "4"]) == 0
+                       "--batch-size", "4", *threads]) == 0
     assert load_estimator(keypoints).grip is None
     assert train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--out", str(both), "--steps", "3",
-                            "--val-clips", "1", "--batch-size", "4"]) == 0
+                            "--val-clips", "1", "--batch-size", "4", *threads]) == 0
     est = load_estimator(both)
     grip = est.meta["grip"]
     assert est.grip is not None and grip["steps"] == 3 and "train_grip" in grip["command"]
@@ -301,11 +306,11 @@ def test_training_both_parts_writes_a_loadable_estimator(tmp_path):
     assert est.meta["split"] == "sim-h2r/tiny"  # the keypoint net's own record is kept
     joined = tmp_path / "joined.safetensors"  # a grip head joins another keypoint net, scored on its fits, untouched
     assert train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--init", str(both), "--out",
-                            str(joined), "--steps", "0", "--val-clips", "1"]) == 0
+                            str(joined), "--steps", "0", "--val-clips", "1", *threads]) == 0
     again = load_estimator(joined)
     assert again.meta["grip"]["init"]["command"] == grip["command"] and "--init" in again.meta["grip"]["command"]
     for a, b in zip(again.grip.state_dict().values(), est.grip.state_dict().values()):
         assert (a == b).all()
     with pytest.raises(H2RError, match="holds no grip head"):
         train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--init", str(keypoints), "--out",
-                         str(joined), "--steps", "0", "--val-clips", "1"])
+                         str(joined), "--steps", "0", "--val-clips", "1", *threads])
