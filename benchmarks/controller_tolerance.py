@@ -23,9 +23,8 @@ def main() -> None:
 
     from h2r_bench.dataset.layout import load_clips
     from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.envs.kitchen_env import normalize_action
     from h2r_bench.policy.estimator import LabelPoses, Trajectory
-    from h2r_bench.policy.execute import make_env
+    from h2r_bench.policy.execute import follow, make_env
     from h2r_bench.splits import resolve_split
 
     local = resolve_split(args.split)
@@ -41,11 +40,9 @@ def main() -> None:
             labels.clip_id = cid
             recorded = labels.estimate(video)
             for j, off in enumerate(offsets):
-                actions = normalize_action(Trajectory(recorded.pos + off, recorded.yaw, recorded.quat, recorded.opening).actions())
+                shifted = Trajectory(recorded.pos + off, recorded.yaw, recorded.quat, recorded.opening)
                 env.reset(seed=0, options={"split": args.split, "clip_id": cid, "plan": video})
-                for k in range(1, len(video)):
-                    _, _, _, _, info = env.step(actions[k])
-                wins[j] += bool(info["is_success"])
+                wins[j] += bool(follow(env, shifted)[-1][1]["is_success"])
         table[task] = {o: f"{w}/{len(ids)}" for o, w in zip(args.offsets, wins)}
         print(task, json.dumps(table[task]), flush=True)
 

@@ -27,9 +27,8 @@ def main() -> None:
 
     from h2r_bench.dataset.layout import load_clips
     from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.envs.kitchen_env import normalize_action
     from h2r_bench.policy.estimator import LabelPoses, Trajectory, load_estimator
-    from h2r_bench.policy.execute import make_env
+    from h2r_bench.policy.execute import follow, make_env
     from h2r_bench.splits import resolve_split
 
     torch.set_num_threads(1)
@@ -45,11 +44,8 @@ def main() -> None:
         pick = {"N": est.estimate(video, cams, fovy), "L": labels.estimate(video)}
         for v in args.variants:
             traj = Trajectory(pick[v[0]].pos, pick[v[1]].yaw, pick[v[1]].quat, pick[v[2]].opening)
-            actions = normalize_action(traj.actions())
             env.reset(seed=0, options={"split": args.split, "clip_id": cid, "plan": video})
-            for k in range(1, len(video)):
-                _, _, _, _, info = env.step(actions[k])
-            wins[v].append(bool(info["is_success"]))
+            wins[v].append(bool(follow(env, traj)[-1][1]["is_success"]))
         print(cid, {v: wins[v][-1] for v in args.variants}, flush=True)
     print(json.dumps({v: f"{sum(w)}/{len(w)}" for v, w in wins.items()}))
 

@@ -43,20 +43,28 @@ def make_env(split: str):
     return gymnasium.make("H2R-Kitchen-v0", split=split).unwrapped
 
 
-def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray) -> dict[str, Any]:
-    """Run one predicted video; returns its per-clip row."""
+def follow(env, traj) -> list[tuple[dict, dict]]:
+    """Step a reset env through a trajectory: step ``k`` targets frame ``k + 1``; (observation, info) per step."""
     from h2r_bench.envs.kitchen_env import normalize_action
 
+    actions = normalize_action(traj.actions())
+    out = []
+    for k in range(1, len(actions)):
+        obs, _, _, _, info = env.step(actions[k])
+        out.append((obs, info))
+    return out
+
+
+def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray) -> dict[str, Any]:
+    """Run one predicted video; returns its per-clip row."""
     obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video})
     camera_poses, fovy = env.camera
     traj = estimator.estimate(video, camera_poses, fovy)
-    actions = normalize_action(traj.actions())
-    tracking, reached = [], []
-    for k in range(1, len(video)):
-        obs, _, _, truncated, info = env.step(actions[k])
-        tracking.append(info["tracking_error"])
-        reached.append(obs["state"][:3].astype(np.float64))
-    pose_error = np.linalg.norm(np.stack(reached) - traj.pos[1:], axis=1)
+    steps = follow(env, traj)
+    info = steps[-1][1]
+    tracking = [i["tracking_error"] for _, i in steps]
+    reached = np.stack([o["state"][:3].astype(np.float64) for o, _ in steps])
+    pose_error = np.linalg.norm(reached - traj.pos[1:], axis=1)
     return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
             "tracking_error": float(np.mean(tracking)), "pose_error_m": float(pose_error.mean())}
 

@@ -13,31 +13,26 @@ between the two projections (near 0 when the gripper is seen edge-on, fingers in
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
+from h2r_bench.policy.net import JsonConfig
+
 OPENING_MAX = 0.08  # m
 VIEW = 3  # numbers per frame beside the crop (`crop_geometry`)
 
 
 @dataclass(frozen=True)
-class GripNetConfig:
+class GripNetConfig(JsonConfig):
     size: int = 48  # crop side, pixels
     extent: float = 0.12  # crop side, metres at the gripper's depth
     center_z: float = 0.0  # crop centre along the grip frame's z (towards the hand), m
     channels: tuple[int, ...] = (32, 64, 96)
     hidden: int = 128
-
-    def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> GripNetConfig:
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 # The crop per camera rig: the egocentric head camera is nearer, so 16 cm still has about its own resolution at
@@ -53,6 +48,14 @@ class CropGeometry:
     half: np.ndarray
     angle: np.ndarray
     view: np.ndarray
+
+    def __getitem__(self, index) -> CropGeometry:
+        """The frames ``index`` (a slice or index array) selects."""
+        return CropGeometry(self.center[index], self.half[index], self.angle[index], self.view[index])
+
+    @classmethod
+    def concat(cls, parts: list[CropGeometry]) -> CropGeometry:
+        return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("center", "half", "angle", "view")))
 
     def jittered(self, rng: np.random.Generator, shift_px: float, angle_rad: float, scale: float) -> CropGeometry:
         n = len(self.half)
@@ -127,6 +130,6 @@ def read_openings(net: GripNet, frames: np.ndarray, geometry: CropGeometry, batc
     with torch.no_grad():
         for i in range(0, len(frames), batch):
             x = torch.from_numpy(np.array(frames[i : i + batch])).permute(0, 3, 1, 2).float() / 255  # a copy: frames may be read-only
-            g = CropGeometry(*(a[i : i + batch] for a in (geometry.center, geometry.half, geometry.angle, geometry.view)))
+            g = geometry[i : i + batch]
             out.append(net(crop(x, g, net.config.size), torch.as_tensor(g.view, dtype=torch.float32)))
     return torch.cat(out).numpy().astype(np.float64)

@@ -19,8 +19,19 @@ from torch import nn
 from torch.nn import functional as F
 
 
+class JsonConfig:
+    """``to_dict`` / ``from_dict`` of a dataclass config stored as JSON in a weights file (tuples travel as lists)."""
+
+    def to_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict):
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
 @dataclass(frozen=True)
-class KeypointNetConfig:
+class KeypointNetConfig(JsonConfig):
     height: int = 112  # input size (the frame is area-resized to it)
     width: int = 208
     full_height: int = 224  # the frame size the output pixels refer to
@@ -29,13 +40,6 @@ class KeypointNetConfig:
     channels: int = 64
     dilations: tuple[int, ...] = (1, 2, 4, 8, 1, 2)
     keypoints: int = 12
-
-    def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> KeypointNetConfig:
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 class Keypoints(NamedTuple):

@@ -120,24 +120,40 @@ def _augment(x, gen):
     return x
 
 
-def _cached_frames(local, config, clip_ids: list[str], cache: Path | None):
-    """Decoded frames of ``clip_ids``, kept as .npy in ``cache`` (keyed by manifest, ids and size)."""
+def cached_array(cache: Path | None, name: str, key: str, build, mmap: bool = False) -> np.ndarray:
+    """``build()``, kept as ``cache/<name>-<sha256(key)[:16]>.npy`` between runs (written atomically); ``mmap``
+    maps a cached file read-only instead of loading it."""
     import hashlib
 
-    import torch
-
     if cache is None:
-        return load_frames(local.root, config, clip_ids)
-    key = hashlib.sha256(f"{local.manifest_hash}:{config.height}x{config.width}:{','.join(clip_ids)}".encode()).hexdigest()[:16]
-    path = Path(cache) / f"frames-{key}.npy"
+        return build()
+    path = Path(cache) / f"{name}-{hashlib.sha256(key.encode()).hexdigest()[:16]}.npy"
     if path.is_file():
-        return torch.from_numpy(np.load(path))
-    x = load_frames(local.root, config, clip_ids)
-    Path(cache).mkdir(parents=True, exist_ok=True)
+        return np.load(path, mmap_mode="r" if mmap else None)
+    x = build()
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.npy")
-    np.save(tmp, x.numpy())
+    np.save(tmp, x)
     os.replace(tmp, path)
     return x
+
+
+def _cached_frames(local, config, clip_ids: list[str], cache: Path | None):
+    """Decoded net-sized frames of ``clip_ids`` (a uint8 tensor), cached by manifest, size and ids."""
+    import torch
+
+    key = f"{local.manifest_hash}:{config.height}x{config.width}:{','.join(clip_ids)}"
+    return torch.from_numpy(cached_array(cache, "frames", key, lambda: load_frames(local.root, config, clip_ids).numpy()))
+
+
+def add_training_options(parser: argparse.ArgumentParser, batch_size: int) -> None:
+    """The options both training commands share."""
+    parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20)")
+    parser.add_argument("--batch-size", type=int, default=batch_size)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--cache", type=Path, help="folder to keep the decoded frames in between runs")
+    parser.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
 
 
 def keypoint_loss(net, out, uv, inside, sigma_px: float = 4.0):
@@ -232,6 +248,7 @@ def train(split: str, out: Path, minutes: float | None, val_clips: int, batch_si
             step += 1
             if step % 50 == 0:
                 log.info("epoch %d step %d %.0fs loss %.4f", epoch, step, elapsed, loss.item())
+        done = done or bool(steps and step >= steps)  # the last step closed an epoch: no second evaluation
         val = evaluate()
         history.append({"epoch": epoch, "step": step, "seconds": round(time.time() - start), **val})
         log.info("epoch %d held-out %s", epoch, json.dumps(val))
@@ -253,12 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     budget = parser.add_mutually_exclusive_group(required=True)
     budget.add_argument("--steps", type=int, help="optimizer steps (reproducible for a seed)")
     budget.add_argument("--minutes", type=float, help="wall-clock training budget instead of --steps")
-    parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20)")
-    parser.add_argument("--batch-size", type=int, default=16)
-    parser.add_argument("--lr", type=float, default=2e-3)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--cache", type=Path, help="folder to keep the decoded frames in between runs")
-    parser.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
+    add_training_options(parser, batch_size=16)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     import torch

@@ -21,7 +21,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import time
 from pathlib import Path
 
@@ -33,29 +32,19 @@ JITTER = {"shift_px": 2.0, "angle_rad": 0.08, "scale": 0.05}  # the fit is off b
 
 def load_full_frames(local, clip_ids: list[str], cache: Path | None) -> np.ndarray:
     """Full-size robot frames (N, H, W, 3) uint8 of ``clip_ids`` in order, kept as .npy in ``cache`` (memory-mapped)."""
-    import hashlib
-
     from tqdm import tqdm
 
     from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.policy.train import cached_array
 
-    path = None
-    if cache is not None:
-        key = hashlib.sha256(f"{local.manifest_hash}:full:{','.join(clip_ids)}".encode()).hexdigest()[:16]
-        path = Path(cache) / f"full-{key}.npy"
-        if path.is_file():
-            return np.load(path, mmap_mode="r")
-    ds = PairedClipDataset(local.root)
-    try:
-        frames = np.concatenate([ds.video(cid) for cid in tqdm(clip_ids, desc=f"decoding {local.name}", unit="clip")])
-    finally:
-        ds.close()
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.npy")
-        np.save(tmp, frames)
-        os.replace(tmp, path)
-    return frames
+    def decode() -> np.ndarray:
+        ds = PairedClipDataset(local.root)
+        try:
+            return np.concatenate([ds.video(cid) for cid in tqdm(clip_ids, desc=f"decoding {local.name}", unit="clip")])
+        finally:
+            ds.close()
+
+    return cached_array(cache, "full", f"{local.manifest_hash}:full:{','.join(clip_ids)}", decode, mmap=True)
 
 
 def fitted_geometry(estimator, frames: np.ndarray, labels: dict[str, np.ndarray], n_clips: int):
@@ -72,7 +61,7 @@ def fitted_geometry(estimator, frames: np.ndarray, labels: dict[str, np.ndarray]
         parts.append(crop_geometry(estimator.kinematics, np.stack([f.q for f in fits]), labels["camera_poses"][sel],
                                    estimator.grip.config))
         fit_opening.append([f.opening for f in fits])
-    geometry = CropGeometry(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("center", "half", "angle", "view")))
+    geometry = CropGeometry.concat(parts)
     return geometry, np.concatenate(fit_opening)
 
 
@@ -91,7 +80,7 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
     from h2r_bench.envs.splits import get_split
     from h2r_bench.errors import H2RError
     from h2r_bench.policy.estimator import load_estimator, save_weights
-    from h2r_bench.policy.grip import RIG_CONFIGS, CropGeometry, GripNet, crop, crop_geometry, read_openings
+    from h2r_bench.policy.grip import RIG_CONFIGS, GripNet, crop, crop_geometry, read_openings
     from h2r_bench.policy.train import _augment, load_labels, split_fovy
     from h2r_bench.splits import resolve_split
 
@@ -158,7 +147,7 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
                 group["lr"] = lr * 0.5 * (1 + math.cos(math.pi * step / steps))
             idx = np.sort(order[i : i + batch_size])
             frames = torch.from_numpy(np.ascontiguousarray(x_tr[idx])).permute(0, 3, 1, 2).float() / 255
-            g = CropGeometry(*(getattr(geo_tr, k)[idx] for k in ("center", "half", "angle", "view"))).jittered(rng, **JITTER)
+            g = geo_tr[idx].jittered(rng, **JITTER)
             crops = _augment(crop(frames, g, net.config.size), gen)
             pred = net(crops, torch.as_tensor(g.view, dtype=torch.float32))
             loss = (pred - target[idx]).abs().mean() * 1000  # mm
@@ -180,6 +169,8 @@ def train(split: str, keypoints: Path, out: Path, steps: int, val_clips: int, ba
 
 
 def main(argv: list[str] | None = None) -> int:
+    from h2r_bench.policy.train import add_training_options
+
     parser = argparse.ArgumentParser(prog="python -m h2r_bench.policy.train_grip", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--split", default="sim-h2r/train", help="sim split with joint_positions/gripper extras")
@@ -188,12 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="safetensors file to write (keypoint net + grip head)")
     parser.add_argument("--steps", type=int, default=4000, help="optimizer steps (0 with --init: score and write only)")
     parser.add_argument("--init", type=Path, help="weights file whose grip head to start from")
-    parser.add_argument("--val-clips", type=int, default=20, help="last N clips held out (default 20, as the keypoint net)")
-    parser.add_argument("--batch-size", type=int, default=64)
-    parser.add_argument("--lr", type=float, default=2e-3)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--cache", type=Path, help="folder to keep the decoded frames in between runs (about 2 GB)")
-    parser.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
+    add_training_options(parser, batch_size=64)  # --cache holds about 2 GB of full-size frames here
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     import torch
