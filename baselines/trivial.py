@@ -26,9 +26,39 @@ class FirstFrame(VideoModel):
 
 
 class GroundTruth(VideoModel):
+    """The reference robot video: the ceiling of every metric; ``alter`` breaks it on purpose, to test the metrics.
+
+    ``alter=reversed`` plays it backwards, ``shuffled`` in a random order of frames (seeded per clip), ``still``
+    repeats its frame 0. A metric that scores one of these above a real method is broken (docs/metrics.md).
+    """
+
     name = "ground-truth"
     description = "oracle: returns the reference robot video (upper bound; checks the metrics)"
     uses_reference = True
+    ALTERATIONS = ("none", "reversed", "shuffled", "still")
+    options = {"alter": f"break the reference on purpose to probe the metrics: {' | '.join(ALTERATIONS)} (default none)"}
+
+    def __init__(self, device: str = "cpu", **config):
+        super().__init__(device=device, **config)
+        self.alter = str(config.get("alter", "none"))
+        if self.alter not in self.ALTERATIONS:
+            from h2r_bench.errors import ModelError
+
+            raise ModelError(f"model ground-truth: alter must be one of {', '.join(self.ALTERATIONS)}, got {self.alter!r}")
 
     def generate(self, inputs: ModelInput) -> torch.Tensor:
-        return inputs.reference_robot.clone()
+        video = inputs.reference_robot.clone()
+        if self.alter == "reversed":
+            return video.flip(1)
+        if self.alter == "still":
+            return video[:, :1].expand_as(video).contiguous()
+        if self.alter == "shuffled":
+            orders = [torch.randperm(video.shape[1], generator=torch.Generator().manual_seed(int(s))) for s in inputs.seeds]
+            return torch.stack([v[order] for v, order in zip(video, orders)])
+        return video
+
+    def info(self):
+        info = super().info()
+        if self.alter != "none":
+            info["description"] = f"the reference robot video, {self.alter} (a probe of the metrics, not a method)"
+        return info

@@ -33,8 +33,7 @@ from h2r_bench.splits import LocalSplit, cache_home
 
 log = logging.getLogger(__name__)
 
-PIXEL = ("psnr", "ssim", "mse")
-EMBODIMENT_COMPONENTS = ("clip_similarity", "dreamsim_similarity", "human_score")
+FLOOR = "floor:"  # a scorer's column of the reference video itself (the trajectory metrics' floor)
 
 
 def default_cache_dir() -> Path:
@@ -73,8 +72,22 @@ def _why_unavailable(status: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
+def make_scorers(split: LocalSplit, config: EvalConfig) -> list:
+    """One scorer per group of the metrics registry that the evaluator computes (``GROUPS[g].scorer``)."""
+    import importlib
+
+    from h2r_bench.metrics.registry import GROUPS
+
+    scorers = []
+    for group in GROUPS.values():
+        if group.scorer:
+            module, name = group.scorer.split(":")
+            scorers.append(getattr(importlib.import_module(module), name).from_config(split, config))
+    return scorers
+
+
 def _score_shard(pred_dir: Path, split: LocalSplit, shard: list[str], position: dict[str, int], config: EvalConfig,
-                 scorer, columns: list[str]):
+                 scorers: list, columns: list[str]):
     """Per-clip values and I3D features of this rank's clips (:func:`h2r_bench.scoring.score_shard`)."""
     import torch
 
@@ -89,20 +102,23 @@ def _score_shard(pred_dir: Path, split: LocalSplit, shard: list[str], position: 
         return I3DFeatureExtractor(device=config.device)
 
     return score_shard(pred_dir, split, shard, position, make_extractor=make_extractor, cache=cache,
-                       cache_key=split.manifest_hash.replace(":", "-"), scorer=scorer, columns=columns,
+                       cache_key=split.manifest_hash.replace(":", "-"), scorers=scorers, columns=columns,
                        budget=budget, resample=config.resample, progress=config.progress)
 
 
 def _per_clip_rows(clip_ids: list[str], columns: list[str], values: np.ndarray, components: list[str]) -> list[dict]:
-    """The ``per_clip`` rows of metrics.json, in manifest order: the one place a row is assembled."""
+    """The ``per_clip`` rows of metrics.json, in manifest order and the registry's column order: the one place a
+    row is assembled (floor columns stay out of the rows)."""
     from h2r_bench.metrics.embodiment import embodiment_score
+    from h2r_bench.metrics.registry import METRICS
 
+    order = [name for name in METRICS if name in columns or (name == "embodiment" and components)]
     rows = []
     for i, clip_id in enumerate(clip_ids):
-        row = {"clip_id": clip_id, **{c: float(values[i, j]) for j, c in enumerate(columns)}}
+        found = {c: float(values[i, j]) for j, c in enumerate(columns) if not c.startswith(FLOOR)}
         if components:
-            row["embodiment"] = embodiment_score({c: row[c] for c in components}).value
-        rows.append(row)
+            found["embodiment"] = embodiment_score({c: found[c] for c in components}).value
+        rows.append({"clip_id": clip_id, **{name: found[name] for name in order}})
     return rows
 
 
@@ -138,30 +154,35 @@ def evaluate(
     world_size: int = 1,
 ) -> dict[str, Any] | None:
     """Evaluate predictions; returns the metrics.json dict (+ ``_features``) on rank 0 (None on other ranks)."""
-    from h2r_bench.metrics.embodiment import EmbodimentScorer
     from h2r_bench.metrics.pixel import PSNR_CAP_DB
+    from h2r_bench.metrics.registry import EMBODIMENT_COMPONENTS, METRICS
     from h2r_bench.scoring import gather_shards
 
     config = config or EvalConfig()
+    config = replace(config, cache_dir=config.cache_dir or default_cache_dir())
     all_ids = list(clip_ids) if clip_ids is not None else split.clip_ids
     shard = all_ids[rank::world_size]
     # Each rank checks its own shard (nodes need not share a disk); other shards' files are allowed.
     check_predictions(pred_dir, shard, resample=config.resample, split_ids=all_ids)
-    human, study = config.human_scores, None
-    if human is not None:  # an expert-study scores file carries SR / preference / per-clip human scores per method
+    study = None
+    if config.human_scores is not None:  # an expert-study scores file carries SR / preference / human scores
         from h2r_bench.study.scores import is_scores_file, method_scores
 
-        if is_scores_file(human):
-            study = method_scores(human, (model_info or {}).get("name"), mode, split.manifest_hash, all_ids)
-            human = study.human_score
-    scorer = EmbodimentScorer(config.clip_weights, config.dreamsim_weights, human, device=config.device)
-    status = scorer.status()
-    components = [c for c in EMBODIMENT_COMPONENTS if status[c]["available"]]
-    columns = [*PIXEL, *components]
+        if is_scores_file(config.human_scores):
+            study = method_scores(config.human_scores, (model_info or {}).get("name"), mode, split.manifest_hash,
+                                  all_ids)
+            config = replace(config, human_scores=study.human_score)
+    scorers = make_scorers(split, config)
+    unavailable = {s.group: s.status() for s in scorers if s.status() is not None}
+    active = [s for s in scorers if s.group not in unavailable]
+    columns = [name for s in active for name in s.names]
+    embodiment = next(s for s in scorers if s.group == "embodiment")
+    status = embodiment.status_by_component()
+    components = [c for c in EMBODIMENT_COMPONENTS if c in columns]
     position = {cid: i for i, cid in enumerate(all_ids)}
     shard_config = config if rank == 0 else replace(config, progress=False)  # one progress bar
 
-    scores = gather_shards(_score_shard(pred_dir, split, shard, position, shard_config, scorer, columns), config.device)
+    scores = gather_shards(_score_shard(pred_dir, split, shard, position, shard_config, active, columns), config.device)
     if rank != 0:
         return None
     order = np.argsort(scores.positions, kind="stable")
@@ -170,20 +191,26 @@ def evaluate(
     values, real, fake = scores.values[order], scores.real[order], scores.fake[order]
     per_clip = _per_clip_rows(all_ids, columns, values, components)
 
-    aggregates: dict[str, Any] = {c: _aggregate(values[:, j], config) for j, c in enumerate(columns)}
-    aggregates["fvd"], fvd = _fvd_aggregate(real, fake, config)
-    unavailable = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
-    if components:
-        emb = np.array([r["embodiment"] for r in per_clip])
-        aggregates["embodiment"] = {**_aggregate(emb, config), "components": components, "unavailable": unavailable}
-    else:
-        aggregates["embodiment"] = {"value": None, "reason": "no embodiment component available",
-                                    "components": [], "unavailable": unavailable}
-    aggregates["sr"] = study.sr if study else None  # task success rate comes from expert judgments (h2r_bench.study)
-    if study and study.preference:
-        aggregates["preference"] = study.preference
-    for name in unavailable:
-        aggregates[name] = {"value": None, "reason": unavailable[name]}
+    aggregates: dict[str, Any] = {}
+    for name, info in METRICS.items():  # the registry's order
+        if info.level == "set":
+            aggregates[name], fvd = _fvd_aggregate(real, fake, config)
+        elif info.level == "study":
+            aggregates[name] = (getattr(study, name, None) if study else None)
+        elif name in per_clip[0]:
+            aggregates[name] = _aggregate(np.array([row[name] for row in per_clip]), config)
+            if FLOOR + name in columns:
+                floor = values[:, columns.index(FLOOR + name)]
+                aggregates[name]["floor"] = {**_aggregate(floor, config),
+                                             "note": "the same metric on the reference videos: the estimator's own error"}
+        elif name in status:  # an embodiment component: its own reason
+            aggregates[name] = {"value": None, "reason": _why_unavailable(status[name])}
+        elif info.group in unavailable:
+            aggregates[name] = {"value": None, "reason": unavailable[info.group]}
+    unavailable_components = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
+    aggregates["embodiment"].update(components=components, unavailable=unavailable_components)
+    if aggregates.get("preference") is None:
+        aggregates.pop("preference", None)
 
     return {
         "format": FORMAT,

@@ -12,8 +12,6 @@ from h2r_bench.predictions import load_prediction
 from h2r_bench.protocol import PROTOCOL
 from h2r_bench.video import write_video
 
-_PLOTTED = (("psnr", "PSNR (dB)"), ("ssim", "SSIM"), ("mse", "MSE"), ("embodiment", "embodiment (x100)"))
-
 
 def _label(frames: np.ndarray, text: str) -> np.ndarray:
     import cv2
@@ -50,11 +48,18 @@ def plot_per_clip(result: dict[str, Any], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from h2r_bench.metrics.registry import METRICS
+
     rows = result["per_clip"]
-    shown = [(k, label) for k, label in _PLOTTED if rows and k in rows[0]]
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3.4), squeeze=False)
+    shown = [(k, m.header + (f" ({m.unit})" if m.unit and m.unit not in m.label else ""))
+             for k, m in METRICS.items() if m.per_clip and rows and k in rows[0]]
+    cols = min(len(shown), 5)
+    nrows = -(-len(shown) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(3.0 * cols, 3.0 * nrows + 0.4), squeeze=False)
+    for ax in axes.flat[len(shown):]:
+        ax.set_visible(False)
     rng = np.random.default_rng(0)
-    for ax, (key, label) in zip(axes[0], shown, strict=True):
+    for ax, (key, label) in zip(axes.flat, shown):
         values = np.array([r[key] for r in rows])
         ax.boxplot(values, widths=0.5, showfliers=False)
         ax.scatter(1 + rng.uniform(-0.12, 0.12, len(values)), values, s=14, alpha=0.7, color="tab:blue")
@@ -63,7 +68,10 @@ def plot_per_clip(result: dict[str, Any], path: Path) -> Path:
             ax.axhline(agg["value"], color="tab:red", lw=1)
             if agg.get("ci95"):
                 ax.axhspan(*agg["ci95"], color="tab:red", alpha=0.12)
-        ax.set_title(label)
+        if (agg.get("floor") or {}).get("value") is not None:
+            ax.axhline(agg["floor"]["value"], color="tab:green", lw=1, ls="--", label="reference video")
+            ax.legend(fontsize=7, loc="best")
+        ax.set_title(label, fontsize=9)
         ax.set_xticks([])
     fvd = result["aggregates"].get("fvd", {}).get("value")
     fig.suptitle(f"{result['model']['name']} on {result['split']} ({result['mode']}), {len(rows)} clips"

@@ -19,7 +19,7 @@ from h2r_bench.errors import H2RError
 METRICS_FILE = "metrics.json"
 PER_CLIP_FILE = "per_clip.jsonl"
 FORMAT = "h2r-bench.metrics"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: motion and trajectory metrics, floors
 _PACKAGES = ("h2r-bench", "torch", "torchmetrics", "lerobot", "av", "numpy", "scipy", "transformers")
 
 

@@ -3,8 +3,9 @@
 The evaluator's one unavoidable cost is the Kinetics I3D forward (one or two per clip: the
 generated video, and the reference when its features are not cached). Everything else runs in
 prefetch worker threads while the network works on the previous clip: decoding the prediction and
-the reference (PyAV), PSNR / SSIM / MSE (numpy + OpenCV), the bilinear resize to the network's
-input (OpenCV), the feature-cache lookups and writes. PyAV, OpenCV and numpy's large array ops
+the reference (PyAV), the worker-thread scorers (PSNR / SSIM / MSE with numpy + OpenCV, the optical
+flow of the motion metrics, the pose estimator's read of the trajectory metrics), the bilinear resize
+to the network's input (OpenCV), the feature-cache lookups and writes. PyAV, OpenCV and numpy's large array ops
 release the GIL, so the threads really run beside torch.
 
 Thread budget (:func:`thread_budget`), on purpose:
@@ -95,7 +96,7 @@ class ClipWork:
     clip_id: str
     pred: np.ndarray | None  # (T, H, W, 3) uint8; kept when the main thread still needs it
     ref: np.ndarray | None
-    pixel: dict[str, float] | None  # psnr / ssim / mse, unless computed on the device
+    values: dict[str, float]  # what the worker-thread scorers computed (pixel, motion, trajectory, ...)
     real: np.ndarray | None  # cached reference features (400,), or None: the reference goes through I3D
     inputs: np.ndarray | None  # (1 or 2, T, 224, 224, 3) float32 network inputs: generated [, reference]
 
@@ -112,16 +113,21 @@ class ShardScores:
 
 def score_shard(
     pred_dir: Path, split, shard: list[str], position: dict[str, int], *, make_extractor: Callable[[], Any], cache,
-    cache_key: str, scorer, columns: list[str], budget: ThreadBudget, resample: bool = False, progress: bool = True,
+    cache_key: str, scorers: list, columns: list[str], budget: ThreadBudget, resample: bool = False,
+    progress: bool = True,
 ) -> ShardScores:
     """Scores and features of ``shard`` (clip ids), the forward in this thread, the rest in the workers.
 
-    ``make_extractor()`` (the I3D load, ~1.5 s) runs after the first clips are handed to the workers.
+    ``scorers`` (``score(clip_id, pred, ref) -> {column: value}``) run in the prefetch workers unless their
+    ``thread`` is ``"main"`` (models that want this thread's torch, e.g. CLIP); ``columns`` name every value
+    kept, in order. ``make_extractor()`` (the I3D load, ~1.5 s) runs after the first clips are handed to the
+    workers.
     """
     from h2r_bench.metrics.fvd import as_network_input, i3d_input
-    from h2r_bench.metrics.pixel import pixel_metrics
 
-    keep_frames = bool(scorer.available()) or budget.pixel_on_device
+    on_main = [s for s in scorers if getattr(s, "thread", "worker") == "main"]
+    in_worker = [s for s in scorers if s not in on_main and not (budget.pixel_on_device and s.group == "pixel")]
+    keep_frames = bool(on_main) or budget.pixel_on_device
     local = threading.local()  # one split reader per worker (a reader holds open files and a position)
 
     def dataset():
@@ -135,15 +141,17 @@ def score_shard(
         pred = load_prediction(pred_dir, clip_id, resample=resample, threads=budget.decode_threads)
         ref = dataset().video(clip_id)
         real = cache.get(cache_key, clip_id)
-        pixel = inputs = None
+        values: dict[str, float] = {}
+        for scorer in in_worker:
+            values.update(scorer.score(clip_id, pred, ref))
+        inputs = None
         if not budget.pixel_on_device:
-            pixel = pixel_metrics(pred, ref)
             inputs = np.empty((1 if real is not None else 2, *i3d_shape(pred)), np.float32)
             i3d_input(pred, out=inputs[0])
             if real is None:
                 i3d_input(ref, out=inputs[1])
         return ClipWork(position[clip_id], clip_id, pred if keep_frames else None, ref if keep_frames else None,
-                        pixel, real, inputs)
+                        values, real, inputs)
 
     import cv2
     import torch
@@ -163,14 +171,17 @@ def score_shard(
             real_feats = np.empty((n, extractor.feature_dim), np.float64)
             fake_feats = np.empty((n, extractor.feature_dim), np.float64)
             for i, work in enumerate(works):
+                row = dict(work.values)
                 if budget.pixel_on_device:
                     pixel, feats = _on_device(work, extractor)
+                    row.update(pixel)
                 else:
-                    pixel, feats = work.pixel, extractor.forward(as_network_input(work.inputs))
+                    feats = extractor.forward(as_network_input(work.inputs))
                 real = work.real if work.real is not None else feats[1]
                 if work.real is None:
                     writes.append(pool.submit(cache.put, cache_key, work.clip_id, real))
-                row = {**pixel, **scorer.score(work.pred, work.ref, work.clip_id)} if scorer.available() else pixel
+                for scorer in on_main:
+                    row.update(scorer.score(work.clip_id, work.pred, work.ref))
                 positions[i], real_feats[i], fake_feats[i] = work.position, real, feats[0]
                 values[i] = [row[c] for c in columns]
                 bar.update()

@@ -89,11 +89,13 @@ class RangeReader:
         self._frames: Iterator[tuple[float, np.ndarray]] | None = None
         self._pending: tuple[float, np.ndarray] | None = None
         self._position = 0.0
+        self._started = False  # whether the container has decoded anything (then a read from 0 must seek back)
 
     def _decoded(self, start_s: float) -> Iterator[tuple[float, av.VideoFrame]]:
         """Decoded frames (not yet converted to RGB) from the keyframe at or before ``start_s``."""
-        if start_s > 0:
+        if start_s > 0 or self._started:
             self._container.seek(int(start_s / self._stream.time_base), stream=self._stream, backward=True, any_frame=False)
+        self._started = True
         time_base = float(self._stream.time_base)  # float arithmetic, not Fractions, per frame
         try:
             for frame in self._container.decode(self._stream):

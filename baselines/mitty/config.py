@@ -98,6 +98,7 @@ class TrainConfig:
     crop: list[int] | None = None  # train on random (h, w) latent crops (RoPE is relative), full grid at inference
     crop_prob: float = 1.0  # probability of cropping a step (the rest see the full grid)
     codec_fit_clips: int = 48
+    holdout: int = 0  # the first N clips of each split are not trained on (choose sampler settings on them)
     gradient_checkpointing: bool = False
     mixed_precision: str = "no"  # accelerate's: "no" on CPU, "bf16" on GPUs
     log_every: int = 10

@@ -7,6 +7,11 @@ transformer predicts the flow ``noise - x0``. Classifier-free guidance drops the
 and the first frame stay): ``v = v_uncond + g (v_text - v_uncond)``; ``guidance`` 1 skips the
 unconditional pass. The noise of each clip comes from its own seeded generator, so a clip's video
 depends only on its seed (for a given batch size and device).
+
+``hi2r`` conditions on the first robot frame as Wan 2.2 TI2V does: its latent (the codec codes frame 0
+alone, so it is exactly the first latent frame of a clip that starts with it) replaces the first latent
+frame of the sample before every step and after the last, and its tokens run at timestep 0. The output's
+frame 0 is therefore the codec's reconstruction of the given frame.
 """
 
 from __future__ import annotations
@@ -38,10 +43,16 @@ class MittyPipeline:
         return self.components.text_encoder.encode(texts).to(self.device)
 
     def encode_conditions(self, human: torch.Tensor, first_frame: torch.Tensor | None):
+        """Human latents (None in the w/o-human ablation) and, in hi2r, the target's fixed first latent frame
+        (the first robot frame's latent, minus the human's first latent frame for a residual model)."""
         codec = self.components.codec
-        human_lat = codec.encode(human.to(self.device)) if self.config.use_human else None
-        first_lat = codec.encode(first_frame[:, None].to(self.device)) if first_frame is not None else None
-        return human_lat, first_lat
+        human_lat = codec.encode(human.to(self.device))
+        first_lat = None
+        if first_frame is not None:
+            first_lat = codec.encode(first_frame[:, None].to(self.device))
+            if self.config.residual:
+                first_lat = first_lat - human_lat[:, :, :1]
+        return (human_lat if self.config.use_human else None), first_lat
 
     def prepare_latents(self, shape: tuple[int, ...], seeds: list[int]) -> torch.Tensor:
         noise = [torch.randn(shape, generator=torch.Generator().manual_seed(int(s)), dtype=torch.float32) for s in seeds]
@@ -66,18 +77,22 @@ class MittyPipeline:
             uncond = self.components.text_encoder.encode([""] * b).to(self.device)
             text = torch.cat([text, uncond.to(text.dtype)])
             human_lat = torch.cat([human_lat, human_lat]) if human_lat is not None else None
-            first_lat = torch.cat([first_lat, first_lat]) if first_lat is not None else None
         cast = lambda x: None if x is None else x.to(dtype)  # noqa: E731
         scheduler = flow_scheduler(self.config.flow_shift, self.config.num_train_timesteps)
         scheduler.set_timesteps(steps, device=self.device)
         latents = self.prepare_latents(shape, seeds)
+        fixed = first_lat is not None
         for timestep in tqdm(scheduler.timesteps, desc="mitty", leave=False, disable=not progress):
+            if fixed:
+                latents[:, :, :1] = first_lat
             x = torch.cat([latents, latents]) if cfg else latents
-            v = model(cast(x), timestep.expand(x.shape[0]), cast(text), cast(human_lat), cast(first_lat)).float()
+            v = model(cast(x), timestep.expand(x.shape[0]), cast(text), cast(human_lat), first_frame_fixed=fixed).float()
             if cfg:
                 v_text, v_uncond = v.chunk(2)
                 v = v_uncond + guidance * (v_text - v_uncond)
             latents = scheduler.step(v, timestep, latents, return_dict=False)[0]
+        if fixed:
+            latents[:, :, :1] = first_lat
         if self.config.residual:  # latents are the robot's difference from the human video
             delta = self.components.codec.decode_delta(latents)
             return (human.to(delta.device).float() + delta).round().clamp(0, 255).to(torch.uint8).cpu()

@@ -3,7 +3,8 @@
 One step: a batch of cached clip latents; per step the mode is drawn (``hi2r`` with probability
 ``hi2r_prob``, else ``h2r``) so one checkpoint serves both; text dropped per sample with probability
 ``text_drop``; sigma = shift u / (1 + (shift - 1) u), u ~ U(0, 1); x_t = (1 - sigma) x0 + sigma noise;
-loss = MSE(v, noise - x0) on the robot tokens; the learning rate warms up, stays, then decays linearly (`lr_factor`). This is the released code's flow matching, not the
+loss = MSE(v, noise - x0) on the robot tokens; in ``hi2r`` the first latent frame of x_t is the clean x0
+(Wan 2.2 TI2V's image conditioning, see ``transformer``) and is left out of the loss; the learning rate warms up, stays, then decays linearly (`lr_factor`). This is the released code's flow matching, not the
 DDPM epsilon objective the paper writes. AdamW (0.9, 0.95), lr scaled by sqrt(grad_accum x processes),
 weight decay 1e-2. The tiny model trains everything; the real one only its LoRA and the condition
 patch embedding. All randomness comes from one seeded generator whose state is checkpointed, so a run
@@ -47,13 +48,18 @@ class TrainModule(torch.nn.Module):
         self.text_encoder = comps.text_encoder
         self.config = comps.config
 
-    def forward(self, x0, human, first, text_ids, noise, sigma):
+    def forward(self, x0, human, hi2r, text_ids, noise, sigma):
         text = self.text_encoder(text_ids)
         dtype = self.transformer.dtype
         xt = (1 - sigma.view(-1, 1, 1, 1, 1)) * x0 + sigma.view(-1, 1, 1, 1, 1) * noise
+        fixed = bool(hi2r)
+        if fixed:  # TI2V: the first latent frame is the given (clean) first robot frame
+            xt = torch.cat([x0[:, :, :1], xt[:, :, 1:]], dim=2)
         cast = lambda x: None if x is None else x.to(dtype)  # noqa: E731
-        pred = self.transformer(cast(xt), sigma * self.config.num_train_timesteps, cast(text), cast(human), cast(first))
-        return torch.nn.functional.mse_loss(pred.float(), (noise - x0).float())
+        pred = self.transformer(cast(xt), sigma * self.config.num_train_timesteps, cast(text), cast(human),
+                                first_frame_fixed=fixed)
+        start = 1 if fixed else 0
+        return torch.nn.functional.mse_loss(pred[:, :, start:].float(), (noise - x0)[:, :, start:].float())
 
 
 def trainable_parameters(comps: MittyComponents) -> list[torch.nn.Parameter]:
@@ -122,18 +128,28 @@ def encode_split(comps: MittyComponents, split, cache_dir: Path, progress: bool 
     return data
 
 
-def fit_codec(comps: MittyComponents, split, num_clips: int, seed: int, progress: bool = True) -> None:
+def training_ids(split, holdout: int) -> list[str]:
+    """The clips a run trains on: all but the first ``holdout`` of the split (held out to choose sampler settings)."""
+    return split.clip_ids[holdout:]
+
+
+def fit_codec(comps: MittyComponents, splits: list, num_clips: int, seed: int, holdout: int = 0,
+              progress: bool = True) -> None:
+    """Fit the patch codec on ``num_clips`` training clips, taken in turn from each split."""
     from tqdm.auto import tqdm
 
-    ids = split.clip_ids[:num_clips]
+    per = -(-num_clips // len(splits))
+    chosen = [(split, cid) for split in splits for cid in training_ids(split, holdout)[:per]][: max(num_clips, len(splits))]
 
     def videos():
-        for clip in tqdm(_clips(split.root, ids), total=len(ids), desc="fitting codec", disable=not progress):
+        for split, cid in tqdm(chosen, desc="fitting codec", disable=not progress):
+            clip = next(_clips(split.root, [cid]))
             yield clip.human
             yield clip.robot
 
     comps.codec.fit(videos(), seed=seed)
-    comps.codec.register_to_config(fitted_on=f"{split.name} ({len(ids)} clips, manifest {split.manifest_hash[:19]})")
+    names = " + ".join(f"{s.name} (manifest {s.manifest_hash[:19]})" for s in splits)
+    comps.codec.register_to_config(fitted_on=f"{names}: {len(chosen)} clips")
 
 
 # -- the loop ------------------------------------------------------------------------------------------------
@@ -154,14 +170,14 @@ def _sample_batch(data, cfg: TrainConfig, model_cfg: ModelConfig, gen: torch.Gen
     if not model_cfg.use_text:
         drop[:] = True
     ids[drop] = data["empty_ids"][0]
-    # residual: diffuse robot - human; the first-frame condition stays the robot's own first latent frame
+    # residual: diffuse robot - human (in hi2r its first latent frame is then known: robot0 - human0)
     x0 = robot - human if model_cfg.residual else robot
     noise = torch.randn(x0.shape, generator=gen)
     u = torch.rand(batch_size, generator=gen)
     shift = model_cfg.flow_shift
     sigma = shift * u / (1 + (shift - 1) * u)
-    first = robot[:, :, :1].clone() if hi2r else None
-    return dict(x0=x0, human=human if model_cfg.use_human else None, first=first, text_ids=ids, noise=noise, sigma=sigma), hi2r
+    return dict(x0=x0, human=human if model_cfg.use_human else None, hi2r=torch.tensor(hi2r), text_ids=ids, noise=noise,
+                sigma=sigma), hi2r
 
 
 def plot_losses(rows: list[dict], path: Path) -> None:
@@ -199,17 +215,41 @@ def _read_losses(out: Path, upto: int) -> list[dict]:
     return [r for r in rows if r["step"] <= upto]
 
 
-def train(split: str, config_file: str | Path, out: str | Path, max_steps: int | None = None, resume: bool = False,
-          progress: bool = True) -> Path:
-    """Train Mitty on ``split``; returns the last checkpoint folder."""
+def _check_resume(previous: Path, model_cfg: ModelConfig, cfg: TrainConfig, splits: list) -> None:
+    """A resumed run continues the same run: same splits (by manifest), same model and training settings."""
+    recorded = load_components(previous).config
+    training = recorded.training
+    was = training.get("splits") or [{"name": training.get("split"), "manifest_hash": training.get("manifest_hash")}]
+    now = [{"name": s.name, "manifest_hash": s.manifest_hash} for s in splits]
+    if [(w.get("name"), w.get("manifest_hash")) for w in was] != [(n["name"], n["manifest_hash"]) for n in now]:
+        raise MittyConfigError(f"--resume: {previous} was trained on {', '.join(str(w.get('name')) for w in was)}, not on "
+                               f"{', '.join(n['name'] for n in now)} (or the split's data changed); use another --out")
+    saved = {k: v for k, v in (training.get("train_config") or {}).items()}
+    wanted = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()}
+    differs = sorted(k for k in wanted if k in saved and saved[k] != wanted[k])
+    if differs:
+        shown = ", ".join(f"{k}: {saved[k]!r} -> {wanted[k]!r}" for k in differs)
+        raise MittyConfigError(f"--resume: the config differs from the run in {previous.parent.parent} ({shown}); "
+                               "resume with the config it started with, or use another --out")
+
+
+def train(split: str | list[str], config_file: str | Path, out: str | Path, max_steps: int | None = None,
+          resume: bool = False, holdout: int | None = None, progress: bool = True) -> Path:
+    """Train Mitty on ``split`` (a name, a comma-separated list, or a list: one model on all of them); returns the
+    last checkpoint folder. ``max_steps`` pauses the run there (``--resume`` continues it); the learning-rate
+    schedule always follows the config's ``train.max_steps``, so a paused and resumed run equals an uninterrupted one."""
     from accelerate import Accelerator
     from tqdm.auto import tqdm
 
     from h2r_bench.splits import resolve_split
 
     model_cfg, cfg = load_train_file(config_file)
-    if max_steps is not None:
-        cfg.max_steps = int(max_steps)
+    if holdout is not None:
+        cfg.holdout = int(holdout)
+    stop_at = cfg.max_steps if max_steps is None else int(max_steps)
+    if stop_at > cfg.max_steps:
+        raise MittyConfigError(f"--max-steps {stop_at}: beyond the config's schedule (train.max_steps = {cfg.max_steps} in "
+                               f"{config_file}); --max-steps only pauses a run, the schedule is the config's")
     out = Path(out)
     previous = latest_checkpoint(out) if out.is_dir() else None
     if previous is not None and not resume:
@@ -218,7 +258,13 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
         log.warning("--resume: no complete checkpoint in %s; starting from scratch", out)
     if model_cfg.kind == "wan" and not model_cfg.lora:
         raise MittyConfigError(f"--config {config_file}: a 'wan' model trains a LoRA; set model.lora (see configs/wan-ti2v-5b.json)")
-    split_obj = resolve_split(split)
+    names = [n.strip() for n in split.split(",")] if isinstance(split, str) else list(split)
+    splits = [resolve_split(n) for n in names]
+    for s_ in splits:
+        if len(s_.clip_ids) <= cfg.holdout:
+            raise MittyConfigError(f"--split {s_.name}: {len(s_.clip_ids)} clips, not more than train.holdout = {cfg.holdout}")
+    if previous is not None:
+        _check_resume(previous, model_cfg, cfg, splits)
     accelerator = Accelerator(cpu=not torch.cuda.is_available(), gradient_accumulation_steps=cfg.grad_accum,
                               mixed_precision=cfg.mixed_precision)
     show = progress and accelerator.is_main_process
@@ -229,17 +275,17 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
         comps = build_tiny(model_cfg, cfg.seed) if model_cfg.kind == "tiny" else build_wan(model_cfg, model_cfg.base)
         state = {"step": 0, "elapsed_s": 0.0}
         if model_cfg.kind == "tiny":
-            if accelerator.is_main_process:
-                fit_codec(comps, split_obj, cfg.codec_fit_clips, cfg.seed, show)
             # every process fits the same codec from the same clips (deterministic), so no broadcast is needed
-            elif accelerator.num_processes > 1:
-                fit_codec(comps, split_obj, cfg.codec_fit_clips, cfg.seed, False)
+            fit_codec(comps, splits, cfg.codec_fit_clips, cfg.seed, cfg.holdout, show)
     comps.codec.to(accelerator.device)
     comps.text_encoder.to(accelerator.device)
-    if accelerator.is_main_process:  # the main process encodes the split; the others read its cache
-        encode_split(comps, split_obj, out / "cache", show)
+    if accelerator.is_main_process:  # the main process encodes the splits; the others read its cache
+        for s_ in splits:
+            encode_split(comps, s_, out / "cache", show)
     accelerator.wait_for_everyone()
-    data = encode_split(comps, split_obj, out / "cache", False)
+    parts = [encode_split(comps, s_, out / "cache", False) for s_ in splits]
+    data = {k: torch.cat([part[k][cfg.holdout:] for part in parts]) for k in ("human", "robot", "text_ids")}
+    data["empty_ids"] = parts[0]["empty_ids"]
     if cfg.gradient_checkpointing:
         comps.transformer.wan.enable_gradient_checkpointing()
     module = TrainModule(comps)
@@ -265,15 +311,18 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
     if accelerator.is_main_process:
         out.mkdir(parents=True, exist_ok=True)
         (out / LOSS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
-        log.info("training %s Mitty on %s (%d clips): %s params, lr %.2e, from step %d", model_cfg.kind, split_obj.name,
-                 data["robot"].shape[0], n_params, lr, step)
+        log.info("training %s Mitty on %s (%d clips, %d held out per split): %s params, lr %.2e, from step %d",
+                 model_cfg.kind, " + ".join(names), data["robot"].shape[0], cfg.holdout, n_params, lr, step)
 
     def save(final: bool = False) -> Path:
         folder = out / CHECKPOINTS / f"step-{step:07d}"
         if accelerator.is_main_process:
-            comps.config.training = {"split": split_obj.name, "manifest_hash": split_obj.manifest_hash, "steps": step,
-                                     "seconds": round(elapsed, 1), "train_config": asdict(cfg), "parameters": n_params,
-                                     "seed": cfg.seed, "processes": accelerator.num_processes}
+            comps.config.training = {
+                "split": " + ".join(s_.name for s_ in splits), "manifest_hash": splits[0].manifest_hash,
+                "splits": [{"name": s_.name, "manifest_hash": s_.manifest_hash, "clips": len(s_.clip_ids),
+                            "held_out": s_.clip_ids[: cfg.holdout]} for s_ in splits],
+                "steps": step, "seconds": round(elapsed, 1), "train_config": asdict(cfg), "parameters": n_params,
+                "seed": cfg.seed, "processes": accelerator.num_processes}
             folder.mkdir(parents=True, exist_ok=True)
             torch.save({"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "generator": gen.get_state(),
                         "step": step}, folder / OPTIMIZER_FILE)
@@ -287,9 +336,9 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
         return folder
 
     last_save, last_folder = time.monotonic(), None
-    bar = tqdm(total=cfg.max_steps, initial=step, desc="train mitty", disable=not show)
+    bar = tqdm(total=stop_at, initial=step, desc="train mitty", disable=not show)
     with (out / LOSS_FILE).open("a") if accelerator.is_main_process else open("/dev/null", "a") as losses:
-        while step < cfg.max_steps and (cfg.time_budget_s is None or elapsed < cfg.time_budget_s):
+        while step < stop_at and (cfg.time_budget_s is None or elapsed < cfg.time_budget_s):
             t0 = time.monotonic()
             for _ in range(cfg.grad_accum):
                 batch, hi2r = _sample_batch(data, cfg, comps.config, gen, cfg.batch_size, shard)
@@ -314,7 +363,7 @@ def train(split: str, config_file: str | Path, out: str | Path, max_steps: int |
                 losses.flush()
                 bar.set_postfix(loss=f"{row['loss']:.4f}")
             due = step % cfg.save_every_steps == 0 or (cfg.save_every_s and time.monotonic() - last_save >= cfg.save_every_s)
-            if due and step < cfg.max_steps:
+            if due and step < stop_at:
                 last_folder, last_save = save(), time.monotonic()
     bar.close()
     if last_folder is None or not last_folder.name.endswith(f"{step:07d}"):

@@ -1,16 +1,16 @@
 """Mitty's in-context transformer: diffusers' ``WanTransformer3DModel`` run on one token sequence
-[noisy robot | clean human | clean first frame].
+[robot | clean human].
 
 Everything inside is diffusers' own modules (``rope``, ``patch_embedding``, ``condition_embedder``,
 ``blocks``, ``norm_out``, ``proj_out``); this module only builds the in-context sequence:
 
-- tokens: the noisy robot latents through ``patch_embedding``; the human latents through a
-  trainable copy of it (``cond_patch_embedding``, as in the released Mitty code); in ``hi2r`` the
-  clean first-frame latent (one latent frame) through ``patch_embedding``, as Wan 2.2 TI2V embeds
-  its first frame;
-- RoPE per segment with no offset: human tokens take exactly the target's (t, h, w) positions, the
-  first-frame tokens those of the target's first latent frame;
+- tokens: the robot latents through ``patch_embedding``; the human latents through a trainable copy
+  of it (``cond_patch_embedding``, as in the released Mitty code);
+- RoPE per segment with no offset: human tokens take exactly the target's (t, h, w) positions;
 - per-token timesteps (Wan 2.2 TI2V's (B, seq) form): t for robot tokens, 0 for condition tokens;
+- ``hi2r`` conditions as Wan 2.2 TI2V does (``first_frame_fixed``): the robot segment's first latent
+  frame *is* the encoded first robot frame, clean, its tokens at timestep 0; the sampler keeps it
+  fixed (:mod:`h2r_bench.baselines.mitty.pipeline`) and the trainer leaves it out of the loss;
 - self-attention mask: ``mitty`` (the released code): a condition token sees only its own segment,
   a robot token sees everything; ``full`` (the paper's equations): every token sees every token.
   Cross-attention to the text is unchanged.
@@ -49,18 +49,18 @@ class MittyAttnProcessor(WanAttnProcessor):
 
 
 class Segments(NamedTuple):
-    """Token counts of [robot | human | first frame] (0 where a segment is absent)."""
+    """Token counts of [robot | human] (0 where a segment is absent) and of the robot's first latent frame."""
 
     robot: int
     human: int
-    first: int
+    first_frame: int = 0  # robot tokens of latent frame 0 (the first ones of the robot segment)
 
     @property
     def total(self) -> int:
-        return self.robot + self.human + self.first
+        return self.robot + self.human
 
     def ids(self) -> torch.Tensor:
-        return torch.repeat_interleave(torch.arange(3), torch.tensor([self.robot, self.human, self.first]))
+        return torch.repeat_interleave(torch.arange(2), torch.tensor([self.robot, self.human]))
 
 
 def attention_mask(segments: Segments, variant: str, device=None) -> torch.Tensor | None:
@@ -98,19 +98,17 @@ class MittyTransformer(torch.nn.Module):
         tokens = conv(latents.to(conv.weight.dtype)).flatten(2).transpose(1, 2)
         return tokens, (cos, sin)
 
-    def sequence(self, noisy: torch.Tensor, human: torch.Tensor | None, first: torch.Tensor | None):
+    def sequence(self, noisy: torch.Tensor, human: torch.Tensor | None, first_frame_fixed: bool = False):
         """Tokens (B, S, D), RoPE (cos, sin) (1, S, 1, d) and the `Segments` of the in-context sequence."""
         parts = [self._embed(self.wan.patch_embedding, noisy)]
         if human is not None:
             if human.shape != noisy.shape:
                 raise ValueError(f"human latents {tuple(human.shape)} must match robot latents {tuple(noisy.shape)}")
             parts.append(self._embed(self.cond_patch_embedding, human))
-        if first is not None:
-            if first.shape[2] != 1:
-                raise ValueError(f"first-frame latents must have one latent frame, got {tuple(first.shape)}")
-            parts.append(self._embed(self.wan.patch_embedding, first))
         n = [p[0].shape[1] for p in parts]
-        segments = Segments(n[0], n[1] if human is not None else 0, n[-1] if first is not None else 0)
+        p_t, p_h, p_w = self.wan.config.patch_size
+        per_frame = (noisy.shape[3] // p_h) * (noisy.shape[4] // p_w)
+        segments = Segments(n[0], n[1] if human is not None else 0, per_frame if first_frame_fixed else 0)
         tokens = torch.cat([p[0] for p in parts], dim=1).contiguous()
         cos = torch.cat([p[1][0] for p in parts], dim=1)
         sin = torch.cat([p[1][1] for p in parts], dim=1)
@@ -118,16 +116,17 @@ class MittyTransformer(torch.nn.Module):
 
     @staticmethod
     def token_timesteps(timestep: torch.Tensor, segments: Segments) -> torch.Tensor:
-        """(B, S): the diffusion timestep for robot tokens, 0 for condition tokens."""
+        """(B, S): the diffusion timestep for robot tokens, 0 for condition tokens and a fixed first frame."""
         b = timestep.shape[0]
-        t = timestep.float().view(b, 1).expand(b, segments.robot)
-        return torch.cat([t, t.new_zeros(b, segments.human + segments.first)], dim=1)
+        t = timestep.float().view(b, 1).expand(b, segments.robot).clone()
+        t[:, : segments.first_frame] = 0.0
+        return torch.cat([t, t.new_zeros(b, segments.human)], dim=1)
 
     def encode_sequence(self, noisy: torch.Tensor, timestep: torch.Tensor, text: torch.Tensor,
-                        human: torch.Tensor | None = None, first: torch.Tensor | None = None):
+                        human: torch.Tensor | None = None, first_frame_fixed: bool = False):
         """The blocks over the whole in-context sequence: hidden (B, S, D), temb (B, S, D) and the `Segments`."""
         w = self.wan
-        tokens, (cos, sin), seg = self.sequence(noisy, human, first)
+        tokens, (cos, sin), seg = self.sequence(noisy, human, first_frame_fixed)
         ts = self.token_timesteps(timestep.to(noisy.device), seg)
         temb, proj, context, _ = w.condition_embedder(ts.flatten(), text.to(tokens.dtype), None, timestep_seq_len=seg.total)
         proj = proj.unflatten(2, (6, -1))
@@ -141,12 +140,15 @@ class MittyTransformer(torch.nn.Module):
         return hidden, temb, seg
 
     def forward(self, noisy: torch.Tensor, timestep: torch.Tensor, text: torch.Tensor,
-                human: torch.Tensor | None = None, first: torch.Tensor | None = None) -> torch.Tensor:
-        """noisy, human (B, C, F, H, W); first (B, C, 1, H, W); timestep (B,); text (B, L, text_dim) -> (B, C, F, H, W)."""
+                human: torch.Tensor | None = None, first_frame_fixed: bool = False) -> torch.Tensor:
+        """noisy, human (B, C, F, H, W); timestep (B,); text (B, L, text_dim) -> flow (B, C, F, H, W).
+
+        ``first_frame_fixed`` (hi2r): ``noisy[:, :, 0]`` is the clean latent of the given first robot frame; its
+        tokens get timestep 0 and the flow predicted for it is meaningless (the caller keeps that frame)."""
         w = self.wan
         b, _, f, h, wd = noisy.shape
         p_t, p_h, p_w = w.config.patch_size
-        hidden, temb, seg = self.encode_sequence(noisy, timestep, text, human, first)
+        hidden, temb, seg = self.encode_sequence(noisy, timestep, text, human, first_frame_fixed)
         hidden, temb = hidden[:, : seg.robot], temb[:, : seg.robot]  # only the robot tokens are decoded
         shift, scale = (w.scale_shift_table.unsqueeze(0).to(temb.device) + temb.unsqueeze(2)).chunk(2, dim=2)
         hidden = (w.norm_out(hidden.float()) * (1 + scale.squeeze(2)) + shift.squeeze(2)).type_as(hidden)

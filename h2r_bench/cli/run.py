@@ -73,19 +73,28 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary(result: dict) -> str:
-    """Aligned lines: each aggregate with its interval."""
+    """Aligned lines: each aggregate of the metrics registry with its interval (and floor), at its precision."""
+    from h2r_bench.metrics.registry import METRICS
+
     lines = [f"{result['model']['name']} on {result['split']} ({result['mode']}), {result['num_clips']} clips, "
              f"manifest {result['manifest_hash'][:19]}..."]
-    for key in ("fvd", "psnr", "ssim", "mse", "embodiment", "clip_similarity", "dreamsim_similarity"):
-        agg = result["aggregates"].get(key)
+    shown_reasons: set[str] = set()
+    for name, info in METRICS.items():
+        agg = result["aggregates"].get(name)
         if not agg:
             continue
+        label = f"{name}" + (f" ({info.unit})" if info.unit and info.unit not in name else "")
         if agg.get("value") is None:
-            lines.append(f"  {key:<20} n/a ({agg.get('reason', 'unavailable').split(';')[0]})")
+            reason = agg.get("reason", "unavailable").split(";")[0]
+            lines.append(f"  {label:<24} n/a" + ("" if reason in shown_reasons else f" ({reason})"))
+            shown_reasons.add(reason)
             continue
-        ci = agg.get("ci95")
-        interval = f"  95% CI [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
-        lines.append(f"  {key:<20} {agg['value']:.4g}{interval}")
+        interval = info.format_interval(agg.get("ci95"))
+        line = f"  {label:<24} {info.format(agg['value']):>9}  {('95% CI ' + interval) if interval else ''}"
+        floor = agg.get("floor")
+        if floor:
+            line += f"   floor (reference video) {info.format(floor['value'])}"
+        lines.append(line.rstrip())
     if "fvd" in result["aggregates"]:
         lines.append(f"  ({result['aggregates']['fvd']['note']})")
     if result["aggregates"].get("embodiment", {}).get("unavailable"):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from h2r_bench.errors import H2RError, SubmissionError
 from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, default_board_dir, known_manifests
-from h2r_bench.leaderboard.table import Cell, Entry, SplitBoard, entry_from_submission, rank_entries
+from h2r_bench.leaderboard.table import Cell, Entry, SplitBoard, entry_from_submission, rank_board
 
 
 def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
@@ -56,7 +56,7 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
     for split, _ in boards:
         versions[split] = versions.get(split, 0) + 1
     for (split, digest), b in boards.items():
-        b.entries = rank_entries(b.entries)
+        rank_board(b)
         b.label = split if versions[split] == 1 else f"{split} ({digest[7:19]})"
     return [boards[k] for k in sorted(boards)]
 

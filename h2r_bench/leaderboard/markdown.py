@@ -47,8 +47,10 @@ def render_markdown(boards: list[SplitBoard]) -> str:
         lines += [
             f"## {md_escape(b.label or b.split)}",
             "",
-            f"{b.num_clips} clips, manifest `{b.manifest_hash}`.",
+            f"{b.num_clips} clips, manifest `{b.manifest_hash}`. {ranking_rule(b.rank_by)}",
             "",
+            *(f"- {note}" for note in b.notes),
+            *([""] if b.notes else []),
             "| " + " | ".join(header) + " |",
             "|" + "|".join(["---:", "---", "---", *("---:" for _ in COLUMNS)]) + "|",
         ]

@@ -35,6 +35,8 @@ th[aria-sort=descending] button::after{content:" \\25BE"}
 .na{color:#999}
 .tag{color:#667;font-size:.85em}
 .meta{color:#555}
+.note{color:#7a4b00;margin:.2rem 0}
+.scroll{overflow-x:auto;max-width:100%}
 """
 
 _JS = r"""
@@ -158,8 +160,11 @@ def _panel(b: SplitBoard) -> str:
     return (
         f'<section role="tabpanel" data-split="{escape(label, quote=True)}">\n'
         f'<h2>{escape(label)}</h2>\n'
-        f'<p class="meta">{b.num_clips} clips, manifest <code>{escape(b.manifest_hash)}</code></p>\n'
-        f'<table><thead><tr>{"".join(heads)}</tr></thead>\n<tbody>\n' + "\n".join(rows) + "\n</tbody></table>\n"
+        f'<p class="meta">{b.num_clips} clips, manifest <code>{escape(b.manifest_hash)}</code>. '
+        f'<strong>{escape(ranking_rule(b.rank_by))}</strong></p>\n'
+        + "".join(f'<p class="note">{_md_to_html(n)}</p>\n' for n in b.notes) +
+        f'<div class="scroll"><table><thead><tr>{"".join(heads)}</tr></thead>\n<tbody>\n' + "\n".join(rows)
+        + "\n</tbody></table></div>\n"
         "</section>"
     )
 

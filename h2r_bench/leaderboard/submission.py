@@ -1,6 +1,6 @@
 """``submission.json``: the evaluator's ``metrics.json`` wrapped with a description of the method.
 
-    {"format": "h2r-bench.submission", "format_version": 2,
+    {"format": "h2r-bench.submission", "format_version": 3,
      "method": {"name": str, "description": str, "url": str | null, "authors": [str] | null, "baseline": bool},
      "metrics": <metrics.json object>,
      "features": <each clip's I3D features, see ``features``>,
@@ -25,7 +25,7 @@ from h2r_bench.atomic import write_json_atomic
 from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
 
 FORMAT = "h2r-bench.submission"
-FORMAT_VERSION = 2  # 2: each clip's I3D features, study attach point, verification record
+FORMAT_VERSION = 3  # 2: each clip's I3D features, study attach point, verification record; 3: metrics v2 (motion, trajectory)
 METRICS_FORMAT = "h2r-bench.metrics"
 MAX_PROBLEMS = 50
 

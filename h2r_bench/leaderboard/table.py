@@ -1,10 +1,11 @@
 """The board's table model, read by both renderers (``markdown``, ``page``) and by ``board``.
 
-Columns, the ranking rule, the notes under each table, and ``Entry`` / ``SplitBoard`` built from
-validated submissions. Ranking: FVD first, then PSNR to break ties, each in its own direction as
-declared by the metrics registry (``h2r_bench.metrics.METRICS[name].higher_is_better``); a missing
-value ranks last; equal keys share a rank. Oracles (recognised from their data by ``validate``) are
-shown as a ceiling, without a rank.
+Columns come from the metrics registry (``h2r_bench.metrics.METRICS``: every metric with ``board``
+set, in its order, with its label, direction and precision). Ranking follows the primary metric
+(:func:`rank_keys`), stated above each table: by expert SR where a study's scores exist; otherwise,
+on sim splits, by exec SR and then trajectory error; by FVD (then PSNR) only where neither exists. A
+missing value ranks last; equal keys share a rank. Oracles (recognised from their data by
+``validate``) are shown as a ceiling, without a rank.
 """
 
 from __future__ import annotations
@@ -13,31 +14,21 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-# Board columns: (metric name, header, decimals).
-COLUMNS: tuple[tuple[str, str, int], ...] = (
-    ("sr", "SR", 1),
-    ("preference", "Preference", 1),
-    ("exec_sr", "exec SR (auto, sim)", 1),  # automatic, sim-only: `h2r-bench execute`
-    ("fvd", "FVD", 1),
-    ("psnr", "PSNR", 2),
-    ("ssim", "SSIM", 3),
-    ("mse", "MSE", 4),
-    ("embodiment", "Embodiment", 1),
-)
-RANK_BY: tuple[str, ...] = ("fvd", "psnr")
-MODES: tuple[str, ...] = ("h2r", "hi2r")
+from h2r_bench.metrics.registry import METRICS, board_metrics
 
-# SR and preference are judged by raters, not computed by the evaluator: the metrics registry does not list them.
-_NOT_IN_REGISTRY_HIGHER_IS_BETTER = {"sr": True, "preference": True}
+# Board columns: (metric name, header, decimals), from the registry.
+COLUMNS: tuple[tuple[str, str, int], ...] = tuple((n, METRICS[n].label, METRICS[n].decimals) for n in board_metrics())
+MODES: tuple[str, ...] = ("h2r", "hi2r")
+# The keys tried in order; a key ranks only where some ranked entry of the table has it.
+PRIMARY = "sr"
+SIM_KEYS = ("exec_sr", "trajectory_error_cm")
+FALLBACK = ("fvd", "psnr")
+FLOORS = ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement")
 
 
 def higher_is_better(name: str) -> bool:
     """Direction of metric ``name``, read from the metrics registry (``h2r_bench.metrics.METRICS``)."""
-    from h2r_bench.metrics import METRICS
-
-    if name in METRICS:
-        return bool(METRICS[name].higher_is_better)
-    return _NOT_IN_REGISTRY_HIGHER_IS_BETTER[name]
+    return bool(METRICS[name].higher_is_better)
 
 
 @dataclass(frozen=True)
@@ -64,6 +55,7 @@ class Entry:
     privileged: bool = False  # the model read the split's labels (keypoints, masks): the ceiling of its method
     tier: str = "self-reported"  # or "verified": `h2r-bench leaderboard verify` recomputed it from the videos
     rank: int | None = None  # None for an oracle: shown above the ranked entries, not ranked among them
+    floors: dict[str, float] = field(default_factory=dict)  # the metric on the reference videos (estimator's error)
 
     @property
     def tags(self) -> list[str]:
@@ -78,6 +70,8 @@ class SplitBoard:
     num_clips: int
     entries: list[Entry] = field(default_factory=list)
     label: str = ""  # the split name, plus the manifest hash when several versions have entries
+    rank_by: tuple[str, ...] = ()  # the ranking keys in use (`rank_keys`)
+    notes: list[str] = field(default_factory=list)  # what a reader must know about this table's order
 
 
 def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> Entry:
@@ -92,26 +86,43 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
             ci = agg.get("ci95")
             cells[name] = Cell(float(agg["value"]), (float(ci[0]), float(ci[1])) if ci else None)
     meth = sub["method"]
+    floors = {n: float(m["aggregates"][n]["floor"]["value"]) for n in FLOORS
+              if ((m["aggregates"].get(n) or {}).get("floor") or {}).get("value") is not None}
     return Entry(meth["name"], meth["url"], meth["baseline"], m["mode"], m["split"], m["manifest_hash"],
                  m["num_clips"], cells, source, oracle=bool(facts and facts.oracle),
-                 privileged=m["model"].get("privileged") is True, tier=facts.tier if facts else "self-reported")
+                 privileged=m["model"].get("privileged") is True, tier=facts.tier if facts else "self-reported",
+                 floors=floors)
 
 
-def sort_key(entry: Entry) -> tuple:
+def rank_keys(entries: list[Entry]) -> tuple[str, ...]:
+    """The ranking keys of one table: SR where a study scored some ranked entry; else exec SR then trajectory error
+    where some ranked entry has them (sim splits); FVD then PSNR only where none of those exists."""
+    ranked = [e for e in entries if not e.oracle]
+
+    def present(name: str) -> bool:
+        return any(e.cells[name].value is not None for e in ranked)
+
+    keys = [PRIMARY] if present(PRIMARY) else []
+    keys += [k for k in SIM_KEYS if present(k)]
+    return tuple(keys) if keys else FALLBACK
+
+
+def sort_key(entry: Entry, keys: tuple[str, ...] = FALLBACK) -> tuple:
     """Ascending key: better first, missing values last."""
     key: list[Any] = []
-    for name in RANK_BY:
+    for name in keys:
         v = entry.cells[name].value
         missing = v is None
         key += [missing, 0.0 if missing else (-v if higher_is_better(name) else v)]
     return tuple(key)
 
 
-def rank_entries(entries: list[Entry]) -> list[Entry]:
+def rank_entries(entries: list[Entry], keys: tuple[str, ...] | None = None) -> list[Entry]:
     """Sort by (mode, oracles first, rank key, method name) and set ``rank`` within each mode (ties share
     a rank); oracles get no rank: they are the ceiling the methods are measured against."""
+    keys = rank_keys(entries) if keys is None else keys
     order = {m: i for i, m in enumerate(MODES)}
-    entries = sorted(entries, key=lambda e: (order.get(e.mode, len(order)), e.mode, not e.oracle, sort_key(e),
+    entries = sorted(entries, key=lambda e: (order.get(e.mode, len(order)), e.mode, not e.oracle, sort_key(e, keys),
                                              e.method.lower()))
     prev: Entry | None = None
     pos = 0
@@ -120,23 +131,48 @@ def rank_entries(entries: list[Entry]) -> list[Entry]:
             e.rank = None
             continue
         pos = 1 if prev is None or prev.mode != e.mode else pos + 1
-        tied = prev is not None and prev.mode == e.mode and sort_key(prev) == sort_key(e)
+        tied = prev is not None and prev.mode == e.mode and sort_key(prev, keys) == sort_key(e, keys)
         e.rank = prev.rank if tied else pos
         prev = e
     return entries
 
 
+def rank_board(board: SplitBoard) -> SplitBoard:
+    """Rank a table by its keys and write the notes its order needs (a key no ranked entry scores above 0)."""
+    board.rank_by = rank_keys(board.entries)
+    board.entries = rank_entries(board.entries, board.rank_by)
+    board.notes = []
+    for mode in sorted({e.mode for e in board.entries}, key=lambda m: (MODES.index(m) if m in MODES else 9, m)):
+        ranked = [e for e in board.entries if e.mode == mode and not e.oracle]
+        for name in board.rank_by[:-1]:
+            values = [e.cells[name].value for e in ranked if e.cells[name].value is not None]
+            if len(ranked) > 1 and values and all(v == 0 for v in values):
+                rest = ", then ".join(METRICS[k].label for k in board.rank_by[board.rank_by.index(name) + 1:])
+                board.notes.append(f"{mode}: every ranked entry has {METRICS[name].label} 0, so it orders nothing "
+                                   f"here; the order comes from {rest}.")
+    floors = {}
+    for e in board.entries:
+        for name, value in e.floors.items():
+            floors.setdefault(name, value)
+    if floors:
+        shown = ", ".join(f"{METRICS[n].label} {METRICS[n].format(v)}" for n, v in floors.items())
+        board.notes.append(f"Floor of the trajectory metrics (the reference videos read by the same pose estimator): "
+                           f"{shown}.")
+    return board
+
+
 def fmt_value(cell: Cell, decimals: int) -> str:
     if cell.value is None or not math.isfinite(cell.value):
         return "n/a"
-    return f"{cell.value:.{decimals}f}"
+    text = f"{cell.value:.{decimals}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 def fmt_cell(cell: Cell, decimals: int) -> str:
     """``21.70 [20.90, 22.50]``, ``n/a``, or the bare value when there is no interval."""
     text = fmt_value(cell, decimals)
     if cell.value is not None and cell.ci95 is not None:
-        text += f" [{cell.ci95[0]:.{decimals}f}, {cell.ci95[1]:.{decimals}f}]"
+        text += f" [{fmt_value(Cell(cell.ci95[0]), decimals)}, {fmt_value(Cell(cell.ci95[1]), decimals)}]"
     return text
 
 
@@ -144,17 +180,21 @@ def arrow(name: str) -> str:
     return "↑" if higher_is_better(name) else "↓"
 
 
-def ranking_rule() -> str:
-    parts = [f"{name.upper()} ({'higher' if higher_is_better(name) else 'lower'} is better)" for name in RANK_BY]
-    return (f"Ranked within each split and mode by {parts[0]}, ties broken by {', then '.join(parts[1:])}; "
-            "a missing value ranks last and equal values share a rank.")
+def ranking_rule(keys: tuple[str, ...] | None = None) -> str:
+    """The ranking rule in words; with ``keys``, the keys one table uses."""
+    if keys is None:
+        return ("Ranking follows the primary metric: by expert SR where a study's scores exist; otherwise, on sim "
+                "splits, by exec SR and then by trajectory error; by FVD (ties by PSNR) only where neither exists. "
+                "Within each split and mode; a missing value ranks last and equal values share a rank.")
+    parts = [f"{METRICS[k].label} ({'higher' if higher_is_better(k) else 'lower'} is better)" for k in keys]
+    return "Ranked by " + ", then ".join(parts) + "."
 
 
 NOTES = (
     "FVD is the standard recipe (Kinetics-400 I3D logits averaged over time, Fréchet distance over the "
     "split's clips); it is **not comparable** to the single-digit FVDs published in the Mitty paper.",
     "`value [low, high]`: the 95% bootstrap interval over clips (percentile method, settings recorded in "
-    "each submission) for PSNR, SSIM, MSE and embodiment; FVD: a paired bootstrap over clips shifted by its bias "
+    "each submission) for every per-clip metric; FVD: a paired bootstrap over clips shifted by its bias "
     "estimate (resampled sets hold duplicate clips, which inflates FVD); SR and preference: expert studies "
     "(`h2r-bench study`, given to `leaderboard build --human-scores`), bootstrap over clips / items.",
     "n/a: the metric was not computed; the submission records why. *oracle*: recognised from the data "
@@ -167,6 +207,13 @@ NOTES = (
     "exec SR is **automatic and sim-only**: the share of clips whose video, read by h2r-bench's pose estimator "
     "and followed by the Panda in H2R-Kitchen-v0, passes the simulator's success test (`h2r-bench execute`; its "
     "ceiling is the ground-truth video's exec SR).",
+    "Trajectory metrics (sim splits): the grip site and opening read from the video by the same pose estimator, "
+    "against the robot state the simulator recorded: *Traj. error* is the mean distance frame by frame, *Traj. nDTW* "
+    "the normalized DTW of the path (timing forgiven), *Gripper agr.* the share of frames whose open/closed state "
+    "matches, *No-robot frames* the frames where the estimator finds no gripper (counted, never dropped). "
+    "Motion metrics (every split): dense optical flow of the video against the reference's; *Motion sim.* is 1 - "
+    "the normalized end-point error where either moves (a still, reversed or shuffled copy scores near 0), *Dyn. "
+    "degree* the ratio of the two clips' amounts of motion (a still video 0). Formulas: `docs/metrics.md`.",
 )
 
 

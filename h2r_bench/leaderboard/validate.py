@@ -48,7 +48,7 @@ from h2r_bench.metrics import METRICS  # the registry alone; it imports no torch
 REL_TOL = 1e-6
 ABS_TOL = 1e-12
 ROW_METRICS = tuple(name for name, info in METRICS.items() if info.per_clip)
-SET_METRICS = ("fvd", "sr")
+SET_METRICS = tuple(name for name, info in METRICS.items() if not info.per_clip)
 _LIST_AT_MOST = 10
 MAX_ROWS = 10_000
 MAX_BOOTSTRAP = 10_000  # per-clip metrics: the cost is rows x samples, both bounded
@@ -207,7 +207,7 @@ def _check_set_aggregates(m: dict[str, Any], problems: list[str]) -> None:
                     f"{field}.ci95: [{_fmt(lo)}, {_fmt(hi)}] does not bracket the value {_fmt(agg['value'])}")
         if name == "fvd" and agg["n"] != m["num_clips"]:
             problems.append(f"{field}.n: {agg['n']} but the submission has {m['num_clips']} clips")
-        if name == "sr" and agg["n"] > m["num_clips"]:
+        if name != "fvd" and agg.get("n", 0) > m["num_clips"]:
             problems.append(f"{field}.n: {agg['n']} is more than the {m['num_clips']} clips of the submission")
 
 
@@ -289,7 +289,7 @@ def cheap_problems(sub: Any, manifests: dict[str, dict]) -> list[str]:
     problems: list[str] = []
     if sub.get("format_version") != FORMAT_VERSION:
         problems.append(f"format_version: {sub.get('format_version')!r}, expected {FORMAT_VERSION}; submissions now carry "
-                        "each clip's I3D features: regenerate with `h2r-bench run` (or `h2r-bench eval`)")
+                        "the motion and trajectory metrics: regenerate with `h2r-bench run` (or `h2r-bench eval`)")
         return problems
     _text_problems(sub, "", problems)
     m = sub["metrics"]

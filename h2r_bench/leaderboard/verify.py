@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from h2r_bench.errors import SubmissionError
+from h2r_bench.metrics.registry import METRICS
 
 log = logging.getLogger(__name__)
 FIRST_FRAME_DB = 50.0  # a first frame this close to the reference's was given, not generated
@@ -51,9 +52,10 @@ def _close(a: float | None, b: float | None, rel: float, abs_: float = 1e-9) -> 
     return math.isclose(a, b, rel_tol=rel, abs_tol=abs_)
 
 
-# Not recomputed from the videos: a model's own diagnostics (unscored) and exec SR, which needs the
-# simulator (`h2r-bench execute`); the validator still checks exec SR against its per-clip rows.
-NOT_RECOMPUTED = frozenset({"diagnostics", "exec_sr"})
+# Not recomputed from the videos: a model's own diagnostics (unscored) and what the metrics registry says the
+# evaluator does not compute (exec SR needs the simulator, `h2r-bench execute`; SR and preference come from
+# studies); the validator still checks exec SR against its per-clip rows.
+NOT_RECOMPUTED = frozenset({"diagnostics"} | {n for n, m in METRICS.items() if not m.recomputed_by_verify})
 
 
 def compare_results(sub: dict[str, Any], result: dict[str, Any], features: np.ndarray) -> list[str]:
@@ -79,6 +81,9 @@ def compare_results(sub: dict[str, Any], result: dict[str, Any], features: np.nd
             problems.append(f"metrics.aggregates.{name}.value: submitted {value!r}, recomputed {new_value!r}")
         elif ci is not None and (new_ci is None or not all(_close(a, b, rel, abs_) for a, b in zip(ci, new_ci))):
             problems.append(f"metrics.aggregates.{name}.ci95: submitted {ci}, recomputed {new_ci}")
+        floor, new_floor = ((agg or {}).get("floor") or {}).get("value"), ((got or {}).get("floor") or {}).get("value")
+        if not _close(floor, new_floor, rel, abs_):
+            problems.append(f"metrics.aggregates.{name}.floor.value: submitted {floor!r}, recomputed {new_floor!r}")
     submitted, errs = decode_features(sub["features"], len(m["per_clip"]), "features")
     problems += errs
     if submitted is not None and not np.allclose(submitted, features, rtol=FEATURE_ATOL, atol=FEATURE_ATOL):

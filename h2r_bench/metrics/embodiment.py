@@ -13,7 +13,7 @@ Frames: ``num_frames`` (default 8) evenly spaced over the clip, first and last i
 The embodiment score is ``100 x`` the mean of the components used, reported with their names.
 
 Nothing is downloaded. A component whose package or weights are missing is reported unavailable by
-:meth:`EmbodimentScorer.status` (where it looked, how to provide it) and left out of every score;
+:meth:`EmbodimentScorer.status_by_component` (where it looked, how to provide it) and left out of every score;
 it is never silently replaced. Optional ``h2r_weights.json`` (``{"label": "..."}``) in a weights
 directory names the weights in the output (tests write ``"tiny-random (test)"``); without it the
 directory itself is the label.
@@ -326,14 +326,29 @@ class EmbodimentScorer:
                                    how_to_fix="pass human_scores=FILE (CSV clip_id,score or JSON {clip_id: score})")
         return ComponentStatus(HUMAN, True, weights=f"{len(self._human)} clips rated", path=str(self._human_path))
 
-    def status(self) -> dict[str, dict]:
+    group = "embodiment"
+    thread = "main"  # its models run in the evaluator's main thread, beside the I3D forward
+
+    @classmethod
+    def from_config(cls, split, config) -> EmbodimentScorer:
+        return cls(config.clip_weights, config.dreamsim_weights, config.human_scores, device=config.device)
+
+    def status_by_component(self) -> dict[str, dict]:
         """Per component: ``available`` and ``weights``/``path``, or ``reason``, ``path``, ``how_to_fix``."""
         return {name: self._status[name].to_dict() for name in COMPONENTS}
+
+    def status(self) -> str | None:
+        """None when some component is available (the evaluator's scorer protocol), else why none is."""
+        return None if self.available() else "no embodiment component available"
+
+    @property
+    def names(self) -> list[str]:
+        return self.available()
 
     def available(self) -> list[str]:
         return [name for name in COMPONENTS if self._status[name].available]
 
-    def score(self, pred: torch.Tensor | np.ndarray, ref: torch.Tensor | np.ndarray, clip_id: str) -> dict[str, float]:
+    def score(self, clip_id: str, pred: torch.Tensor | np.ndarray, ref: torch.Tensor | np.ndarray) -> dict[str, float]:
         """``{component: similarity in [0, 1]}`` for every available component, for one clip."""
         pred, ref = _as_clip(pred, "pred"), _as_clip(ref, "ref")
         if pred.shape != ref.shape:
@@ -367,7 +382,7 @@ def embodiment_score(components: Mapping[str, float]) -> EmbodimentScore:
         raise ValueError(f"unknown embodiment components {unknown}; expected some of {list(COMPONENTS)}")
     if not components:
         raise MetricUnavailableError(
-            "embodiment: no component is available (see EmbodimentScorer.status() for the paths and fixes)"
+            "embodiment: no component is available (see EmbodimentScorer.status_by_component() for the paths and fixes)"
         )
     for name, value in components.items():
         if not (math.isfinite(value) and 0.0 <= value <= 1.0):

@@ -149,6 +149,27 @@ def pixel_metrics(pred, ref) -> dict[str, float]:
     return _pixel_compute({name: values[name][0] for name in NAMES}, 1)
 
 
+class PixelScorer:
+    """The evaluator's scorer of the ``pixel`` group (on an accelerator the evaluator calls
+    :func:`pixel_metrics_torch` itself, with the frames already on the device)."""
+
+    group = "pixel"
+    names = NAMES
+
+    def __init__(self, split=None):
+        pass
+
+    @classmethod
+    def from_config(cls, split, config) -> PixelScorer:
+        return cls(split)
+
+    def status(self) -> str | None:
+        return None
+
+    def score(self, clip_id: str, pred: np.ndarray, ref: np.ndarray) -> dict[str, float]:
+        return pixel_metrics(pred, ref)
+
+
 def pixel_metrics_torch(pred, ref, frames_per_chunk: int = 8) -> dict[str, float]:
     """:func:`pixel_metrics` of one clip given as uint8 ``(T, H, W, 3)`` torch tensors on any device.
 

@@ -9,7 +9,11 @@ full-resolution crop around the fitted gripper, which the half-resolution keypoi
 for. The grip site's position is then smoothed over time (Savitzky-Golay, 5 frames, order 2), its yaw
 unwrapped, the opening median-filtered over 3 frames, and the orientation rebuilt as the sim tasks'
 top-down grasp ``rot_z(yaw) @ DOWN``. The gripper command of a frame is "close" when the opening is
-below ``CLOSE_BELOW`` (the open gripper measures 8 cm, one closed on a cup 6.4 cm).
+below ``CLOSE_BELOW`` (the open gripper measures 8 cm, one closed on a cup 6.4 cm). A frame counts as
+showing a gripper (``Trajectory.found``) when the grip-site heatmap's spread is below ``FOUND_SPREAD_PX``
+(16 px: on 820 ground-truth frames of sim-h2r/test it is at most 11.5 px, on the same frames' human
+videos at least 13.2 px and above 18.8 px in 99% of them); its in-frame logit cannot tell, since every
+training frame showed the gripper.
 
 Weights ship as one safetensors file per camera rig beside this module (``weights/estimator-sim-h2r.safetensors``
 for the fixed camera, ``weights/estimator-sim-epic.safetensors`` for the egocentric one; tensors
@@ -34,17 +38,20 @@ DEFAULT_WEIGHTS = SHIPPED["fixed"]
 FORMAT = "h2r-bench.pose-estimator/2"  # tensors "<part>.<name>"; metadata configs[part], meta
 PARTS = ("keypoints", "grip")
 CLOSE_BELOW = 0.07  # m: finger opening below which the gripper is commanded closed
+FOUND_SPREAD_PX = 16.0  # grip-site heatmap spread (full-size px) below which a frame shows a gripper
 SMOOTH_WINDOW = 5
 
 
 @dataclass
 class Trajectory:
-    """Per-frame gripper trajectory: ``pos`` (T, 3) m, ``yaw`` (T,) rad, ``quat`` (T, 4) wxyz, ``opening`` (T,) m."""
+    """Per-frame gripper trajectory: ``pos`` (T, 3) m, ``yaw`` (T,) rad, ``quat`` (T, 4) wxyz, ``opening`` (T,) m;
+    ``found`` (T,) bool: the frame shows a gripper (None where unknown, e.g. recorded labels)."""
 
     pos: np.ndarray
     yaw: np.ndarray
     quat: np.ndarray
     opening: np.ndarray
+    found: np.ndarray | None = None
 
     def actions(self) -> np.ndarray:
         """(T, 7) in the dataset's ``action`` convention: target position, rotation vector, gripper close (0/1)."""
@@ -80,16 +87,35 @@ def save_weights(path: Path, nets: dict, meta: dict) -> Path:
     return path
 
 
-def smooth_trajectory(pos: np.ndarray, yaw: np.ndarray, opening: np.ndarray) -> Trajectory:
-    """Savitzky-Golay on the positions, yaw unwrapped onto the branch nearest 0 at the start, top-down orientation."""
-    from scipy.signal import savgol_filter
+def savgol(x: np.ndarray, window: int, order: int) -> np.ndarray:
+    """``scipy.signal.savgol_filter(x, window, order, axis=0, mode="interp")`` in numpy (scipy.signal costs seconds
+    to import: the evaluator reads trajectories): a least-squares polynomial over each centred window, and over the
+    first and last windows for the edge samples."""
+    x = np.asarray(x, dtype=np.float64)
+    half = window // 2
+    t = np.arange(-half, half + 1, dtype=np.float64)
+    basis = np.vander(t, order + 1, increasing=True)  # (window, order + 1)
+    fit = np.linalg.pinv(basis)  # (order + 1, window): polynomial coefficients from a window's samples
+    centre = fit[0]  # the fitted value at t = 0
+    out = np.empty_like(x)
+    for i in range(half, len(x) - half):
+        out[i] = np.tensordot(centre, x[i - half : i + half + 1], axes=(0, 0))
+    for edge, rows in ((slice(0, window), range(half)), (slice(len(x) - window, len(x)), range(len(x) - half, len(x)))):
+        coeffs = np.tensordot(fit, x[edge], axes=(1, 0))  # (order + 1, ...)
+        start = edge.start
+        for i in rows:
+            out[i] = np.tensordot(basis[i - start], coeffs, axes=(0, 0))
+    return out
 
+
+def smooth_trajectory(pos: np.ndarray, yaw: np.ndarray, opening: np.ndarray, found: np.ndarray | None = None) -> Trajectory:
+    """Savitzky-Golay on the positions, yaw unwrapped onto the branch nearest 0 at the start, top-down orientation."""
     from h2r_bench.envs.geometry import quat_from_mat, rot_z
     from h2r_bench.envs.robot import DOWN
 
     pos = np.asarray(pos, dtype=np.float64)
     if len(pos) >= SMOOTH_WINDOW:
-        pos = savgol_filter(pos, SMOOTH_WINDOW, 2, axis=0)
+        pos = savgol(pos, SMOOTH_WINDOW, 2)
     yaw = np.unwrap(2 * np.asarray(yaw, dtype=np.float64)) / 2  # a parallel-jaw gripper repeats every half turn
     yaw -= np.pi * np.round(yaw[0] / np.pi)
     quat = np.stack([quat_from_mat(rot_z(y) @ DOWN) for y in yaw])
@@ -98,22 +124,24 @@ def smooth_trajectory(pos: np.ndarray, yaw: np.ndarray, opening: np.ndarray) -> 
         from scipy.ndimage import median_filter
 
         opening = median_filter(opening, size=3, mode="nearest")
-    return Trajectory(pos, yaw, quat, opening)
+    return Trajectory(pos, yaw, quat, opening, None if found is None else np.asarray(found, bool))
 
 
-def trajectory_of(fits: list, opening: np.ndarray | None = None) -> Trajectory:
+def trajectory_of(fits: list, opening: np.ndarray | None = None, found: np.ndarray | None = None) -> Trajectory:
     """The smoothed trajectory of per-frame fits; ``opening`` (T,) m replaces the fitted one when given."""
     from h2r_bench.policy.kinematics import grip_yaw
 
     opening = np.array([f.opening for f in fits]) if opening is None else opening
-    return smooth_trajectory(np.stack([f.pos for f in fits]), np.array([grip_yaw(f.mat) for f in fits]), opening)
+    return smooth_trajectory(np.stack([f.pos for f in fits]), np.array([grip_yaw(f.mat) for f in fits]), opening, found)
 
 
 class KeypointEstimator:
     """``estimate(video, camera_poses)`` -> :class:`Trajectory`; ``meta`` says what the weights were trained on."""
 
     def __init__(self, net, meta: dict, path: Path | None = None, kinematics=None, grip=None):
-        self.net = net.eval()
+        import torch
+
+        self.net = net.eval().to(memory_format=torch.channels_last)  # ~1.35x faster convolutions on CPU
         self.grip = grip.eval() if grip is not None else None
         self.meta = meta
         self.path = path
@@ -144,24 +172,26 @@ class KeypointEstimator:
                 "held_out": self.meta.get("val"), "grip_held_out": grip.get("val"),
                 "command": self.meta.get("command"), "grip_command": grip.get("command")}
 
-    def keypoints(self, frames) -> tuple[np.ndarray, np.ndarray]:
-        """Net-sized frames (T, 3, h, w) (uint8, or float in [0, 1]) -> keypoints (T, K, 2) px and fit weights (T, K)."""
+    def keypoints(self, frames, with_spread: bool = False):
+        """Net-sized frames (T, 3, h, w) (uint8, or float in [0, 1]) -> keypoints (T, K, 2) px and fit weights (T, K)
+        (and the heatmaps' spreads (T, K) px with ``with_spread``)."""
         import torch
 
         x = torch.as_tensor(frames)
         x = x.float() / 255 if x.dtype == torch.uint8 else x.float()
-        with torch.no_grad():
-            outs = [self.net(x[i : i + 16]) for i in range(0, len(x), 16)]
+        with torch.inference_mode():
+            outs = [self.net(x[i : i + 16].contiguous(memory_format=torch.channels_last)) for i in range(0, len(x), 16)]
         uv = torch.cat([o.uv for o in outs]).numpy().astype(np.float64)
         spread = torch.cat([o.spread for o in outs]).numpy().astype(np.float64)
         inside = torch.sigmoid(torch.cat([o.inside for o in outs])).numpy().astype(np.float64)
-        return uv, inside * (4.0 / np.maximum(spread, 4.0)) ** 2
+        weights = inside * (4.0 / np.maximum(spread, 4.0)) ** 2
+        return (uv, weights, spread) if with_spread else (uv, weights)
 
-    def fit(self, frames, camera_poses: np.ndarray, fovy: float | None = None) -> list:
+    def fit(self, frames, camera_poses: np.ndarray, fovy: float | None = None, keypoints=None) -> list:
         """Net-sized frames -> one `kinematics.Fit` per frame, each warm-started from the one before."""
         from h2r_bench.envs.robot import GRIPPER_OPEN, REST_QPOS
 
-        uv, weights = self.keypoints(frames)
+        uv, weights = keypoints if keypoints is not None else self.keypoints(frames)
         kin = self.kinematics
         if fovy is not None:
             kin.fovy = float(fovy)
@@ -176,16 +206,20 @@ class KeypointEstimator:
         """A robot video (T, H, W, 3) uint8 and its camera (T, 12 rows as stored with sim clips) -> trajectory."""
         from h2r_bench.policy.net import prepare
 
+        from h2r_bench.policy.kinematics import KEYPOINTS
+
         if len(camera_poses) != len(video):
             raise ValueError(f"{len(video)} frames but {len(camera_poses)} camera poses")
-        fits = self.fit(prepare(video, self.net.config), camera_poses, fovy)
+        uv, weights, spread = self.keypoints(prepare(video, self.net.config), with_spread=True)
+        found = spread[:, KEYPOINTS.index("gripper0_grip_site")] < FOUND_SPREAD_PX
+        fits = self.fit(None, camera_poses, fovy, keypoints=(uv, weights))
         opening = None
         if self.grip is not None:
             from h2r_bench.policy.grip import crop_geometry, read_openings
 
             geometry = crop_geometry(self.kinematics, np.stack([f.q for f in fits]), camera_poses, self.grip.config)
             opening = read_openings(self.grip, video, geometry)
-        return trajectory_of(fits, opening)
+        return trajectory_of(fits, opening, found)
 
 
 class LabelPoses:

@@ -23,7 +23,7 @@ def inputs(seed: int = 1, batch: int = 1):
     g = torch.Generator().manual_seed(seed)
     return dict(noisy=torch.randn(batch, C, F, H, W, generator=g), timestep=torch.full((batch,), 700.0),
                 text=torch.randn(batch, 5, 16, generator=g), human=torch.randn(batch, C, F, H, W, generator=g),
-                first=torch.randn(batch, C, 1, H, W, generator=g))
+                first_frame_fixed=True)
 
 
 @torch.no_grad()
@@ -37,6 +37,7 @@ def test_mask_human_tokens_see_only_human_tokens(variant):
     x = inputs()
     seg = Segments(18, 18, 6)
     base = hidden(model, x)
+    assert model.sequence(x["noisy"], x["human"], True)[2] == seg
     robot_changed = dict(x, noisy=x["noisy"].clone())
     robot_changed["noisy"][..., 0, 0] += 3.0  # one robot token
     after = hidden(model, robot_changed)
@@ -55,26 +56,25 @@ def test_mask_human_tokens_see_only_human_tokens(variant):
 def test_attention_mask_layout():
     seg = Segments(3, 2, 1)
     mask = attention_mask(seg, "mitty")
-    assert mask[:3].all()  # robot rows see everything
-    assert mask[3:5, 3:5].all() and not mask[3:5, :3].any() and not mask[3:5, 5:].any()
-    assert mask[5, 5] and not mask[5, :5].any()
+    assert mask.shape == (5, 5) and mask[:3].all()  # robot rows (the fixed first frame's too) see everything
+    assert mask[3:5, 3:5].all() and not mask[3:5, :3].any()
     assert attention_mask(seg, "full") is None
     with pytest.raises(ValueError, match="variant"):
         attention_mask(seg, "causal")
 
 
-def test_rope_positions_shared_and_first_frame_at_t0():
+def test_rope_positions_shared_between_robot_and_human_tokens():
     model = MittyTransformer(tiny_wan())
     x = inputs()
-    _, (cos, sin), seg = model.sequence(x["noisy"], x["human"], x["first"])
-    assert seg == Segments(18, 18, 6)
-    robot, human, first = cos[:, :18], cos[:, 18:36], cos[:, 36:]
+    _, (cos, sin), seg = model.sequence(x["noisy"], x["human"])
+    assert seg == Segments(18, 18, 0)
+    robot, human = cos[:, :18], cos[:, 18:36]
     assert torch.equal(robot, human) and torch.equal(sin[:, :18], sin[:, 18:36])
-    assert torch.equal(first, robot[:, :6])  # the first latent frame's (t=0, h, w) positions
     assert not torch.equal(robot[:, :6], robot[:, 6:12])  # positions do differ across frames
 
 
-def test_condition_tokens_get_timestep_zero(monkeypatch):
+@pytest.mark.parametrize("fixed", [False, True])
+def test_condition_tokens_and_a_fixed_first_frame_get_timestep_zero(monkeypatch, fixed):
     model = MittyTransformer(tiny_wan())
     seen = {}
     original = model.wan.condition_embedder.forward
@@ -85,29 +85,31 @@ def test_condition_tokens_get_timestep_zero(monkeypatch):
         return original(timestep, *args, **kwargs)
 
     monkeypatch.setattr(model.wan.condition_embedder, "forward", spy)
-    x = inputs(batch=2)
+    x = dict(inputs(batch=2), first_frame_fixed=fixed)
     x["timestep"] = torch.tensor([700.0, 250.0])
     with torch.no_grad():
         model(**x)
     t = seen["t"].view(2, seen["len"])
-    assert seen["len"] == 18 + 18 + 6
-    assert torch.equal(t[:, :18], torch.tensor([[700.0], [250.0]]).expand(2, 18))
+    assert seen["len"] == 18 + 18
+    first = 6 if fixed else 0  # the robot tokens of latent frame 0 (2 x 3 per latent frame)
+    assert (t[:, :first] == 0).all()
+    assert torch.equal(t[:, first:18], torch.tensor([[700.0], [250.0]]).expand(2, 18 - first))
     assert (t[:, 18:] == 0).all()
 
 
-def test_first_frame_tokens_only_in_hi2r():
+def test_hi2r_first_latent_frame_conditions_the_rest():
+    """TI2V conditioning: with first_frame_fixed the first latent frame is a clean condition that changes the flow of
+    the later frames; the w/o-human ablation drops the human segment."""
     model = MittyTransformer(tiny_wan())
     x = inputs()
-    _, _, h2r = model.sequence(x["noisy"], x["human"], None)
-    _, _, hi2r = model.sequence(x["noisy"], x["human"], x["first"])
-    assert h2r.first == 0 and hi2r.first == 6
+    changed = dict(x, noisy=x["noisy"].clone())
+    changed["noisy"][:, :, 0] += 1.0
     with torch.no_grad():
-        a = model(**dict(x, first=None))
-        b = model(**x)
-    assert a.shape == b.shape == x["noisy"].shape
-    assert (a - b).abs().max() > 1e-4  # the first frame conditions the output
-    _, _, no_human = model.sequence(x["noisy"], None, None)
-    assert no_human == Segments(18, 0, 0)  # the "w/o human video" ablation
+        a, b = model(**x), model(**changed)
+    assert a.shape == x["noisy"].shape
+    assert (a[:, :, 1:] - b[:, :, 1:]).abs().max() > 1e-4
+    _, _, no_human = model.sequence(x["noisy"], None)
+    assert no_human == Segments(18, 0, 0)
 
 
 def test_real_config_lora_targets_exactly_four_modules():
@@ -180,7 +182,7 @@ def test_c_skip_is_the_best_linear_flow_predictor_and_wraps_the_output():
     assert float(c_skip(torch.tensor(0.0), 0.9)) == pytest.approx(-1.0)
 
     plain, skipped = MittyTransformer(tiny_wan()), MittyTransformer(tiny_wan(), sigma_data=0.9)
-    x = {k: v for k, v in inputs().items() if k != "first"}
+    x = dict(inputs(), first_frame_fixed=False)
     with torch.no_grad():
         diff = skipped(**x) - plain(**x)
     expected = c_skip(x["timestep"].view(-1, 1, 1, 1, 1) / 1000, 0.9) * x["noisy"]

@@ -78,15 +78,38 @@ def test_modes_differ_and_same_seed_same_video(trained):
     assert not torch.equal(h2r_a, model.generate(other))
 
 
+def _psnr(a: torch.Tensor, b: torch.Tensor) -> float:
+    mse = float(((a.double() - b.double()) / 255).square().mean())
+    return 10 * torch.log10(torch.tensor(1 / max(mse, 1e-10))).item()
+
+
+def test_hi2r_output_starts_with_the_given_first_frame(trained):
+    """Wan 2.2 TI2V conditioning: the first latent frame is the given frame's, kept through sampling, so frame 0 is
+    the codec's reconstruction of the first robot frame (h2r, which is not given it, is far from it)."""
+    model = load_model("mitty", weights=str(trained), steps=2)
+    hi2r, h2r = batch("hi2r"), batch("h2r")
+    given = hi2r.first_robot_frame[0]
+    assert _psnr(model.generate(hi2r)[0, 0], given) >= 25.0
+    assert _psnr(model.generate(h2r)[0, 0], given) < _psnr(model.generate(hi2r)[0, 0], given) - 5
+
+
 @pytest.mark.slow
 def test_resume_continues_the_same_run(tmp_path):
-    cfg = small_config(tmp_path)
+    """Paused with --max-steps and resumed: the same weights as an uninterrupted run, with a decaying learning rate
+    (the schedule is the config's, whatever the pause point); a resume on other data or another config is refused."""
+    cfg = small_config(tmp_path, max_steps=4, decay_steps=3)
     whole, split = tmp_path / "whole", tmp_path / "split"
     args = ["train", "mitty", "--split", "sim-h2r/tiny", "--config", str(cfg), "--no-progress"]
-    assert main([*args, "--out", str(whole), "--max-steps", "3"]) == 0
+    assert main([*args, "--out", str(whole)]) == 0
     assert main([*args, "--out", str(split), "--max-steps", "2"]) == 0
     assert main([*args, "--out", str(split), "--max-steps", "3"]) == 2  # refuses to overwrite without --resume
-    assert main([*args, "--out", str(split), "--max-steps", "3", "--resume"]) == 0
+    assert main([*args, "--out", str(split), "--max-steps", "9", "--resume"]) == 2  # beyond the config's schedule
+    assert main(["train", "mitty", "--split", "sim-epic/tiny", "--config", str(cfg), "--no-progress", "--out",
+                 str(split), "--resume"]) == 2  # another split
+    other = small_config(tmp_path / "o", max_steps=4, decay_steps=3, lr=1e-3) if (tmp_path / "o").mkdir() is None else None
+    assert main(["train", "mitty", "--split", "sim-h2r/tiny", "--config", str(other), "--no-progress", "--out",
+                 str(split), "--resume"]) == 2  # another config
+    assert main([*args, "--out", str(split), "--resume"]) == 0
     a = load_file(latest_checkpoint(whole) / "transformer" / "diffusion_pytorch_model.safetensors")
     b = load_file(latest_checkpoint(split) / "transformer" / "diffusion_pytorch_model.safetensors")
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

@@ -101,3 +101,16 @@ def test_bad_clips_are_rejected(tmp_path):
     with pytest.raises(ValueError, match="appears twice"):
         write_paired_dataset(tmp_path / "z", [make_clip(1), make_clip(1)], "h2r-bench/z", progress=False)
     assert not list(tmp_path.iterdir())
+
+
+def test_a_clip_read_again_after_others_gives_the_same_frames():
+    """Reading the first clip of a file again (a seek back to 0) once the reader has moved on (a regression: it
+    decoded 0 frames because no seek was made for a range starting at 0)."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+
+    ds = PairedClipDataset("h2r_bench/data/sim-h2r/tiny")
+    first, second = ds.clip_ids[:2]
+    a = ds.clip(first)
+    again, _, once_more = ds.clip(first), ds.clip(second), ds.clip(first)
+    for clip in (again, once_more):
+        assert np.array_equal(clip.robot, a.robot) and np.array_equal(clip.human, a.human)

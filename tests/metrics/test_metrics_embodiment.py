@@ -73,13 +73,13 @@ def _reference_clip_similarity(directory: Path, pred: np.ndarray, ref: np.ndarra
 
 def test_clip_component_with_tiny_random_weights(clip_dir: Path, tmp_path: Path, make_clip):
     scorer = EmbodimentScorer(clip_dir, tmp_path / "no-dreamsim", None)
-    status = scorer.status()
+    status = scorer.status_by_component()
     assert status[CLIP] == {"available": True, "weights": TEST_LABEL, "path": str(clip_dir)}
     assert status[DREAMSIM]["available"] is False and status[HUMAN]["available"] is False
     ref, other = _clips(make_clip)
-    same = scorer.score(ref, ref.copy(), "clip_0")
+    same = scorer.score("clip_0", ref, ref.copy())
     assert set(same) == {CLIP} and same[CLIP] == pytest.approx(1.0, abs=1e-9)
-    value = scorer.score(other, ref, "clip_0")[CLIP]
+    value = scorer.score("clip_0", other, ref)[CLIP]
     idx = sample_frames(9, 8)
     assert 0.0 <= value < 1.0
     assert value == pytest.approx(_reference_clip_similarity(clip_dir, other[idx], ref[idx]), abs=1e-6)
@@ -88,14 +88,14 @@ def test_clip_component_with_tiny_random_weights(clip_dir: Path, tmp_path: Path,
 def test_full_clip_model_directory_loads(tmp_path: Path, make_clip):
     directory = _tiny_clip_dir(tmp_path / "full", full_model=True)
     ref, other = _clips(make_clip)
-    value = EmbodimentScorer(directory, tmp_path / "none", None).score(other, ref, "c")[CLIP]
+    value = EmbodimentScorer(directory, tmp_path / "none", None).score("c", other, ref)[CLIP]
     assert value == pytest.approx(_reference_clip_similarity(directory, other[sample_frames(9)], ref[sample_frames(9)]),
                                   abs=1e-6)
 
 
 def test_missing_weights_are_reported_not_replaced(tmp_path: Path, make_clip):
     scorer = EmbodimentScorer(tmp_path / "absent-clip", tmp_path / "absent-dreamsim", None)
-    status = scorer.status()
+    status = scorer.status_by_component()
     for name in (CLIP, DREAMSIM):
         assert status[name]["available"] is False
         assert status[name]["path"].startswith(str(tmp_path))
@@ -103,21 +103,21 @@ def test_missing_weights_are_reported_not_replaced(tmp_path: Path, make_clip):
     assert "save_pretrained" in status[CLIP]["how_to_fix"] or "hf download" in status[CLIP]["how_to_fix"]
     assert scorer.available() == []
     ref, _ = _clips(make_clip)
-    assert scorer.score(ref, ref, "c") == {}
+    assert scorer.score("c", ref, ref) == {}
     with pytest.raises(MetricUnavailableError, match="no component"):
         embodiment_score({})
 
 
 def test_default_directories_come_from_the_environment(tmp_path: Path, monkeypatch):
     monkeypatch.setenv("H2R_BENCH_WEIGHTS", str(tmp_path / "weights"))
-    status = EmbodimentScorer().status()
+    status = EmbodimentScorer().status_by_component()
     assert status[CLIP]["path"] == str(tmp_path / "weights" / "clip")
     assert status[DREAMSIM]["path"] == str(tmp_path / "weights" / "dreamsim")
 
 
 @pytest.mark.skipif(importlib.util.find_spec("dreamsim") is not None, reason="dreamsim is installed here")
 def test_dreamsim_unavailable_without_the_package(tmp_path: Path):
-    status = EmbodimentScorer(None, tmp_path, None).status()[DREAMSIM]
+    status = EmbodimentScorer(None, tmp_path, None).status_by_component()[DREAMSIM]
     assert status["available"] is False
     assert status["reason"] == "the dreamsim package is not installed"
     assert "pip install dreamsim==0.2.1" in status["how_to_fix"]
@@ -168,25 +168,25 @@ def _dreamsim_cache(path: Path, dreamsim_type: str = "ensemble") -> Path:
 
 
 def test_dreamsim_component_glue(tmp_path: Path, fake_dreamsim, make_clip):
-    empty = EmbodimentScorer(tmp_path / "clip", tmp_path / "empty", None).status()[DREAMSIM]
+    empty = EmbodimentScorer(tmp_path / "clip", tmp_path / "empty", None).status_by_component()[DREAMSIM]
     assert empty["available"] is False and "no such directory" in empty["reason"]
     partial = tmp_path / "partial"
     (partial / "ensemble_lora").mkdir(parents=True)
-    status = EmbodimentScorer(None, partial, None).status()[DREAMSIM]
+    status = EmbodimentScorer(None, partial, None).status_by_component()[DREAMSIM]
     assert status["available"] is False and "dino_vitb16_pretrain.pth" in status["reason"]
 
     cache = _dreamsim_cache(tmp_path / "dreamsim")
     scorer = EmbodimentScorer(tmp_path / "clip", cache, None)
-    assert scorer.status()[DREAMSIM] == {"available": True, "weights": f"{TEST_LABEL} (ensemble)", "path": str(cache)}
+    assert scorer.status_by_component()[DREAMSIM] == {"available": True, "weights": f"{TEST_LABEL} (ensemble)", "path": str(cache)}
     ref, other = _clips(make_clip)
-    assert scorer.score(ref, ref, "c") == {DREAMSIM: pytest.approx(1.0, abs=1e-6)}
-    value = scorer.score(other, ref, "c")[DREAMSIM]
+    assert scorer.score("c", ref, ref) == {DREAMSIM: pytest.approx(1.0, abs=1e-6)}
+    value = scorer.score("c", other, ref)[DREAMSIM]
     assert 0.0 <= value <= 1.0
     assert fake_dreamsim == [(True, "cpu", str(cache), "ensemble")]
 
     (cache / "trigger-download").touch()
     with pytest.raises(WeightsUnavailableError, match="tried to download"):
-        EmbodimentScorer(None, cache, None).score(ref, ref, "c")
+        EmbodimentScorer(None, cache, None).score("c", ref, ref)
 
 
 def test_human_scores_from_csv_and_json(tmp_path: Path, make_clip):
@@ -196,11 +196,11 @@ def test_human_scores_from_csv_and_json(tmp_path: Path, make_clip):
     json_file.write_text(json.dumps({"c0": 0.75, "c1": 1.0}))
     assert load_human_scores(csv_file) == load_human_scores(json_file) == {"c0": 0.75, "c1": 1.0}
     scorer = EmbodimentScorer(tmp_path / "none", tmp_path / "none", csv_file)
-    assert scorer.status()[HUMAN] == {"available": True, "weights": "2 clips rated", "path": str(csv_file)}
+    assert scorer.status_by_component()[HUMAN] == {"available": True, "weights": "2 clips rated", "path": str(csv_file)}
     ref, _ = _clips(make_clip)
-    assert scorer.score(ref, ref, "c0") == {HUMAN: 0.75}
+    assert scorer.score("c0", ref, ref) == {HUMAN: 0.75}
     with pytest.raises(ScoreFileError, match="no score for clip 'c9'"):
-        scorer.score(ref, ref, "c9")
+        scorer.score("c9", ref, ref)
 
 
 @pytest.mark.parametrize(
