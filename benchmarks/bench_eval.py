@@ -13,12 +13,18 @@ Ratios eval / floor are the figures (the machine is shared: compare ratios insid
 also gives the peak RSS of the process (``wait4``), the time from process start to the evaluator's
 first clip (the progress bar's first appearance on stderr) and the load average. With
 ``--device cuda`` the evaluator runs on the GPU and nvidia-smi is sampled for utilisation; clips/s
-are reported. ``--ssim`` times the SSIM candidates on one clip against scikit-image.
+are reported. ``--ssim`` times the SSIM candidates on one clip against scikit-image. ``--parts`` times each
+part of a clip's evaluation in one process, interleaved clip by clip (decode, PSNR/SSIM/MSE, the optical
+flow of the motion metrics, the pose estimator's read of the trajectory metrics in its current form and
+in the form it had before issue 18 (default memory layout, ``no_grad``), the I3D forward), and gives each as a
+share of a warm evaluation's per-clip work. Each evaluation here gets a cache home of its own
+(``H2R_BENCH_CACHE``): the trajectory reads are cached there, not under ``--cache-dir``.
 
     .venv/bin/python benchmarks/bench_eval.py --clips 12 50          # sim-h2r/test, CPU
     .venv/bin/python benchmarks/bench_eval.py --clips 12 --device cuda
     .venv/bin/python benchmarks/bench_eval.py --ssim                 # SSIM libraries, one clip
     .venv/bin/python benchmarks/bench_eval.py --clips 4 --phases warm --seed-cache CACHE  # warm only
+    .venv/bin/python benchmarks/bench_eval.py --parts --clips 12       # per-part seconds per clip, one process
 """
 
 from __future__ import annotations
@@ -127,10 +133,10 @@ def _cpu_seconds(pid: int) -> float | None:
         return None
 
 
-def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False) -> dict:
+def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False, env: dict | None = None) -> dict:
     """Run ``cmd``; wall time, peak RSS (wait4) and the time until ``marker`` first appears on stderr."""
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     seen: dict[str, float] = {}
     stderr_tail = bytearray()
 
@@ -204,7 +210,11 @@ def bench(args) -> None:
                 eval_cmd = EVAL + ["--pred", str(pred_dir), "--split", split.name, "--limit", str(count),
                                    "--out", str(work / f"n{count}-{phase}"),  # eval refuses to overwrite results
                                    "--cache-dir", str(cache), "--device", args.device]
-                evaluation = _measure(eval_cmd, marker=f"evaluating {split.name}", gpu=gpu)
+                home = work / f"n{count}" / f"home-{rep}"
+                if phase == "warm":  # a new model on a split seen before: the references' reads stay, its own go
+                    _forget_prediction_reads(split, pred_dir, split.clip_ids[:count], home)
+                evaluation = _measure(eval_cmd, marker=f"evaluating {split.name}", gpu=gpu,
+                                      env={**os.environ, "H2R_BENCH_CACHE": str(home)})
                 evaluation.pop("stdout")
                 result[phase] = {"floor": floor, "eval": evaluation, "load": f"{load_before} -> {_load()}"}
                 ratio = evaluation["wall_s"] / floor["forward_s"]
@@ -227,6 +237,95 @@ def bench(args) -> None:
           "CPU seconds (all threads) instead of wall seconds, less sensitive to other users of the machine.")
     if not gpu:
         print("GPU figures (--device cuda: GPU utilisation, clips/s) are open: run with --device cuda on a GPU machine.")
+
+
+def _forget_prediction_reads(split, pred_dir: Path, clip_ids: list[str], home: Path) -> None:
+    """Delete the cached trajectory reads of the predictions under ``home`` (those of the references stay)."""
+    from h2r_bench.dataset.layout import load_clips, load_extras
+    from h2r_bench.policy.reading import read_key
+    from h2r_bench.predictions import load_prediction
+
+    meta = {row["clip_id"]: row["meta"] for row in load_clips(split.root)}
+    for clip_id in clip_ids:
+        cams = load_extras(split.root, clip_id, keys=("camera_poses",))["camera_poses"]
+        key = read_key(load_prediction(pred_dir, clip_id), cams, meta[clip_id].get("camera_fovy"))
+        for path in home.glob(f"trajectories/*/{key}.npz"):
+            path.unlink()
+
+
+def parts(args) -> None:
+    """Seconds per clip of each part of an evaluation, the clips interleaved in one process (caches cold)."""
+    import numpy as np
+    import torch
+
+    from h2r_bench.dataset.layout import HUMAN_KEY, load_clips, load_extras
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.metrics.fvd import I3DFeatureExtractor, as_network_input, i3d_input
+    from h2r_bench.metrics.motion import clip_flow, motion_metrics
+    from h2r_bench.metrics.pixel import pixel_metrics
+    from h2r_bench.policy.estimator import load_estimator
+    from h2r_bench.splits import resolve_split
+
+    split = resolve_split(args.split)
+    count = max(args.clips)
+    ids = split.clip_ids[:count]
+    dataset = PairedClipDataset(split.root)
+    meta = {row["clip_id"]: row["meta"] for row in load_clips(split.root)}
+    extractor = I3DFeatureExtractor(device="cpu")
+    new = load_estimator(camera=meta[ids[0]]["camera"])
+    old = load_estimator(camera=meta[ids[0]]["camera"])
+    old.net = old.net.to(memory_format=torch.contiguous_format)
+    old.keypoints = _keypoints_before(old)
+    times: dict[str, list[float]] = {}
+
+    def timed(name, fn):
+        t0 = time.perf_counter()
+        out = fn()
+        times.setdefault(name, []).append(time.perf_counter() - t0)
+        return out
+
+    print(f"{count} clips of {split.name}, CPU, torch threads {torch.get_num_threads()}, load {_load()}", flush=True)
+    for clip_id in ids:
+        pred = timed("decode (prediction + reference)", lambda: dataset.video(clip_id, HUMAN_KEY))  # copy-human
+        ref = dataset.video(clip_id)
+        timed("PSNR / SSIM / MSE", lambda: pixel_metrics(pred, ref))
+        gen_flow = timed("optical flow, generated", lambda: clip_flow(pred))
+        ref_flow = timed("optical flow, reference (cold only)", lambda: clip_flow(ref))
+        timed("motion metrics from the flows", lambda: motion_metrics(gen_flow, ref_flow))
+        cams = load_extras(split.root, clip_id, keys=("camera_poses",))["camera_poses"].astype(np.float64)
+        fovy = meta[clip_id].get("camera_fovy")
+        a = timed("pose-estimator read, now", lambda: new.estimate(ref, cams, fovy))
+        b = timed("pose-estimator read, before issue 18", lambda: old.estimate(ref, cams, fovy))
+        times.setdefault("read: |now - before| grip site, mm", []).append(1000 * float(np.abs(a.pos - b.pos).max()))
+        x = i3d_input(pred)[None]
+        timed("I3D forward, generated", lambda: extractor.forward(as_network_input(x)))
+    mean = {k: float(np.mean(v)) for k, v in times.items()}
+    warm = sum(mean[k] for k in ("decode (prediction + reference)", "PSNR / SSIM / MSE", "optical flow, generated",
+                                  "motion metrics from the flows", "pose-estimator read, now", "I3D forward, generated"))
+    for name, value in mean.items():
+        share = "" if name.startswith("read:") else f"   {100 * value / warm:5.1f}% of a warm clip's work"
+        print(f"  {name:<42} {value:8.3f}{'' if name.startswith('read:') else ' s'}{share}")
+    print(f"  warm clip's work (decode, pixel, flow, motion, read, I3D)  {warm:.3f} s; estimator now / before = "
+          f"{mean['pose-estimator read, now'] / mean['pose-estimator read, before issue 18']:.3f}; load {_load()}")
+
+
+def _keypoints_before(estimator):
+    """KeypointEstimator.keypoints as it was before issue 18 (no_grad, default memory layout), for --parts."""
+    import numpy as np
+    import torch
+
+    def keypoints(frames, with_spread: bool = False):
+        x = torch.as_tensor(frames)
+        x = x.float() / 255 if x.dtype == torch.uint8 else x.float()
+        with torch.no_grad():
+            outs = [estimator.net(x[i : i + 16]) for i in range(0, len(x), 16)]
+        uv = torch.cat([o.uv for o in outs]).numpy().astype(np.float64)
+        spread = torch.cat([o.spread for o in outs]).numpy().astype(np.float64)
+        inside = torch.sigmoid(torch.cat([o.inside for o in outs])).numpy().astype(np.float64)
+        weights = inside * (4.0 / np.maximum(spread, 4.0)) ** 2
+        return (uv, weights, spread) if with_spread else (uv, weights)
+
+    return keypoints
 
 
 def ssim_candidates() -> None:
@@ -314,6 +413,7 @@ def main() -> None:
     parser.add_argument("--phases", nargs="+", choices=("cold", "warm"), default=["cold", "warm"])
     parser.add_argument("--seed-cache", type=Path, help="with --phases warm: copy this feature cache in first")
     parser.add_argument("--ssim", action="store_true", help="time the SSIM candidates instead")
+    parser.add_argument("--parts", action="store_true", help="time each part of a clip's evaluation instead")
     parser.add_argument("--floor", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--pred", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--with-reference", action="store_true", help=argparse.SUPPRESS)
@@ -322,6 +422,8 @@ def main() -> None:
         print(json.dumps(floor_child(args.split, args.pred, args.floor, args.with_reference, args.device)))
     elif args.ssim:
         ssim_candidates()
+    elif args.parts:
+        parts(args)
     else:
         bench(args)
 

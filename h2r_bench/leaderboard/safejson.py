@@ -28,7 +28,7 @@ import numpy as np
 
 MAX_BYTES = 32 * 1024 * 1024
 MAX_DEPTH = 32
-MAX_VALUES = 250_000  # 10,000 clips x 9 fields is under 100,000
+MAX_VALUES = 500_000  # 10,000 clips x 20 fields is 200,000
 
 # A JSON string, with escapes; the unrolled form keeps the regex engine linear.
 _STRING = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)

@@ -125,7 +125,7 @@ _ALL = (
     MetricInfo("no_robot_frames", "No-robot frames", False, "frames", 0.0, _FRAMES, 1, "clip", "trajectory",
                "frames in which the pose estimator finds no gripper (counted, never dropped)", sim_only=True),
     MetricInfo("motion_similarity", "Motion sim.", True, "", 0.0, 1.0, 3, "clip", "motion",
-               "1 - sum|F_gen - F_ref| / sum(|F_gen| + |F_ref|) over the flow cells where either clip moves"),
+               "1 - Σ‖F_gen - F_ref‖ / Σ(‖F_gen‖ + ‖F_ref‖) over the flow cells where either clip moves"),
     MetricInfo("dynamic_degree", "Dyn. degree", True, "", 0.0, 1.0, 3, "clip", "motion",
                "the smaller over the larger of the two clips' mean flow magnitudes (still video 0, reference 1)"),
     MetricInfo("fvd", "FVD", False, "", 0.0, math.inf, 1, "set", "fvd",
@@ -160,3 +160,15 @@ def per_clip_metrics() -> tuple[str, ...]:
 
 def board_metrics() -> tuple[str, ...]:
     return tuple(m.name for m in _ALL if m.board)
+
+
+def markdown_table() -> str:
+    """The registry as the Markdown table of docs/metrics.md (a test keeps the two equal)."""
+    import math as _math
+
+    lines = ["| metric | label | better | range | unit | level | group | what |", "|---|---|---|---|---|---|---|---|"]
+    for m in _ALL:
+        upper = "∞" if _math.isinf(m.upper) else f"{m.upper:g}"
+        lines.append(f"| `{m.name}` | {m.label} | {'higher' if m.higher_is_better else 'lower'} | [{m.lower:g}, {upper}] | "
+                     f"{m.unit or '–'} | {m.level} | {m.group} | {m.description.replace('|', '¦')} |")
+    return "\n".join(lines) + "\n"

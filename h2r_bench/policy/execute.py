@@ -55,11 +55,14 @@ def follow(env, traj) -> list[tuple[dict, dict]]:
     return out
 
 
-def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray) -> dict[str, Any]:
-    """Run one predicted video; returns its per-clip row."""
+def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray, cache=None) -> dict[str, Any]:
+    """Run one predicted video; returns its per-clip row. ``cache`` (`reading.TrajectoryCache`): the read that
+    `h2r-bench eval` made of the same frames is reused."""
+    from h2r_bench.policy.reading import read_trajectory
+
     obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video})
     camera_poses, fovy = env.camera
-    traj = estimator.estimate(video, camera_poses, fovy)
+    traj = read_trajectory(estimator, video, camera_poses, fovy, cache)
     steps = follow(env, traj)
     info = steps[-1][1]
     tracking = [i["tracking_error"] for _, i in steps]
@@ -162,14 +165,17 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     local, _, estimator = prepare(split, estimator_path)
     clip_ids = local.clip_ids[:limit] if limit else local.clip_ids
     check_predictions(Path(pred_dir), clip_ids, resample=resample, split_ids=local.clip_ids)
+    from h2r_bench.policy.reading import TrajectoryCache, default_cache_dir
+
     out = Path(out) if out else Path(pred_dir).resolve().parent
     env = make_env(str(local.root))
+    cache = TrajectoryCache(default_cache_dir(), estimator) if getattr(estimator, "path", None) else None
     rows = []
     try:
         for cid in tqdm(clip_ids, desc=f"executing on {local.name}", unit="clip", disable=not progress):
             video = load_prediction(Path(pred_dir), cid, resample=resample)
             estimator.clip_id = cid  # read by LabelPoses only
-            rows.append(execute_clip(env, estimator, str(local.root), cid, video))
+            rows.append(execute_clip(env, estimator, str(local.root), cid, video, cache))
     finally:
         env.close()
     summary = summarize(rows, estimator.info(), local.name, seed=seed)

@@ -49,8 +49,12 @@ def build_metrics(
     psnr: float | None = None,
     perfect: bool = False,
     boot: dict | None = None,
+    trajectory_cm: float | None = None,
+    exec_sr: list[float] | None = None,
+    sim: bool = True,
 ) -> dict:
-    """A metrics.json object whose aggregates are exactly what the per-clip rows give."""
+    """A metrics.json object whose aggregates are exactly what the per-clip rows give (``sim=False``: a split
+    without robot state, trajectory metrics n/a; ``trajectory_cm`` fixes every clip's trajectory error)."""
     boot = dict(boot or BOOT)
     rng = np.random.default_rng(seed)
     ids = clip_ids(split, n)
@@ -66,6 +70,15 @@ def build_metrics(
             "dreamsim_similarity": rng.uniform(0.6, 0.8, n),
         }
     cols["embodiment"] = 100.0 * (cols["clip_similarity"] + cols["dreamsim_similarity"]) / 2
+    motion = {"motion_similarity": np.ones(n) if perfect else rng.uniform(0.2, 0.6, n),
+              "dynamic_degree": np.ones(n) if perfect else rng.uniform(0.5, 0.9, n)}
+    trajectory = {"trajectory_error_cm": np.full(n, 0.6) if perfect else
+                  (rng.uniform(2, 12, n) if trajectory_cm is None else np.full(n, float(trajectory_cm))),
+                  "trajectory_similarity": rng.uniform(0.0, 0.7, n), "gripper_agreement": rng.uniform(40, 100, n),
+                  "no_robot_frames": np.zeros(n)} if sim else {}
+    if exec_sr is not None:
+        trajectory["exec_sr"] = np.array(exec_sr, dtype=np.float64)
+    cols = {**trajectory, **motion, **cols}
     rows = [{"clip_id": cid, **{k: float(v[i]) for k, v in cols.items()}} for i, cid in enumerate(ids)]
     # Generated features: the reference shifted by a constant, so that FVD = |shift|^2 = ``fvd`` exactly.
     ref = reference_features(split, n)
@@ -85,7 +98,7 @@ def build_metrics(
         fvd_report = report.to_dict()
     return {
         "format": "h2r-bench.metrics",
-        "format_version": 1,
+        "format_version": 2,
         "split": split,
         "manifest_hash": fake_hash(split),
         "model": {"name": model, "description": f"{model} baseline", "weights": None, "config": {}, "oracle": perfect},
@@ -94,6 +107,10 @@ def build_metrics(
         "num_clips": n,
         "per_clip": rows,
         "aggregates": {
+            **{k: _agg(cols[k], boot) for k in (*trajectory, *motion)},
+            **({} if sim else {k: {"value": None, "reason": "trajectory metrics need recorded robot state: not a sim split"}
+                               for k in ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement",
+                                         "no_robot_frames")}),
             "psnr": _agg(cols["psnr"], boot),
             "ssim": _agg(cols["ssim"], boot),
             "mse": _agg(cols["mse"], boot),
@@ -101,6 +118,9 @@ def build_metrics(
             "embodiment": _agg(cols["embodiment"], boot, components=["clip_similarity", "dreamsim_similarity"],
                                unavailable={"human_score": "no --human-scores file given"}),
             "sr": None,
+            "clip_similarity": _agg(cols["clip_similarity"], boot),
+            "dreamsim_similarity": _agg(cols["dreamsim_similarity"], boot),
+            "human_score": {"value": None, "reason": "no human score file given"},
         },
         "bootstrap": {**boot, "fvd_num_samples": 200},
         "psnr_cap_db": 100.0,

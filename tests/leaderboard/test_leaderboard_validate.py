@@ -109,7 +109,7 @@ def t_wrong_format(sub, s):
 
 
 def t_wrong_version(sub, s):
-    sub["metrics"]["format_version"] = 2
+    sub["metrics"]["format_version"] = 1
 
 
 def t_negative_mse(sub, s):
@@ -272,8 +272,8 @@ TAMPERINGS = [
     (t_extra_top, "extra: unexpected field", ""),
     (t_extra_row_field, "metrics.per_clip[0].lpips: unexpected field", ""),
     (t_wrong_format, "format: 'h2r-bench.metrics' must be 'h2r-bench.submission'", ""),
-    (t_wrong_version, "metrics.format_version: 2 must be 1", ""),
-    (t_submission_v1, "format_version: 1, expected 2", "regenerate with `h2r-bench run`"),
+    (t_wrong_version, "metrics.format_version: 1 must be 2", ""),
+    (t_submission_v1, "format_version: 1, expected 3", "the motion and trajectory metrics: regenerate with `h2r-bench run`"),
     (t_fvd_zero, "metrics.aggregates.fvd.value: 0, but the submission's features", "give 812."),
     (t_fvd_interval, "metrics.aggregates.fvd.ci95: ", "bootstrap of the features gives"),
     (t_features_missing, "features: missing required field", ""),

@@ -252,6 +252,33 @@ def test_execute_writes_rows_summary_and_merges_metrics(tmp_path):
     assert "sim-only" in merged["aggregates"]["exec_sr"]["note"]
 
 
+def test_eval_and_execute_share_one_read_of_each_video(tmp_path, monkeypatch):
+    """`eval` reads each generated clip's trajectory once (its trajectory metrics); `execute` then reuses that read
+    (the content-addressed cache of h2r_bench.policy.reading) instead of running the estimator again."""
+    from h2r_bench.evaluate import EvalConfig, evaluate
+    from h2r_bench.policy import estimator as estimator_module
+    from h2r_bench.policy.execute import execute
+    from h2r_bench.splits import resolve_split
+
+    ids = ["sim-h2r-tiny-000000", "sim-h2r-tiny-000001"]
+    pred = _predictions(tmp_path, ids)
+    calls = []
+    original = estimator_module.KeypointEstimator.estimate
+
+    def counting(self, video, *args, **kwargs):
+        calls.append(len(video))
+        return original(self, video, *args, **kwargs)
+
+    monkeypatch.setattr(estimator_module.KeypointEstimator, "estimate", counting)
+    result = evaluate(pred, resolve_split("sim-h2r/tiny"), clip_ids=ids,
+                      config=EvalConfig(cache_dir=tmp_path / "cache", progress=False, bootstrap_samples=10))
+    assert result["aggregates"]["trajectory_error_cm"]["value"] is not None
+    read_in_eval = len(calls)
+    assert 2 <= read_in_eval <= 4  # the two predictions (+ the references, unless an earlier test read them)
+    summary = execute(pred, "sim-h2r/tiny", tmp_path / "run", limit=2, progress=False)
+    assert len(calls) == read_in_eval and summary["exec_sr"]["n"] == 2  # no second read
+
+
 def test_execute_refuses_non_sim_splits_and_other_cameras(tmp_path):
     from h2r_bench.policy.execute import execute
 
