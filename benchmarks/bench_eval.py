@@ -16,7 +16,8 @@ first clip (the progress bar's first appearance on stderr) and the load average.
 are reported. ``--ssim`` times the SSIM candidates on one clip against scikit-image. ``--parts`` times each
 part of a clip's evaluation in one process, interleaved clip by clip (decode, PSNR/SSIM/MSE, the optical
 flow of the motion metrics, the pose estimator's read of the trajectory metrics in its current form and
-in the form it had before issue 18 (default memory layout, ``no_grad``), the I3D forward), and gives each as a
+in the form it had before issue 18 (default memory layout, ``no_grad``, a forward-difference Jacobian in the
+kinematic fit), the I3D forward), and gives each as a
 share of a warm evaluation's per-clip work. Each evaluation here gets a cache home of its own
 (``H2R_BENCH_CACHE``): the trajectory reads are cached there, not under ``--cache-dir``.
 
@@ -276,6 +277,9 @@ def parts(args) -> None:
     old = load_estimator(camera=meta[ids[0]]["camera"])
     old.net = old.net.to(memory_format=torch.contiguous_format)
     old.keypoints = _keypoints_before(old)
+    import types
+
+    old.kinematics.fit = types.MethodType(_fit_before, old.kinematics)
     times: dict[str, list[float]] = {}
 
     def timed(name, fn):
@@ -307,6 +311,61 @@ def parts(args) -> None:
         print(f"  {name:<42} {value:8.3f}{'' if name.startswith('read:') else ' s'}{share}")
     print(f"  warm clip's work (decode, pixel, flow, motion, read, I3D)  {warm:.3f} s; estimator now / before = "
           f"{mean['pose-estimator read, now'] / mean['pose-estimator read, before issue 18']:.3f}; load {_load()}")
+
+
+def _fit_before(self, uv: np.ndarray, camera_pose: np.ndarray, q0: np.ndarray, opening0: float,
+        weights: np.ndarray | None = None, prior: float = 0.5, iterations: int = 12, huber_px: float = 4.0) -> Fit:
+    """`PandaKinematics.fit` as it was before issue 18: a forward-difference Jacobian (8 extra kinematics per iteration).
+
+    Minimises sum_k w_k rho(|proj_k(q, o) - uv_k|) + prior * |(q, 10 o) - (q0, 10 o0)|^2 (pixels^2
+    per radian^2; the prior keeps redundant joints where they were), rho the Huber loss, by damped
+    Gauss-Newton with a forward-difference Jacobian, inside the joint limits. The observed fingertips are
+    matched to the model's either way round (`FINGERTIPS`), re-decided at every iteration.
+    """
+    import numpy as np
+
+    from h2r_bench.policy.kinematics import OPENING_MAX, Fit, _match_fingertips
+
+    x = np.concatenate([np.asarray(q0, dtype=np.float64), [float(opening0) * 10]])
+    x0 = x.copy()
+    uv = np.array(uv, dtype=np.float64)  # copies: the fingertip matching may swap rows
+    w = np.ones(len(uv)) if weights is None else np.array(weights, dtype=np.float64)
+    lower = np.concatenate([self.rig.lower, [0.0]])
+    upper = np.concatenate([self.rig.upper, [OPENING_MAX * 10]])
+
+    def residual(v):
+        return (self.keypoints_2d(v[:7], v[7] / 10, camera_pose) - uv).reshape(-1)
+
+    def cost(v, res, wr):
+        return float(np.sum(wr * res**2) + prior * np.sum((v - x0) ** 2))
+
+    lam, eps = 1e-2, 1e-5
+    r = residual(x)
+    for _ in range(iterations):
+        if _match_fingertips(r.reshape(-1, 2) + uv, uv, w):
+            r = residual(x)
+        dist = np.linalg.norm(r.reshape(-1, 2), axis=1)
+        robust = np.where(dist <= huber_px, 1.0, huber_px / np.maximum(dist, 1e-9))
+        wr = np.repeat(w * robust, 2)
+        jac = np.empty((len(r), len(x)))
+        for j in range(len(x)):  # one-sided differences that stay inside the limits
+            step = np.zeros_like(x)
+            step[j] = eps if x[j] + eps <= upper[j] else -eps
+            jac[:, j] = (residual(x + step) - r) / step[j]
+        h = jac.T @ (wr[:, None] * jac) + prior * np.eye(len(x))
+        g = jac.T @ (wr * r) + prior * (x - x0)
+        dx = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), g)
+        cand = np.clip(x + dx, lower, upper)
+        r_cand = residual(cand)
+        if cost(cand, r_cand, wr) < cost(x, r, wr):
+            x, r, lam = cand, r_cand, max(lam / 3, 1e-6)
+            if np.max(np.abs(dx)) < 1e-5:
+                break
+        else:
+            lam *= 5
+    self.points(x[:7], x[7] / 10)
+    pos, mat = self.grip()
+    return Fit(x[:7].copy(), float(x[7] / 10), pos, mat, float(np.mean(np.linalg.norm(r.reshape(-1, 2), axis=1))))
 
 
 def _keypoints_before(estimator):

@@ -119,13 +119,36 @@ class PandaKinematics:
     def keypoints_2d(self, q: np.ndarray, opening: float, camera_pose: np.ndarray) -> np.ndarray:
         return self.project(self.points(q, opening), camera_pose)
 
+    def keypoints_2d_jacobian(self, x: np.ndarray, camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel keypoints (2K,) of ``x`` = (7 joint angles, 10 x opening) and their analytic Jacobian (2K, 8):
+        MuJoCo's point Jacobians (``mj_jacSite`` / ``mj_jacBody``) chained with the pinhole projection's."""
+        mj, m, d = self.mj, self.model, self.data
+        pts = self.points(x[:7], x[7] / 10)
+        mj.mj_comPos(m, d)
+        pos, mat = camera_of(camera_pose)
+        cam = (pts - pos) @ mat  # camera frame: x right, y up, looking along -z
+        focal = 0.5 * self.height / np.tan(np.deg2rad(self.fovy) / 2)
+        depth = np.maximum(-cam[:, 2], 1e-6)
+        uv = np.stack([0.5 * self.width + focal * cam[:, 0] / depth, 0.5 * self.height - focal * cam[:, 1] / depth], 1)
+        jacp = np.empty((3, m.nv))
+        arm, (f1, f2) = self.rig.dof, self.rig.finger_dof
+        jac = np.empty((2 * len(pts), len(x)))
+        for k, (kind, i) in enumerate(self._points):
+            (mj.mj_jacSite if kind == "site" else mj.mj_jacBody)(m, d, jacp, None, i)
+            dp = np.concatenate([jacp[:, arm], (jacp[:, f1:f1 + 1] - jacp[:, f2:f2 + 1]) / 20.0], 1)  # (3, 8)
+            dcam = mat.T @ dp
+            z = depth[k]
+            jac[2 * k] = focal * (dcam[0] / z + cam[k, 0] * dcam[2] / z**2)
+            jac[2 * k + 1] = -focal * (dcam[1] / z + cam[k, 1] * dcam[2] / z**2)
+        return uv.reshape(-1), jac  # at the opening's limits: the derivative from inside (the fit clips to them)
+
     def fit(self, uv: np.ndarray, camera_pose: np.ndarray, q0: np.ndarray, opening0: float,
             weights: np.ndarray | None = None, prior: float = 0.5, iterations: int = 12, huber_px: float = 4.0) -> Fit:
         """Joint angles and opening whose keypoints project onto ``uv`` (K, 2) px, starting from ``q0``.
 
         Minimises sum_k w_k rho(|proj_k(q, o) - uv_k|) + prior * |(q, 10 o) - (q0, 10 o0)|^2 (pixels^2
         per radian^2; the prior keeps redundant joints where they were), rho the Huber loss, by damped
-        Gauss-Newton with a forward-difference Jacobian, inside the joint limits. The observed fingertips are
+        Gauss-Newton with the analytic Jacobian (`keypoints_2d_jacobian`), inside the joint limits. The observed fingertips are
         matched to the model's either way round (`FINGERTIPS`), re-decided at every iteration.
         """
         x = np.concatenate([np.asarray(q0, dtype=np.float64), [float(opening0) * 10]])
@@ -138,29 +161,28 @@ class PandaKinematics:
         def residual(v):
             return (self.keypoints_2d(v[:7], v[7] / 10, camera_pose) - uv).reshape(-1)
 
+        def residual_and_jacobian(v):
+            proj, jac = self.keypoints_2d_jacobian(v, camera_pose)
+            return proj - uv.reshape(-1), jac
+
         def cost(v, res, wr):
             return float(np.sum(wr * res**2) + prior * np.sum((v - x0) ** 2))
 
-        lam, eps = 1e-2, 1e-5
-        r = residual(x)
+        lam = 1e-2
+        r, jac = residual_and_jacobian(x)
         for _ in range(iterations):
             if _match_fingertips(r.reshape(-1, 2) + uv, uv, w):
-                r = residual(x)
+                r, jac = residual_and_jacobian(x)
             dist = np.linalg.norm(r.reshape(-1, 2), axis=1)
             robust = np.where(dist <= huber_px, 1.0, huber_px / np.maximum(dist, 1e-9))
             wr = np.repeat(w * robust, 2)
-            jac = np.empty((len(r), len(x)))
-            for j in range(len(x)):  # one-sided differences that stay inside the limits
-                step = np.zeros_like(x)
-                step[j] = eps if x[j] + eps <= upper[j] else -eps
-                jac[:, j] = (residual(x + step) - r) / step[j]
             h = jac.T @ (wr[:, None] * jac) + prior * np.eye(len(x))
             g = jac.T @ (wr * r) + prior * (x - x0)
             dx = -np.linalg.solve(h + lam * np.diag(np.diag(h) + 1e-9), g)
             cand = np.clip(x + dx, lower, upper)
-            r_cand = residual(cand)
+            r_cand, jac_cand = residual_and_jacobian(cand)
             if cost(cand, r_cand, wr) < cost(x, r, wr):
-                x, r, lam = cand, r_cand, max(lam / 3, 1e-6)
+                x, r, jac, lam = cand, r_cand, jac_cand, max(lam / 3, 1e-6)
                 if np.max(np.abs(dx)) < 1e-5:
                     break
             else:

@@ -60,9 +60,10 @@ def test_statistic_ci_uses_the_same_draws():
 
 
 def test_registry_declares_every_metric_once():
-    assert list(METRICS) == ["fvd", "psnr", "ssim", "mse", "clip_similarity", "dreamsim_similarity", "human_score",
-                             "embodiment", "exec_sr"]
+    assert list(METRICS) == ["sr", "preference", "exec_sr", "trajectory_error_cm", "trajectory_similarity",
+                             "gripper_agreement", "no_robot_frames", "motion_similarity", "dynamic_degree", "fvd", "psnr",
+                             "ssim", "mse", "embodiment", "clip_similarity", "dreamsim_similarity", "human_score"]
     lower_better = {name for name, m in METRICS.items() if not m.higher_is_better}
-    assert lower_better == {"fvd", "mse"}
-    assert [name for name, m in METRICS.items() if not m.per_clip] == ["fvd"]
+    assert lower_better == {"fvd", "mse", "trajectory_error_cm", "no_robot_frames"}
+    assert [name for name, m in METRICS.items() if not m.per_clip] == ["sr", "preference", "fvd"]
     assert METRICS["psnr"].upper == 100.0 and METRICS["fvd"].to_dict()["range"] == [0.0, None]
