@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
-	$(BIN)/pip install -e '.[test]'
+	$(BIN)/pip install -e '.[test,embodiment,env]'
 	$(BIN)/python -c "import cv2, lerobot, robosuite, h2r_bench"  # both opencv wheels write cv2/
 	touch $(STAMP)
 

@@ -47,8 +47,8 @@ class EvalConfig:
 
     resample: bool = False
     cache_dir: Path | None = None
-    clip_weights: Path | None = None
-    dreamsim_weights: Path | None = None
+    clip_weights: str | Path | None = None  # hub id or local dir (default openai/clip-vit-base-patch32), or "off"
+    dreamsim_weights: str | Path | None = None  # DreamSim cache dir (default <cache home>/weights/dreamsim), or "off"
     human_scores: Path | None = None
     bootstrap_samples: int = 1000
     fvd_bootstrap_samples: int = 200

@@ -24,6 +24,8 @@ OPTIONS = {
     "smooth": "moving-average window of the gripper targets, frames (default 3)",
     "carry": "frames a lost hand's last target is carried forward before it counts as held (default 4)",
     "physics": "track with the torque controller (true, default) or kinematic IK per frame (false)",
+    "retarget": "hand -> gripper mapping: calibrated (default: fitted on sim train splits, calibration.json) or rule",
+    "calibration": "a calibration file for retarget=calibrated (default: the shipped one)",
     "pedestal": "draw the sim's pedestal under the arm (default: when the split gives the robot base)",
     "occlude": "let the sim kitchen's counter hide the arm's base (default: when the clip is filmed in the sim world)",
 }
@@ -49,7 +51,7 @@ class Masquerade(VideoModel):
         for i, clip_id in enumerate(inputs.clip_ids):
             calib = inputs.calibration[i] if inputs.calibration else None
             privileged = inputs.privileged[i] if inputs.privileged else None
-            out = self.pipeline(inputs.human[i].numpy(), calib, privileged)
+            out = self.pipeline(inputs.human[i].numpy(), calib, privileged, inputs.task[i])
             self.clip_diagnostics[clip_id] = out.diagnostics
             videos.append(out.video)
         return torch.from_numpy(np.stack(videos))
@@ -66,6 +68,8 @@ class Masquerade(VideoModel):
         info = super().info()
         info["config"] = {**self.defaults, **self.config}
         info["weights"] = "mediapipe 0.10.14 bundled hand models" if info["config"]["hands"] == "mediapipe" else None
+        cal = self.pipeline.calibration
+        info["retarget"] = cal.provenance() | {"path": cal.path} if cal else {"rule": "uncalibrated (thumb-index midpoint)"}
         return info
 
 

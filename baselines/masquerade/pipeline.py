@@ -56,6 +56,8 @@ class PipelineConfig:
     smooth: int = 3
     carry: int = 4
     physics: bool = True  # track with the torque controller (else kinematic IK per frame)
+    retarget: str = "calibrated"  # the fitted hand -> gripper mapping (calibrate.py), or "rule" (uncalibrated)
+    calibration: str | None = None  # a calibration file (default: the shipped calibration.json)
     pedestal: bool | None = None  # draw the sim's pedestal under the arm (default: when the base is known)
     occlude: bool | None = None  # the sim counter hides the arm's base (default: when filmed in the sim world)
 
@@ -68,6 +70,7 @@ class PipelineOutput:
     robot_mask: np.ndarray
     timings: dict[str, float] = field(default_factory=dict)
     states: dict[str, np.ndarray] = field(default_factory=dict)  # per arm: (T, 8) tracked grip-site position, target quaternion wxyz, opening
+    targets: dict[str, Any] = field(default_factory=dict)  # per arm: the retargeted `GripperTargets` the Panda followed
 
 
 class Pipeline:
@@ -79,6 +82,13 @@ class Pipeline:
         self.segmenter = resolve_stage("segment", self.config.segment)
         self.inpainter = resolve_stage("inpaint", self.config.inpaint)
         self.light = resolve_stage("light", self.config.light)
+        if self.config.retarget not in ("calibrated", "rule"):
+            raise ModelError(f"masquerade: retarget must be calibrated or rule, got {self.config.retarget!r}")
+        self.calibration = None
+        if self.config.retarget == "calibrated":
+            from h2r_bench.baselines.masquerade.calibrate import load_calibration
+
+            self.calibration = load_calibration(self.config.calibration)
 
     @staticmethod
     def world():
@@ -86,7 +96,9 @@ class Pipeline:
 
         return get_world()
 
-    def __call__(self, video: np.ndarray, calib: Calibration | None = None, privileged: dict | None = None) -> PipelineOutput:
+    def __call__(self, video: np.ndarray, calib: Calibration | None = None, privileged: dict | None = None,
+                 task: str | None = None) -> PipelineOutput:
+        """``task``: the clip's task text (which entry of the calibration applies)."""
         from h2r_bench.baselines.masquerade.composite import render_arms
         from h2r_bench.baselines.masquerade.track import TRACKING_TOLERANCE, track
         from h2r_bench.envs.geometry import quat_from_mat
@@ -113,7 +125,8 @@ class Pipeline:
         lap("segment")
         erased = self.inpainter(video, hand_mask, still=calib.is_still())
         lap("inpaint")
-        targets = {side: retarget(tr.kp3d, self.config.down, self.config.smooth, self.config.carry)
+        task_fit = self.calibration.for_task(task) if self.calibration else (None, None)
+        targets = {side: retarget(tr.kp3d, self.config.down, self.config.smooth, self.config.carry, task_fit[1])
                    for side, tr in tracks.items()}
         targets = {s: t for s, t in targets.items() if t is not None}
         lap("retarget")
@@ -162,6 +175,7 @@ class Pipeline:
             "frames_inpaint_residue": int((erased.residue > 0).sum()),
             "no_hand_in_clip": not arms,
             "calibration_defaults": list(calib.defaults),
+            "retarget": self.config.retarget + (f" ({task_fit[0]})" if task_fit[0] else ""),
             "lighting": lighting,
         }
-        return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states)
+        return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states, targets)

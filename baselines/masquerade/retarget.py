@@ -9,6 +9,11 @@
 * lost frames: up to ``carry`` frames without a hand keep the last target (carry-forward); longer
   gaps hold it too but are counted as ``frames_held``; frames before the first sighting take the
   first target. Nothing is hidden: every such frame is counted.
+
+That is the uncalibrated rule (``retarget=rule``). With a ``calibration`` (a
+:class:`~h2r_bench.baselines.masquerade.calibrate.TaskCalibration`, the default), the grip site is moved by the
+fitted offset in the hand's frame, the orientation is top-down at the hand's yaw plus the fitted yaw offset, and
+the gripper is open (8 cm) or closed (0) by the fitted aperture threshold and shift (see ``calibrate``).
 """
 
 from __future__ import annotations
@@ -66,8 +71,10 @@ def _smooth(values: np.ndarray, seen: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 4) -> GripperTargets | None:
-    """Targets for one hand over a clip (``kp3d`` (T, 21, 3), NaN where not seen); None if never seen."""
+def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 4,
+             calibration=None) -> GripperTargets | None:
+    """Targets for one hand over a clip (``kp3d`` (T, 21, 3), NaN where not seen); None if never seen.
+    ``calibration``: a fitted ``TaskCalibration`` (see the module docstring), or None for the rule."""
     num = len(kp3d)
     seen = np.isfinite(kp3d).all(axis=(1, 2))
     if not seen.any():
@@ -75,7 +82,30 @@ def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 
     pos = np.zeros((num, 3))
     mats = np.tile(np.eye(3), (num, 1, 1))
     opening = np.zeros(num)
-    for t in np.flatnonzero(seen):
+    if calibration is not None:
+        from h2r_bench.baselines.masquerade.calibrate import (closed_from_aperture, hand_frames, hand_yaw,
+                                                              midpoints_and_apertures, transitions)
+        from h2r_bench.envs.geometry import rot_z
+        from h2r_bench.envs.robot import DOWN
+
+        frames = hand_frames(kp3d)
+        mid, aperture = midpoints_and_apertures(kp3d)
+        closed = closed_from_aperture(np.where(seen, aperture, np.inf), calibration.close_below, calibration.shift)
+        yaw = hand_yaw(frames) + calibration.yaw_offset if calibration.yaw_mode == "hand" else \
+            np.full(num, calibration.yaw_offset)
+        for t in np.flatnonzero(seen):
+            pos[t] = mid[t] + frames[t] @ calibration.offset
+            mats[t] = rot_z(yaw[t]) @ DOWN
+            opening[t] = 0.0 if closed[t] else MAX_OPENING
+        close, reopen = transitions(closed & seen)
+        for event, profile in ((close, calibration.close_offsets), (reopen, calibration.reopen_offsets)):
+            if event is None or not profile:
+                continue
+            for k, offset in profile.items():  # the approach onto the grasp, the lift away after the release
+                t = event + k
+                if 0 <= t < num and seen[t] and (event == reopen or reopen is None or t < reopen):
+                    pos[t] = mid[t] + frames[t] @ offset
+    for t in np.flatnonzero(seen) if calibration is None else ():
         kp = kp3d[t]
         pos[t] = 0.5 * (kp[THUMB_TIP] + kp[INDEX_TIP])
         mats[t] = frame_from_hand(kp, down)

@@ -29,6 +29,7 @@ class Mitty(VideoModel):
         "base": "diffusers Wan 2.2 directory for a LoRA weights dir (overrides its mitty.json 'base')",
         "steps": "UniPC sampling steps (default: the checkpoint's, 10 for the tiny one; the paper uses 50)",
         "guidance": "classifier-free guidance on the text (default: the checkpoint's, 1 = off for the tiny one; the paper uses 5)",
+        "shift": "the sampler's flow shift (default: the checkpoint's flow_shift, 5)",
         "attention": "self-attention mask: mitty (conditions see only themselves) or full (bidirectional)",
         "use_human": "false = the paper's 'w/o human video' ablation (only meaningful with weights trained so)",
         "use_text": "false = the paper's 'w/o text' ablation",
@@ -66,6 +67,8 @@ class Mitty(VideoModel):
                 setattr(cfg, key, config[key])
         self.steps = int(config.get("steps", cfg.sample_steps))
         self.guidance = float(config.get("guidance", cfg.guidance))
+        if "shift" in config:
+            cfg.flow_shift = float(config["shift"])
         if self.steps < 1:
             raise ModelError(f"model mitty: steps must be >= 1, got {self.steps}")
         if cfg.kind == "tiny" and DTYPES[dtype_name] != torch.float32:

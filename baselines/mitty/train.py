@@ -215,8 +215,12 @@ def _read_losses(out: Path, upto: int) -> list[dict]:
     return [r for r in rows if r["step"] <= upto]
 
 
-def _check_resume(previous: Path, model_cfg: ModelConfig, cfg: TrainConfig, splits: list) -> None:
-    """A resumed run continues the same run: same splits (by manifest), same model and training settings."""
+SCHEDULE = ("max_steps", "decay_steps", "time_budget_s", "save_every_steps", "save_every_s")  # may change on resume
+
+
+def _check_resume(previous: Path, model_cfg: ModelConfig, cfg: TrainConfig, splits: list) -> list[dict]:
+    """A resumed run continues the same run: same splits (by manifest), same model and training settings; only the
+    schedule's length (``SCHEDULE``) may change, and each change is returned for the training record."""
     recorded = load_components(previous).config
     training = recorded.training
     was = training.get("splits") or [{"name": training.get("split"), "manifest_hash": training.get("manifest_hash")}]
@@ -226,11 +230,16 @@ def _check_resume(previous: Path, model_cfg: ModelConfig, cfg: TrainConfig, spli
                                f"{', '.join(n['name'] for n in now)} (or the split's data changed); use another --out")
     saved = {k: v for k, v in (training.get("train_config") or {}).items()}
     wanted = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()}
-    differs = sorted(k for k in wanted if k in saved and saved[k] != wanted[k])
+    differs = sorted(k for k in wanted if k in saved and saved[k] != wanted[k] and k not in SCHEDULE)
     if differs:
         shown = ", ".join(f"{k}: {saved[k]!r} -> {wanted[k]!r}" for k in differs)
         raise MittyConfigError(f"--resume: the config differs from the run in {previous.parent.parent} ({shown}); "
                                "resume with the config it started with, or use another --out")
+    changes = list(training.get("schedule_changes") or [])
+    moved = {k: [saved[k], wanted[k]] for k in SCHEDULE if k in saved and saved[k] != wanted[k]}
+    if moved:
+        changes.append({"at_step": training.get("steps"), **moved})
+    return changes
 
 
 def train(split: str | list[str], config_file: str | Path, out: str | Path, max_steps: int | None = None,
@@ -263,8 +272,7 @@ def train(split: str | list[str], config_file: str | Path, out: str | Path, max_
     for s_ in splits:
         if len(s_.clip_ids) <= cfg.holdout:
             raise MittyConfigError(f"--split {s_.name}: {len(s_.clip_ids)} clips, not more than train.holdout = {cfg.holdout}")
-    if previous is not None:
-        _check_resume(previous, model_cfg, cfg, splits)
+    schedule_changes = _check_resume(previous, model_cfg, cfg, splits) if previous is not None else []
     accelerator = Accelerator(cpu=not torch.cuda.is_available(), gradient_accumulation_steps=cfg.grad_accum,
                               mixed_precision=cfg.mixed_precision)
     show = progress and accelerator.is_main_process
@@ -322,7 +330,8 @@ def train(split: str | list[str], config_file: str | Path, out: str | Path, max_
                 "splits": [{"name": s_.name, "manifest_hash": s_.manifest_hash, "clips": len(s_.clip_ids),
                             "held_out": s_.clip_ids[: cfg.holdout]} for s_ in splits],
                 "steps": step, "seconds": round(elapsed, 1), "train_config": asdict(cfg), "parameters": n_params,
-                "seed": cfg.seed, "processes": accelerator.num_processes}
+                "seed": cfg.seed, "processes": accelerator.num_processes,
+                **({"schedule_changes": schedule_changes} if schedule_changes else {})}
             folder.mkdir(parents=True, exist_ok=True)
             torch.save({"optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "generator": gen.get_state(),
                         "step": step}, folder / OPTIMIZER_FILE)

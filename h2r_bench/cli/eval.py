@@ -3,6 +3,7 @@
     $ h2r-bench eval --pred runs/mine/predictions --split sim-h2r/tiny --out runs/mine
     $ h2r-bench eval --pred preds/ --split /data/my-split --resample      # conform fps / length / size
     $ h2r-bench eval --pred preds/ --split h2r/test --clip-weights ~/weights/clip-vit-b32 --human-scores scores.csv
+    $ HF_HUB_OFFLINE=1 h2r-bench eval --pred preds/ --split sim-h2r/tiny    # CLIP from the HF cache only
     $ h2r-bench eval --pred preds12/ --split sim-h2r/test --limit 12                 # only the first 12 clips
 """
 
@@ -27,8 +28,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--resample", action="store_true",
                         help="conform predictions of another length, fps or size (by timestamps: a video must last "
                         "the clip's 5 s)")
-    parser.add_argument("--clip-weights", type=Path, help="local CLIP model directory (embodiment consistency)")
-    parser.add_argument("--dreamsim-weights", type=Path, help="local DreamSim cache directory (embodiment consistency)")
+    parser.add_argument("--clip-weights", metavar="ID_OR_DIR",
+                        help="CLIP for embodiment consistency: a Hugging Face hub id (default openai/clip-vit-base-patch32, "
+                        "fetched into the HF cache on first use) or a local directory; `off` leaves CLIP out")
+    parser.add_argument("--dreamsim-weights", metavar="DIR",
+                        help="DreamSim's cache directory (default <cache home>/weights/dreamsim; dreamsim fetches its "
+                        "weights there when it can); `off` leaves DreamSim out")
     parser.add_argument("--human-scores", type=Path,
                         help="CSV/JSON of clip_id -> human embodiment score in [0, 1], or an expert-study scores "
                         "file (`h2r-bench study score`: SR, preference and per-clip human scores)")

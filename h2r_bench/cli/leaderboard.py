@@ -43,8 +43,10 @@ def register(subparsers) -> None:
     p.add_argument("--rerun", action="store_true",
                    help="also run the run record's registered model again in the claimed mode (proves the mode)")
     p.add_argument("--device", default="cpu", help="torch device for I3D (default cpu)")
-    p.add_argument("--clip-weights", type=Path, help="local CLIP weights, when the submission has CLIP similarity")
-    p.add_argument("--dreamsim-weights", type=Path, help="local DreamSim weights, when the submission has DreamSim")
+    p.add_argument("--clip-weights", metavar="ID_OR_DIR", help="CLIP hub id or local directory, as the submission's "
+                   "evaluation used (default openai/clip-vit-base-patch32; `off` when it has no CLIP similarity)")
+    p.add_argument("--dreamsim-weights", metavar="DIR", help="DreamSim cache directory, as for eval (`off` when the "
+                   "submission has no DreamSim similarity)")
     board_arg(p)
     p.set_defaults(func=run_verify)
 

@@ -24,6 +24,8 @@ PRIMARY = "sr"
 SIM_KEYS = ("exec_sr", "trajectory_error_cm")
 FALLBACK = ("fvd", "psnr")
 FLOORS = ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement")
+EMBODIMENT_SHORT = {"arm_similarity": "arm", "clip_similarity": "CLIP", "dreamsim_similarity": "DreamSim",
+                    "human_score": "human"}  # how the Embodiment column names its components
 
 
 def higher_is_better(name: str) -> bool:
@@ -36,6 +38,7 @@ class Cell:
     value: float | None
     ci95: tuple[float, float] | None = None
     reason: str | None = None
+    label: str | None = None  # what the value is made of, e.g. the embodiment components ("arm+CLIP")
 
 
 @dataclass
@@ -84,7 +87,8 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
             cells[name] = Cell(None, None, (agg or {}).get("reason") or "not reported")
         else:
             ci = agg.get("ci95")
-            cells[name] = Cell(float(agg["value"]), (float(ci[0]), float(ci[1])) if ci else None)
+            label = "+".join(EMBODIMENT_SHORT.get(c, c) for c in agg.get("components") or []) or None
+            cells[name] = Cell(float(agg["value"]), (float(ci[0]), float(ci[1])) if ci else None, label=label)
     meth = sub["method"]
     floors = {n: float(m["aggregates"][n]["floor"]["value"]) for n in FLOORS
               if ((m["aggregates"].get(n) or {}).get("floor") or {}).get("value") is not None}
@@ -173,6 +177,8 @@ def fmt_cell(cell: Cell, decimals: int) -> str:
     text = fmt_value(cell, decimals)
     if cell.value is not None and cell.ci95 is not None:
         text += f" [{fmt_value(Cell(cell.ci95[0]), decimals)}, {fmt_value(Cell(cell.ci95[1]), decimals)}]"
+    if cell.value is not None and cell.label:
+        text += f" ({cell.label})"
     return text
 
 
@@ -207,6 +213,11 @@ NOTES = (
     "exec SR is **automatic and sim-only**: the share of clips whose video, read by h2r-bench's pose estimator "
     "and followed by the Panda in H2R-Kitchen-v0, passes the simulator's success test (`h2r-bench execute`; its "
     "ceiling is the ground-truth video's exec SR).",
+    "Embodiment: 100 x the mean of the components named beside each value, each comparing crops at the reference "
+    "robot's mask boxes: *arm* is h2r-bench's own arm-appearance judge (a small network trained on sim renders of the "
+    "Panda and the human hand, shipped with the package; **not** the paper's CLIP or DreamSim component), *CLIP* "
+    "and *DreamSim* the paper's components where their weights were available to the evaluation, *human* a study's "
+    "embodiment score.",
     "Trajectory metrics (sim splits): the grip site and opening read from the video by the same pose estimator, "
     "against the robot state the simulator recorded: *Traj. error* is the mean distance frame by frame, *Traj. nDTW* "
     "the normalized DTW of the path (timing forgiven), *Gripper agr.* the share of frames whose open/closed state "

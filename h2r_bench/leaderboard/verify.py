@@ -192,9 +192,11 @@ def verify_submission(
     check_predictions(pred_dir, ids)
     hashes = {cid: _sha256(prediction_path(pred_dir, cid)) for cid in ids}
     boot = m["bootstrap"]
+    used = set((m["aggregates"].get("embodiment") or {}).get("components") or [])  # recompute those, no others
     config = EvalConfig(bootstrap_samples=boot["num_samples"], fvd_bootstrap_samples=boot.get("fvd_num_samples", 200),
-                        seed=boot["seed"], level=boot["level"], device=device, clip_weights=clip_weights,
-                        dreamsim_weights=dreamsim_weights)
+                        seed=boot["seed"], level=boot["level"], device=device,
+                        clip_weights=clip_weights if "clip_similarity" in used else "off",
+                        dreamsim_weights=dreamsim_weights if "dreamsim_similarity" in used else "off")
     result = evaluate(pred_dir, local, config=config, clip_ids=ids, model_info=m["model"], mode=m["mode"])
     problems = compare_results(sub, result, result["_features"]["generated"].astype(np.float64))
     evidence, mode_problems = mode_evidence(sub, pred_dir, local, facts.oracle)

@@ -136,17 +136,21 @@ _ALL = (
                "per-frame 2-D SSIM (Gaussian 11x11, sigma 1.5), mean over frames"),
     MetricInfo("mse", "MSE", False, "", 0.0, 1.0, 4, "clip", "pixel", "per-frame MSE on [0, 1], mean over frames"),
     MetricInfo("embodiment", "Embodiment", True, "", 0.0, 100.0, 1, "clip", "embodiment",
-               "100 x mean of the available embodiment components"),
+               "100 x mean of the available embodiment components, each on the embodiment crops (the reference robot's "
+               "mask boxes)"),
+    MetricInfo("arm_similarity", "Arm judge", True, "", 0.0, 1.0, 3, "clip", "embodiment",
+               "(cos + 1) / 2 of h2r-bench's own arm-appearance judge (trained on sim renders; not the paper's CLIP or "
+               "DreamSim), frame-paired crops", board=False),
     MetricInfo("clip_similarity", "CLIP sim.", True, "", 0.0, 1.0, 3, "clip", "embodiment",
-               "(cos + 1) / 2 of CLIP image embeddings, frame-paired", board=False),
+               "(cos + 1) / 2 of CLIP image embeddings, frame-paired crops", board=False),
     MetricInfo("dreamsim_similarity", "DreamSim sim.", True, "", 0.0, 1.0, 3, "clip", "embodiment",
-               "1 - DreamSim distance, frame-paired", board=False),
+               "1 - DreamSim distance, frame-paired crops", board=False),
     MetricInfo("human_score", "Human score", True, "", 0.0, 1.0, 3, "clip", "embodiment",
                "human embodiment rating from a score file", board=False),
 )
 
 METRICS: dict[str, MetricInfo] = {m.name: m for m in _ALL}
-EMBODIMENT_COMPONENTS = ("clip_similarity", "dreamsim_similarity", "human_score")
+EMBODIMENT_COMPONENTS = ("arm_similarity", "clip_similarity", "dreamsim_similarity", "human_score")
 
 
 def metrics_of(group: str) -> tuple[str, ...]:

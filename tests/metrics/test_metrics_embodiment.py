@@ -16,7 +16,10 @@ import torch
 from h2r_bench.errors import MetricUnavailableError, ScoreFileError, WeightsUnavailableError
 from h2r_bench.metrics import METRICS
 from h2r_bench.metrics.embodiment import (
+    ARM,
     CLIP,
+    CROP_SIZE,
+    DEFAULT_CLIP,
     DREAMSIM,
     DREAMSIM_REQUIRED,
     HUMAN,
@@ -59,11 +62,15 @@ def _clips(make_clip):
 
 
 def _reference_clip_similarity(directory: Path, pred: np.ndarray, ref: np.ndarray) -> float:
-    """Independent: transformers' own CLIP pipeline, cosine of image embeddings, (cos + 1) / 2."""
+    """Independent: transformers' own CLIP pipeline on the whole frames squashed to the crop size (what a split
+    without masks is scored on), cosine of image embeddings, (cos + 1) / 2."""
+    import cv2
     from transformers import CLIPImageProcessor, CLIPVisionModelWithProjection
 
     model = CLIPVisionModelWithProjection.from_pretrained(directory, local_files_only=True).eval()
     processor = CLIPImageProcessor.from_pretrained(directory, local_files_only=True)
+    square = lambda v: [cv2.resize(f, (CROP_SIZE, CROP_SIZE), interpolation=cv2.INTER_AREA) for f in v]  # noqa: E731
+    pred, ref = square(pred), square(ref)
     with torch.no_grad():
         a = model(**processor(images=list(pred), return_tensors="pt")).image_embeds.double()
         b = model(**processor(images=list(ref), return_tensors="pt")).image_embeds.double()
@@ -76,9 +83,10 @@ def test_clip_component_with_tiny_random_weights(clip_dir: Path, tmp_path: Path,
     status = scorer.status_by_component()
     assert status[CLIP] == {"available": True, "weights": TEST_LABEL, "path": str(clip_dir)}
     assert status[DREAMSIM]["available"] is False and status[HUMAN]["available"] is False
+    assert status["crops"]["weights"].startswith("whole frames")  # no split given: no masks
     ref, other = _clips(make_clip)
     same = scorer.score("clip_0", ref, ref.copy())
-    assert set(same) == {CLIP} and same[CLIP] == pytest.approx(1.0, abs=1e-9)
+    assert set(same) == {ARM, CLIP} and same[CLIP] == pytest.approx(1.0, abs=1e-9) and same[ARM] == pytest.approx(1.0)
     value = scorer.score("clip_0", other, ref)[CLIP]
     idx = sample_frames(9, 8)
     assert 0.0 <= value < 1.0
@@ -94,33 +102,89 @@ def test_full_clip_model_directory_loads(tmp_path: Path, make_clip):
 
 
 def test_missing_weights_are_reported_not_replaced(tmp_path: Path, make_clip):
-    scorer = EmbodimentScorer(tmp_path / "absent-clip", tmp_path / "absent-dreamsim", None)
+    scorer = EmbodimentScorer(tmp_path / "absent-clip", tmp_path / "absent-dreamsim", None, arm=tmp_path / "no-arm")
     status = scorer.status_by_component()
-    for name in (CLIP, DREAMSIM):
+    for name in (ARM, CLIP, DREAMSIM):
         assert status[name]["available"] is False
         assert status[name]["path"].startswith(str(tmp_path))
         assert status[name]["reason"] and status[name]["how_to_fix"]
-    assert "save_pretrained" in status[CLIP]["how_to_fix"] or "hf download" in status[CLIP]["how_to_fix"]
-    assert scorer.available() == []
+    assert "save_pretrained" in status[CLIP]["how_to_fix"] and "hf download" in status[CLIP]["how_to_fix"]
+    assert scorer.available() == [] and scorer.status() == "no embodiment component available"
     ref, _ = _clips(make_clip)
     assert scorer.score("c", ref, ref) == {}
     with pytest.raises(MetricUnavailableError, match="no component"):
         embodiment_score({})
+    off = EmbodimentScorer("off", "off", None).status_by_component()
+    assert off[CLIP]["reason"] == off[DREAMSIM]["reason"] == "left out (off)" and off[ARM]["available"]
 
 
-def test_default_directories_come_from_the_environment(tmp_path: Path, monkeypatch):
+def test_defaults_a_hub_id_offline_and_the_dreamsim_cache_under_the_weights_root(tmp_path: Path, monkeypatch):
+    """Offline (the tests' HF_HUB_OFFLINE=1) with nothing cached: CLIP's default hub id is n/a with the command
+    that provides it; DreamSim's default cache is <weights root>/dreamsim; the shipped arm judge is there."""
     monkeypatch.setenv("H2R_BENCH_WEIGHTS", str(tmp_path / "weights"))
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hf"))
     status = EmbodimentScorer().status_by_component()
-    assert status[CLIP]["path"] == str(tmp_path / "weights" / "clip")
+    assert status[CLIP]["path"] == DEFAULT_CLIP and status[CLIP]["available"] is False
+    assert "HF_HUB_OFFLINE" in status[CLIP]["reason"] and f"hf download {DEFAULT_CLIP}" in status[CLIP]["how_to_fix"]
     assert status[DREAMSIM]["path"] == str(tmp_path / "weights" / "dreamsim")
+    assert status[ARM]["available"] and "shipped" in status[ARM]["weights"]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("dreamsim") is not None, reason="dreamsim is installed here")
-def test_dreamsim_unavailable_without_the_package(tmp_path: Path):
-    status = EmbodimentScorer(None, tmp_path, None).status_by_component()[DREAMSIM]
+def _hub_cache(root: Path, repo: str, source: Path) -> Path:
+    """``source``'s files laid out as huggingface_hub's cache holds a downloaded repo (refs/main -> a snapshot)."""
+    import shutil
+
+    folder = root / ("models--" + repo.replace("/", "--"))
+    snapshot = folder / "snapshots" / ("a" * 40)
+    shutil.copytree(source, snapshot)
+    (folder / "refs").mkdir(parents=True)
+    (folder / "refs" / "main").write_text("a" * 40)
+    return snapshot
+
+
+def test_a_hub_id_resolves_through_the_hugging_face_cache(clip_dir: Path, tmp_path: Path, monkeypatch, make_clip):
+    """The hub id a user passes (or the default) loads from the HF cache with no network: the second run of a user
+    who was online once. The tiny random weights stand in for the real ones, in the cache's own layout."""
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hf"))
+    _hub_cache(tmp_path / "hf", "someone/tiny-clip", clip_dir)
+    scorer = EmbodimentScorer("someone/tiny-clip", "off", None)
+    status = scorer.status_by_component()[CLIP]
+    assert status["available"] and status["weights"].startswith("someone/tiny-clip (Hugging Face cache")
+    ref, other = _clips(make_clip)
+    value = scorer.score("c", other, ref)[CLIP]
+    assert value == pytest.approx(_reference_clip_similarity(clip_dir, other[sample_frames(9)], ref[sample_frames(9)]),
+                                  abs=1e-6)
+
+
+def test_crops_at_the_robot_mask_see_the_arm_not_the_scene(clip_dir: Path, tmp_path: Path):
+    """The mechanism behind the validity ordering, with tiny random CLIP weights and hand-made frames: a scene with a
+    small "robot" patch; a generation with the same patch (a good one) and one with a different patch there (a human
+    arm) look alike as whole frames, and far apart in the crops at the robot's mask."""
+    rng = np.random.default_rng(0)
+    scene = np.repeat(rng.integers(0, 256, (1, 224, 416, 3), dtype=np.uint8), 9, axis=0)
+    masks = np.zeros((9, 224, 416), bool)
+    masks[:, 90:130, 200:240] = True
+    robot, human = scene.copy(), scene.copy()
+    robot[:, 90:130, 200:240] = (230, 230, 235)  # a white-grey arm
+    human[:, 90:130, 200:240] = (200, 140, 110)  # skin
+    good = robot.copy()
+    good[:, 92:132, 201:241] = robot[:, 90:130, 200:240]  # a robot drawn 2 px off
+    scorer = EmbodimentScorer(clip_dir, "off", None)
+    whole = {k: scorer.score("c", v, robot) for k, v in (("good", good), ("human", human))}
+    crops = {k: scorer.score("c", v, robot, masks=masks) for k, v in (("good", good), ("human", human))}
+    for name in (CLIP, ARM):
+        assert crops["good"][name] > crops["human"][name]
+        assert crops["good"][name] - crops["human"][name] > 2 * abs(whole["good"][name] - whole["human"][name]), name
+
+
+def test_dreamsim_unavailable_without_the_package(tmp_path: Path, monkeypatch):
+    from h2r_bench.metrics import embodiment
+
+    monkeypatch.setattr(embodiment, "_dreamsim_installed", lambda: False)
+    status = EmbodimentScorer("off", tmp_path, None).status_by_component()[DREAMSIM]
     assert status["available"] is False
     assert status["reason"] == "the dreamsim package is not installed"
-    assert "pip install dreamsim==0.2.1" in status["how_to_fix"]
+    assert "pip install 'h2r-bench[embodiment]'" in status["how_to_fix"]
 
 
 class _TinyPerceptual(torch.nn.Module):
@@ -176,7 +240,7 @@ def test_dreamsim_component_glue(tmp_path: Path, fake_dreamsim, make_clip):
     assert status["available"] is False and "dino_vitb16_pretrain.pth" in status["reason"]
 
     cache = _dreamsim_cache(tmp_path / "dreamsim")
-    scorer = EmbodimentScorer(tmp_path / "clip", cache, None)
+    scorer = EmbodimentScorer("off", cache, None, arm=tmp_path / "no-arm")
     assert scorer.status_by_component()[DREAMSIM] == {"available": True, "weights": f"{TEST_LABEL} (ensemble)", "path": str(cache)}
     ref, other = _clips(make_clip)
     assert scorer.score("c", ref, ref) == {DREAMSIM: pytest.approx(1.0, abs=1e-6)}
@@ -186,7 +250,23 @@ def test_dreamsim_component_glue(tmp_path: Path, fake_dreamsim, make_clip):
 
     (cache / "trigger-download").touch()
     with pytest.raises(WeightsUnavailableError, match="tried to download"):
-        EmbodimentScorer(None, cache, None).score("c", ref, ref)
+        EmbodimentScorer("off", cache, None).score("c", ref, ref)
+
+
+def test_dreamsim_fetches_its_weights_through_its_own_loader_when_online(tmp_path: Path, fake_dreamsim, monkeypatch):
+    """Without HF_HUB_OFFLINE the package's own loader is asked to fill its cache directory (the stand-in writes
+    the files the real one downloads); with it, nothing is fetched and the reason says so."""
+    def fetching(pretrained=True, device="cuda", cache_dir="./models", normalize_embeds=True, dreamsim_type="ensemble"):
+        fake_dreamsim.append(("fetch", cache_dir))
+        _dreamsim_cache(Path(cache_dir), dreamsim_type)
+        return _TinyPerceptual().eval(), lambda image: torch.zeros(1, 3, 16, 16)
+
+    monkeypatch.setattr(sys.modules["dreamsim"], "dreamsim", fetching)
+    offline = EmbodimentScorer("off", tmp_path / "ds", None).status_by_component()[DREAMSIM]
+    assert not offline["available"] and "HF_HUB_OFFLINE is set" in offline["reason"] and fake_dreamsim == []
+    monkeypatch.delenv("HF_HUB_OFFLINE")
+    online = EmbodimentScorer("off", tmp_path / "ds", None).status_by_component()[DREAMSIM]
+    assert online["available"] and fake_dreamsim == [("fetch", str(tmp_path / "ds"))]
 
 
 def test_human_scores_from_csv_and_json(tmp_path: Path, make_clip):
@@ -195,7 +275,7 @@ def test_human_scores_from_csv_and_json(tmp_path: Path, make_clip):
     json_file = tmp_path / "scores.json"
     json_file.write_text(json.dumps({"c0": 0.75, "c1": 1.0}))
     assert load_human_scores(csv_file) == load_human_scores(json_file) == {"c0": 0.75, "c1": 1.0}
-    scorer = EmbodimentScorer(tmp_path / "none", tmp_path / "none", csv_file)
+    scorer = EmbodimentScorer("off", "off", csv_file, arm=tmp_path / "no-arm")
     assert scorer.status_by_component()[HUMAN] == {"available": True, "weights": "2 clips rated", "path": str(csv_file)}
     ref, _ = _clips(make_clip)
     assert scorer.score("c0", ref, ref) == {HUMAN: 0.75}

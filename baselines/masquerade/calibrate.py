@@ -1,0 +1,296 @@
+"""Calibrated retargeting: how a Panda holds what a human hand holds, fitted on sim train splits.
+
+The rule of :mod:`~h2r_bench.baselines.masquerade.retarget` (grip site at the thumb-index midpoint, opening = the
+thumb-index distance) puts the gripper 9-16 cm from where the sim's robot holds the object, 45 degrees off in yaw,
+and closes it at the wrong frames (``benchmarks/masquerade_stages.py``): a human hand grasps a cube from the side,
+pushes a box with the palm, while the Panda grasps top-down and pushes with closed fingers. A human video shows
+the hand; what the robot must do with the object is the same. So, per task (the task text names it; unknown texts
+use the entry fitted on every task together), in the spirit of Phantom's hand-to-gripper mapping:
+
+* **grip site** = thumb-index midpoint + ``H_t @ offset``, ``H_t`` the hand's own frame (closing axis thumb ->
+  index, approach from the knuckles to the fingertips, no lean): ``offset`` = the mean of ``H_t^T (q_t - p_t)``
+  (recorded grip site ``q``, midpoint ``p``) over the frames where the hand holds the object (the clip's
+  recorded ``contact`` .. ``release`` phases), so the gripper is where the robot's was when it mattered;
+* **orientation**: top-down (as the sim's robot grasps); its yaw either the hand's closing-axis yaw + ``yaw_offset``
+  (``yaw_mode: hand``) or a fixed world yaw (``world``), whichever fits the recorded yaw better over the same frames
+  (circular means, period pi: a parallel gripper);
+* **closing**: closed where the thumb-index aperture, ``shift`` frames earlier, is below ``close_below``; both
+  chosen to agree best with the recorded open/closed state over all frames of the task's clips;
+* **approach and retreat**: where the robot closes on the object after reaching it (pick, grab), the hand slides
+  into its grasp from the side while the robot comes down from above, so around the closing frame ``c`` the
+  offset is a function of the frame: ``close_offsets_m[k]`` for ``t = c + k`` (k from ``-CLOSE_BEFORE`` to
+  ``CLOSE_AFTER``), the mean over clips of ``H^T (q - p)`` at the same distance from the recorded close, and
+  ``reopen_offsets_m[k]`` likewise after the gripper opens again (the robot lifts away, the hand withdraws
+  sideways); elsewhere the steady ``offset``. In the sim's scripted grasps these are nearly constant across
+  clips (standard deviation under 1.2 cm from 7 frames before the close on).
+
+Fitted on the ground-truth hand keypoints of the train splits only (never a test split) by::
+
+    python -m h2r_bench.baselines.masquerade.calibrate --split sim-h2r/train --split sim-epic/train \\
+        --out baselines/masquerade/calibration.json
+
+The file (``h2r-bench.masquerade-calibration/1``) records the robot, the hand keypoint convention, the splits and
+manifests it was fitted on, the command and each task's fit quality. ``retarget=rule`` keeps the uncalibrated
+mapping for comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from h2r_bench.errors import ModelError
+
+FORMAT = "h2r-bench.masquerade-calibration/1"
+ROBOT = "panda"  # the robot (and gripper) the offsets are for
+HAND = "mediapipe-21"  # the hand keypoint convention (21 MediaPipe-ordered points, metres, world frame)
+SHIPPED = Path(__file__).parent / "calibration.json"
+ALL_TASKS = "*"  # the entry fitted on every task together, for task texts the file does not know
+SHIFTS = range(-6, 7)
+THRESHOLDS = np.round(np.arange(0.030, 0.121, 0.0025), 4)
+
+
+@dataclass(frozen=True)
+class TaskCalibration:
+    offset: np.ndarray  # (3,) m, in the hand's frame
+    yaw_offset: float  # rad: added to the hand's yaw (yaw_mode "hand"), or the world yaw itself ("world")
+    close_below: float  # m of thumb-index aperture
+    shift: int  # frames: the aperture `shift` frames earlier decides (positive: the gripper closes later)
+    yaw_mode: str = "hand"
+    close_offsets: dict[int, np.ndarray] | None = None  # frame relative to the close -> (3,) m in the hand's frame
+    reopen_offsets: dict[int, np.ndarray] | None = None  # frame relative to the re-open -> (3,) m
+
+
+class Calibration:
+    """A loaded calibration file: ``for_task(text)`` -> :class:`TaskCalibration`."""
+
+    def __init__(self, data: dict, path: Path | str = "<calibration>"):
+        self.data, self.path = data, str(path)
+        self.tasks = {name: TaskCalibration(np.asarray(e["offset_m"], float), float(e["yaw_offset_rad"]),
+                                            float(e["close_below_m"]), int(e["shift_frames"]), str(e["yaw_mode"]),
+                                            _profile(e.get("close_offsets_m")), _profile(e.get("reopen_offsets_m")))
+                      for name, e in data["tasks"].items()}
+        self.texts = dict(data.get("texts", {}))
+
+    def for_task(self, text: str | None) -> tuple[str, TaskCalibration]:
+        name = self.texts.get((text or "").strip().lower(), ALL_TASKS)
+        return name, self.tasks[name]
+
+    def provenance(self) -> dict:
+        return {k: self.data[k] for k in ("format", "robot", "hand", "fitted_on", "command") if k in self.data}
+
+
+def _profile(raw: dict | None) -> dict[int, np.ndarray] | None:
+    return None if raw is None else {int(k): np.asarray(v, float) for k, v in raw.items()}
+
+
+def load_calibration(path: str | Path | None = None) -> Calibration:
+    """The calibration of ``path`` (default: the shipped file); a clear error for a corrupt file or another rig."""
+    path = Path(path) if path else SHIPPED
+    if not path.is_file():
+        raise ModelError(f"masquerade: calibration {path}: no such file (fit one with `python -m "
+                         "h2r_bench.baselines.masquerade.calibrate`, or pass --model-arg retarget=rule)")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ModelError(f"masquerade: calibration {path}: not valid JSON ({err})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        got = data.get("format") if isinstance(data, dict) else type(data).__name__
+        raise ModelError(f"masquerade: calibration {path}: format {got!r}, expected {FORMAT!r}")
+    if data.get("robot") != ROBOT or data.get("hand") != HAND:
+        raise ModelError(f"masquerade: calibration {path} is for robot {data.get('robot')!r} with hand keypoints "
+                         f"{data.get('hand')!r}; this pipeline drives a {ROBOT!r} from {HAND!r} keypoints")
+    try:
+        cal = Calibration(data, path)
+        for name, entry in cal.tasks.items():
+            if entry.offset.shape != (3,) or not np.all(np.isfinite(entry.offset)) or not math.isfinite(entry.yaw_offset) \
+                    or not 0 < entry.close_below < 1 or abs(entry.shift) > 20 or entry.yaw_mode not in ("hand", "world") \
+                    or any(v.shape != (3,) or not np.all(np.isfinite(v)) for prof in (entry.close_offsets, entry.reopen_offsets)
+                           if prof for v in prof.values()):
+                raise ValueError(f"task {name!r} has out-of-range values")
+        if ALL_TASKS not in cal.tasks:
+            raise ValueError(f"no {ALL_TASKS!r} entry (the fallback for unknown tasks)")
+    except (KeyError, TypeError, ValueError) as err:
+        raise ModelError(f"masquerade: calibration {path}: malformed ({err})") from None
+    return cal
+
+
+# --------------------------------------------------------------------------------------------------
+# The hand's own measurements, shared by the fit and the retargeting
+
+
+def hand_frames(kp3d: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) the hand's frame per frame (see the module docstring); identity where not seen."""
+    from h2r_bench.baselines.masquerade.retarget import frame_from_hand
+
+    out = np.tile(np.eye(3), (len(kp3d), 1, 1))
+    for t in range(len(kp3d)):
+        if np.isfinite(kp3d[t]).all():
+            out[t] = frame_from_hand(kp3d[t], down=0.0)
+    return out
+
+
+def midpoints_and_apertures(kp3d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from h2r_bench.baselines.masquerade.retarget import INDEX_TIP, THUMB_TIP
+
+    return 0.5 * (kp3d[:, THUMB_TIP] + kp3d[:, INDEX_TIP]), np.linalg.norm(kp3d[:, THUMB_TIP] - kp3d[:, INDEX_TIP], axis=1)
+
+
+def hand_yaw(frames: np.ndarray) -> np.ndarray:
+    return np.arctan2(frames[:, 1, 0], frames[:, 0, 0])  # the closing axis (column x) in the horizontal plane
+
+
+def closed_from_aperture(aperture: np.ndarray, close_below: float, shift: int) -> np.ndarray:
+    """Closed where the aperture ``shift`` frames earlier (clamped to the clip) is below ``close_below``."""
+    idx = np.clip(np.arange(len(aperture)) - shift, 0, len(aperture) - 1)
+    return aperture[idx] < close_below
+
+
+def _wrap_half_turn(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi / 2) % np.pi - np.pi / 2
+
+
+def circular_mean_half_turn(angles: np.ndarray) -> float:
+    """Mean of angles defined modulo pi."""
+    z = np.exp(2j * np.asarray(angles)).mean()
+    return float(np.angle(z) / 2)
+
+
+# --------------------------------------------------------------------------------------------------
+# The fit
+
+
+CLOSE_BEFORE, CLOSE_AFTER, REOPEN_AFTER = 10, 8, 8
+
+
+def transitions(closed: np.ndarray) -> tuple[int | None, int | None]:
+    """(first closed frame after an open start, first open frame after it), None where there is none."""
+    idx = np.flatnonzero(closed)
+    if len(idx) == 0 or idx[0] < 2:
+        return None, None
+    close = int(idx[0])
+    after = np.flatnonzero(~closed[close:])
+    return close, (close + int(after[0]) if len(after) else None)
+
+
+def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
+    """What one clip contributes: per-frame offsets and yaw differences in the holding window, apertures, states."""
+    from h2r_bench.envs.geometry import mat_from_quat
+    from h2r_bench.policy.kinematics import grip_yaw
+
+    frames = hand_frames(kp3d)
+    mid, aperture = midpoints_and_apertures(kp3d)
+    t = np.arange(len(kp3d)) / fps
+    holding = (t >= phases["contact"]) & (t <= phases["release"]) & np.isfinite(kp3d).all(axis=(1, 2))
+    offsets = np.einsum("tji,tj->ti", frames, eef_pose[:, :3] - mid)[holding]  # H^T (q - p)
+    rec_yaw = np.array([grip_yaw(mat_from_quat(q)) for q in eef_pose[:, 3:7]])
+    closed = np.asarray(gripper) < 0.07
+    every = np.einsum("tji,tj->ti", frames, eef_pose[:, :3] - mid)  # H^T (q - p) in every frame
+    close, reopen = transitions(closed)
+    around = {}
+    if close is not None:
+        around["close"] = {k: every[close + k] for k in range(-CLOSE_BEFORE, CLOSE_AFTER + 1) if 0 <= close + k < len(every)}
+    if reopen is not None:
+        around["reopen"] = {k: every[reopen + k] for k in range(0, REOPEN_AFTER + 1) if reopen + k < len(every)}
+    return {"offsets": offsets, "yaw": _wrap_half_turn(rec_yaw - hand_yaw(frames))[holding], "world_yaw": rec_yaw[holding],
+            "aperture": aperture, "closed": closed, "around": around}
+
+
+def fit_task(samples: list[dict]) -> tuple[dict, dict]:
+    """One task's entry and its fit quality from its clips' samples."""
+    offsets = np.concatenate([s["offsets"] for s in samples])
+    offset = offsets.mean(0)
+    fits = {}
+    for mode, key in (("hand", "yaw"), ("world", "world_yaw")):
+        values = np.concatenate([s[key] for s in samples])
+        mean = circular_mean_half_turn(values)
+        fits[mode] = (float(np.degrees(np.abs(_wrap_half_turn(values - mean)).mean())), mean)
+    yaw_mode = min(fits, key=lambda m: fits[m][0])
+    yaw = fits[yaw_mode][1]
+    profiles = {}
+    for event in ("close", "reopen"):
+        having = [s["around"][event] for s in samples if event in s["around"]]
+        if len(having) < len(samples) / 2:  # not this task's way (push, pull: closed from the start)
+            profiles[event] = None
+            continue
+        ks = sorted({k for h in having for k in h})
+        profiles[event] = {str(k): [round(float(v), 5) for v in np.mean([h[k] for h in having if k in h], axis=0)]
+                           for k in ks if sum(k in h for h in having) >= len(having) / 2}
+    best = (-1.0, 0.0, 0)
+    for shift in SHIFTS:
+        for th in THRESHOLDS:
+            agree = np.mean(np.concatenate([closed_from_aperture(s["aperture"], th, shift) == s["closed"] for s in samples]))
+            if agree > best[0] + 1e-12:
+                best = (float(agree), float(th), int(shift))
+    entry = {"offset_m": [round(float(v), 5) for v in offset], "yaw_mode": yaw_mode, "yaw_offset_rad": round(yaw, 5),
+             "close_below_m": best[1], "shift_frames": best[2], "close_offsets_m": profiles["close"],
+             "reopen_offsets_m": profiles["reopen"]}
+    quality = {"clips": len(samples), "holding_frames": int(len(offsets)),
+               "offset_residual_cm": round(100 * float(np.linalg.norm(offsets - offset, axis=1).mean()), 2),
+               "uncalibrated_offset_cm": round(100 * float(np.linalg.norm(offsets, axis=1).mean()), 2),
+               "yaw_residual_deg": {m: round(r, 1) for m, (r, _) in fits.items()},
+               "gripper_agreement": round(100 * best[0], 1)}
+    return entry, quality
+
+
+def fit(split_names: list[str], progress: bool = True) -> dict:
+    """The calibration file's content, fitted on ``split_names`` (train splits)."""
+    from tqdm import tqdm
+
+    from h2r_bench.dataset.layout import load_extras
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.envs.tasks import TASKS
+    from h2r_bench.protocol import PROTOCOL
+    from h2r_bench.splits import resolve_split
+
+    by_task: dict[str, list[dict]] = {}
+    fitted_on = []
+    for name in split_names:
+        split = resolve_split(name)
+        if not split.name.endswith("/train"):
+            raise ModelError(f"--split {split.name}: the calibration is fitted on train splits only")
+        fitted_on.append({"split": split.name, "manifest_hash": split.manifest_hash, "clips": len(split.clip_ids)})
+        dataset = PairedClipDataset(split.root, with_labels=True)
+        for row in tqdm(dataset.rows, desc=f"calibration samples of {split.name}", disable=not progress):
+            clip = dataset.clip(row["clip_id"])
+            labels = load_extras(split.root, row["clip_id"], keys=("eef_pose", "gripper"))
+            kp = np.asarray(clip.hand_keypoints[:, 0], float)  # slot 0: the right hand, the sim's only one
+            kp[np.all(kp == 0, axis=(1, 2))] = np.nan
+            sample = clip_samples(kp, labels["eef_pose"].astype(float), labels["gripper"], row["meta"]["phases"], PROTOCOL.fps)
+            by_task.setdefault(row["meta"]["task_name"], []).append(sample)
+    tasks, quality = {}, {}
+    for task in sorted(by_task):
+        tasks[task], quality[task] = fit_task(by_task[task])
+    tasks[ALL_TASKS], quality[ALL_TASKS] = fit_task([s for v in by_task.values() for s in v])
+    texts = {TASKS[t].text.strip().lower(): t for t in by_task if t in TASKS}
+    command = "python -m h2r_bench.baselines.masquerade.calibrate " + " ".join(f"--split {n}" for n in split_names)
+    return {"format": FORMAT, "robot": ROBOT, "hand": HAND, "fitted_on": fitted_on, "command": command,
+            "keypoints": "ground-truth 3-D hand keypoints (observation.hand_keypoints)", "tasks": tasks, "texts": texts,
+            "quality": quality}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--split", action="append", required=True, help="a train split (repeatable)")
+    parser.add_argument("--out", type=Path, default=SHIPPED, help=f"calibration file (default {SHIPPED})")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    from h2r_bench.atomic import write_json_atomic
+
+    data = fit(args.split, progress=not args.no_progress)
+    write_json_atomic(args.out, data)
+    for task, q in data["quality"].items():
+        print(f"{task:<12} {json.dumps(data['tasks'][task])}  {json.dumps(q)}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
