@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from h2r_bench.dataset.record import PairedClip
-from h2r_bench.errors import DatasetError, SourceError
+from h2r_bench.errors import SourceError
 from h2r_bench.protocol import PROTOCOL, ClipSpec, clip_starts, resize_cover_crop
 
 REQUIRED_COLUMNS = ("narration_id", "participant_id", "video_id", "start_timestamp", "stop_timestamp", "narration")
@@ -250,12 +250,15 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
     from h2r_bench.dataset.writer import write_paired_dataset
     from h2r_bench.video import probe_video
 
+    from h2r_bench.atomic import clean_stale
+    from h2r_bench.outputs import check_out, swap_into_place
+
     src, out = Path(src), Path(out)
     if test_clips < 1:
         raise SourceError("--test-clips", f"must be >= 1, got {test_clips}")
-    for name in SPLITS:
-        if (out / name).exists() and not overwrite:
-            raise DatasetError(f"{out / name}: already exists; choose another --out or pass --overwrite")
+    for name in SPLITS:  # the writers' one guard: only a split is replaced, never a folder holding an input
+        check_out(out / name, overwrite=overwrite, inputs=[src, annotations, fields])
+    clean_stale(out)  # what a killed conversion left (.epic.tmp-PID)
     if fields is not None and not Path(fields).is_dir():
         raise SourceError(fields, "--fields must be a folder of EPIC-Fields JSONs (<video_id>.json)")
     segments = read_annotations(annotations)
@@ -286,7 +289,7 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
     if not planned:
         raise SourceError(annotations, f"no segment yields a clip ({len(report.skipped_short)} too short; try --pad)")
     splits = assign_splits(planned, test_clips, seed)
-    tmp = out / f".epic-tmp-{os.getpid()}"
+    tmp = out / f".epic.tmp-{os.getpid()}"  # the pattern clean_stale sweeps once this process is gone
     shutil.rmtree(tmp, ignore_errors=True)
     try:
         for name in SPLITS:
@@ -304,9 +307,7 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
                                  split=f"epic-human/{name}", source="epic", progress=progress, expected=len(items),
                                  extra_info=extra)
         for name in SPLITS:
-            if (out / name).exists():
-                shutil.rmtree(out / name)
-            os.replace(tmp / name, out / name)
+            swap_into_place(tmp / name, out / name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return report

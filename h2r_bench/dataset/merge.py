@@ -164,7 +164,8 @@ def merge_shards(root: str | Path, *, name: str | None = None, overwrite: bool =
 def _aggregate(root: Path, shards: list[Shard], repo_id: str, split: str, extra: dict[str, Any]) -> int:
     from lerobot.datasets.aggregate import aggregate_datasets
 
-    from h2r_bench.dataset.writer import _check_frame_counts, _swap_into_place, _video_locations
+    from h2r_bench.dataset.writer import _check_frame_counts, _video_locations
+    from h2r_bench.outputs import swap_into_place
     from h2r_bench.protocol import ClipSpec
 
     first = shards[0].info
@@ -194,7 +195,7 @@ def _aggregate(root: Path, shards: list[Shard], repo_id: str, split: str, extra:
         layout.write_manifest(layout.build_manifest(tmp, split, rows), tmp)
         layout.write_info(layout.SplitInfo(split=split, repo_id=repo_id, source=first.source, num_clips=len(rows),
                                            protocol=first.protocol, features=first.features, extra=extra), tmp)
-        _swap_into_place(tmp, root)
+        swap_into_place(tmp, root)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return len(rows)

@@ -1,8 +1,9 @@
 """Store `PairedClip`s as an h2r-bench split: LeRobot's own writer plus the sidecar of `layout`.
 
 The dataset is built under a temporary name beside ``root`` and renamed into place only when
-every clip is written, so a failure half-way (a corrupt source, Ctrl-C) never leaves a partial
-split and never touches one that is already there. ``overwrite`` replaces only a folder that is
+every clip is written and every coded frame checked against the frame given (``coded``), so a
+failure half-way (a corrupt source, Ctrl-C) never leaves a partial split and never touches one that
+is already there. ``overwrite`` replaces only a folder that is
 an h2r-bench split and holds none of the inputs; temporary folders of killed writers are removed.
 """
 
@@ -21,8 +22,10 @@ from tqdm import tqdm
 
 from h2r_bench.atomic import clean_stale
 from h2r_bench.dataset import layout
+from h2r_bench.dataset.coded import CodedFrameCheck, rgb_encoder
 from h2r_bench.dataset.record import PairedClip
 from h2r_bench.errors import DatasetError
+from h2r_bench.outputs import check_out, swap_into_place  # noqa: F401  (check_out: this module's API too)
 from h2r_bench.protocol import PROTOCOL, ClipSpec
 
 
@@ -133,10 +136,12 @@ def write_paired_dataset(
     rows: list[dict[str, Any]] = []
     seen: set[str] = set()
     dataset = None
+    keys = tuple(k for k in layout.VIDEO_KEYS if k in features)
+    coded = CodedFrameCheck(tmp_root.parent, root.name, keys, spec.num_frames)
     try:
         dataset = LeRobotDataset.create(
             repo_id, fps=spec.fps, features=features, root=tmp_root, use_videos=True, streaming_encoding=True,
-            video_backend="pyav",
+            video_backend="pyav", rgb_encoder=rgb_encoder(),  # settings that code every frame right (coded.py)
             # lerobot's streaming encoder drops frames when its queue is full; one episode must fit.
             encoder_queue_maxsize=spec.num_frames + 8,
         )
@@ -148,6 +153,8 @@ def write_paired_dataset(
                 raise ValueError(f"clip id {clip.clip_id} appears twice")
             seen.add(clip.clip_id)
             for frame in _frames(clip, features):
+                for key in keys:
+                    coded.add(key, frame[key])
                 dataset.add_frame(frame)
             dataset.save_episode()
             if clip.extras:
@@ -156,10 +163,10 @@ def write_paired_dataset(
             bar.update(1)
         bar.close()
         dataset.finalize()
-        keys = tuple(k for k in layout.VIDEO_KEYS if k in features)
         for row, videos in zip(rows, _video_locations(tmp_root, repo_id, keys), strict=True):
             row["videos"] = videos
         _check_frame_counts(tmp_root, rows, spec)
+        coded.check(tmp_root, rows)
         layout.write_clips(rows, tmp_root)
         manifest = layout.build_manifest(tmp_root, split or repo_id, rows)
         layout.write_manifest(manifest, tmp_root)
@@ -173,7 +180,7 @@ def write_paired_dataset(
             extra=extra_info or {},
         )
         layout.write_info(info, tmp_root)
-        _swap_into_place(tmp_root, root)
+        swap_into_place(tmp_root, root)
     except BaseException:
         if dataset is not None:  # stop lerobot's encoder threads before the folder goes
             with contextlib.suppress(Exception):
@@ -181,29 +188,9 @@ def write_paired_dataset(
                 dataset.finalize()
         raise
     finally:
+        coded.close()
         shutil.rmtree(tmp_root, ignore_errors=True)
     return root
-
-
-def check_out(root: str | Path, *, overwrite: bool = False, inputs: Iterable[str | Path] = ()) -> None:
-    """Refuse an ``--out`` that would lose something: an existing folder without ``overwrite``, a
-    folder that is not an h2r-bench split, or one that is (or holds) an input."""
-    from h2r_bench.splits import is_split_root
-
-    root = Path(root)
-    resolved = root.resolve()
-    for source in inputs:
-        src = Path(source).resolve()
-        if src == resolved or resolved in src.parents:
-            raise DatasetError(f"--out {root}: holds an input ({source}); writing there would replace the sources; "
-                               "choose another --out")
-    if not root.exists():
-        return
-    if not overwrite:
-        raise DatasetError(f"{root}: already exists; choose another --out or pass --overwrite to replace it")
-    if not root.is_dir() or not is_split_root(root):
-        raise DatasetError(f"{root}: is not an h2r-bench split (no {layout.INFO_PATH}); --overwrite only replaces "
-                           "a split, never another folder; choose another --out")
 
 
 def _check_frame_counts(tmp_root: Path, rows: list[dict[str, Any]], spec: ClipSpec) -> None:
@@ -218,17 +205,3 @@ def _check_frame_counts(tmp_root: Path, rows: list[dict[str, Any]], spec: ClipSp
         found = probe_video(tmp_root / rel).num_frames
         if found != frames:
             raise DatasetError(f"{rel}: the encoder wrote {found} frames, the episodes in it hold {frames}")
-
-
-def _swap_into_place(tmp_root: Path, root: Path) -> None:
-    if not root.exists():
-        os.replace(tmp_root, root)
-        return
-    backup = root.with_name(f".{root.name}.old-{os.getpid()}")
-    os.replace(root, backup)
-    try:
-        os.replace(tmp_root, root)
-    except OSError:
-        os.replace(backup, root)
-        raise
-    shutil.rmtree(backup, ignore_errors=True)
