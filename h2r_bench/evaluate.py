@@ -170,7 +170,7 @@ def evaluate(
 
         if is_scores_file(config.human_scores):
             study = method_scores(config.human_scores, (model_info or {}).get("name"), mode, split.manifest_hash,
-                                  all_ids)
+                                  all_ids, pred_dir=pred_dir)  # bound to the rated videos by their sha256
             config = replace(config, human_scores=study.human_score)
     scorers = make_scorers(split, config)
     unavailable = {s.group: s.status() for s in scorers if s.status() is not None}

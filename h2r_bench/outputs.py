@@ -49,7 +49,7 @@ def _is_qc(path: Path) -> bool:
 
 SPLIT = Kind("an h2r-bench split", _is_split, "no h2r_bench/info.json")
 QC = Kind("a synth QC folder", _is_qc, "no review.json of `h2r-bench synth`")
-STUDY = Kind("a study folder", lambda p: (p / "key.json").is_file(), "a study is never replaced", replaceable=False)
+STUDY = Kind("a study folder", lambda p: (p / "key.json").is_file(), "key.json", replaceable=False)
 
 
 def _empty_dir(path: Path) -> bool:
@@ -71,7 +71,8 @@ def check_out(root: str | Path, *, overwrite: bool = False, inputs: Iterable[str
     if not root.exists() and not root.is_symlink() or _empty_dir(root):
         return root
     if not kind.replaceable:
-        raise DatasetError(f"{name} {root}: already exists and is not empty ({kind.mark}); choose a new folder")
+        raise DatasetError(f"{name} {root}: a folder is already there ({kind.what} is never replaced); choose a new "
+                           "folder")
     if not overwrite:
         raise DatasetError(f"{root}: already exists; choose another {name} or pass --overwrite to replace it")
     if root.is_symlink() or not root.is_dir() or not kind.owns(root):

@@ -34,6 +34,22 @@ def write_prediction(pred_dir: Path, clip_id: str, video: np.ndarray, spec: Clip
     return write_video(prediction_path(pred_dir, clip_id), video, fps=spec.fps, lossless=True)
 
 
+def file_sha256(path: Path) -> str:
+    """``sha256:<hex>`` of a file's bytes (what binds a verification or a study to the videos it saw)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return "sha256:" + digest.hexdigest()
+
+
+def prediction_hashes(pred_dir: Path, clip_ids: list[str]) -> dict[str, str]:
+    """``{clip_id: sha256}`` of the prediction files of ``clip_ids``."""
+    return {cid: file_sha256(prediction_path(pred_dir, cid)) for cid in clip_ids}
+
+
 def finished_clips(pred_dir: Path) -> set[str]:
     """Clip ids with a complete prediction file (temporary files of an interrupted write do not count)."""
     pred_dir = Path(pred_dir)

@@ -27,6 +27,7 @@ from h2r_bench.errors import SourceError
 from h2r_bench.protocol import PROTOCOL
 
 REVIEW_FILE = "review.json"
+ACCEPTED_FILE = "review.accepted.json"  # what an --accept run writes: the reviewer's file stays as edited
 # A clip is proposed for rejection when more than this share of its frames failed at some stage.
 REJECT_SHARE = 0.25
 SHEET_FRAMES = (0, 13, 27, 40)
@@ -155,9 +156,9 @@ def synthesize(sources: Iterator[HumanClip], pipeline, qc_dir: Path, review: lis
         yield PairedClip(src.clip_id, src.task, src.human, out.video, meta=meta, extras=extras)
 
 
-def write_review(qc_dir: Path, review: list[dict[str, Any]]) -> Path:
-    return write_json_atomic(Path(qc_dir) / REVIEW_FILE, {"format": "h2r-bench.synth-review", "version": 1,
-                                                         "reject_share": REJECT_SHARE, "clips": review})
+def write_review(qc_dir: Path, review: list[dict[str, Any]], name: str = REVIEW_FILE) -> Path:
+    return write_json_atomic(Path(qc_dir) / name, {"format": "h2r-bench.synth-review", "version": 1,
+                                                  "reject_share": REJECT_SHARE, "clips": review})
 
 
 def merge_reviews(qc_dirs: list[Path], out_qc: Path, clip_ids: list[str]) -> Path:

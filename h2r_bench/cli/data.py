@@ -180,19 +180,26 @@ def _build_sim(args: argparse.Namespace) -> int:
 
 
 def _merge(args: argparse.Namespace) -> int:
-    from h2r_bench.dataset.merge import merge_shards
+    from h2r_bench.dataset.merge import find_shards, merge_shards
+    from h2r_bench.outputs import QC, check_out, staged
 
+    shards = [s.root for s in find_shards(args.out)]
+    qc_dirs = [args.qc.with_name(f"{args.qc.name}.{shard.name.rsplit('.', 1)[-1]}") if args.qc
+               else shard.with_name(shard.name + ".qc") for shard in shards]
+    qc_out = args.qc or args.out.with_name(args.out.name + ".qc")
+    with_qc = all((qc / "review.json").is_file() for qc in qc_dirs)  # synth's QC folders: one review for the split
+    if with_qc:  # the QC folder goes through the same guard as the split, before anything is written
+        check_out(qc_out, overwrite=args.overwrite, inputs=qc_dirs, kind=QC, name="--qc")
     report = merge_shards(args.out, name=args.name, overwrite=args.overwrite, remove_shards=False)
     print(f"merged {len(report.shards)} shards ({report.clips} clips) into {report.root}")
-    qc_dirs = [args.qc.with_name(f"{args.qc.name}.{shard.name.rsplit('.', 1)[-1]}") if args.qc
-               else shard.with_name(shard.name + ".qc") for shard in report.shards]
-    if all((qc / "review.json").is_file() for qc in qc_dirs):  # synth's QC folders: one review for the merged split
+    if with_qc:
         from h2r_bench.baselines.masquerade.synth import merge_reviews
         from h2r_bench.dataset import layout
 
         ids = [row["clip_id"] for row in layout.load_clips(report.root)]
-        review = merge_reviews(qc_dirs, args.qc or args.out.with_name(args.out.name + ".qc"), ids)
-        print(f"QC sheets and review.json of every shard in {review.parent}")
+        with staged(qc_out) as tmp:
+            merge_reviews(qc_dirs, tmp, ids)
+        print(f"QC sheets and review.json of every shard in {qc_out}")
     if args.remove_shards:
         import shutil
 

@@ -12,7 +12,9 @@
 default is the repository's ``leaderboard/`` in a clone, else the copy installed with the package.
 ``validate`` checks a submission against itself and the board (rows, intervals, FVD from the
 features, oracles from the data): tier *self-reported*. ``verify`` recomputes every number from the
-prediction videos and records their sha256: tier *verified*.
+prediction videos (exec SR by executing them again) and writes the board's record of it,
+``<board>/verified/<entry>.json`` with their sha256: tier *verified*. Nothing inside a submission
+gives that tier.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, help="where the verified submission goes (default: replace SUBMISSION)")
     p.add_argument("--rerun", action="store_true",
                    help="also run the run record's registered model again in the claimed mode (proves the mode)")
+    p.add_argument("--execute", action=argparse.BooleanOptionalAction, default=None,
+                   help="run the predictions again in the simulator and require the submission's exec SR (default: "
+                   "when it has one); --no-execute leaves exec SR self-reported")
     p.add_argument("--device", default="cpu", help="torch device for I3D (default cpu)")
     p.add_argument("--clip-weights", type=Path, help="local CLIP weights, when the submission has CLIP similarity")
     p.add_argument("--dreamsim-weights", type=Path, help="local DreamSim weights, when the submission has DreamSim")
@@ -70,19 +75,19 @@ def register(subparsers) -> None:
 def run_validate(args) -> int:
     from h2r_bench.errors import SubmissionError
     from h2r_bench.leaderboard.manifests import known_manifests
-    from h2r_bench.leaderboard.validate import validate_file
+    from h2r_bench.leaderboard.validate import validate_entry
 
     manifests = known_manifests(args.board)
     failures: list[SubmissionError] = []
     for path in args.files:
         try:
-            sub = validate_file(path, board_dir=args.board, manifests=manifests)
+            sub, facts = validate_entry(path, board_dir=args.board, manifests=manifests)
         except SubmissionError as err:
             failures.append(err)
             continue
         m = sub["metrics"]
-        tier = "verified" if sub.get("verification") else "self-reported"
-        print(f"{path}: ok ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, {tier})")
+        print(f"{path}: ok ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, "
+              f"{facts.tier})")
     if len(failures) == 1:
         raise failures[0]
     if failures:
@@ -93,19 +98,27 @@ def run_validate(args) -> int:
 
 def run_verify(args) -> int:
     from h2r_bench.checks import writable_folder
+    from h2r_bench.leaderboard.manifests import default_board_dir
     from h2r_bench.leaderboard.submission import write_submission
+    from h2r_bench.leaderboard.verified import record_path, write_record
     from h2r_bench.leaderboard.verify import verify_submission
 
     out = args.out or args.submission
+    board = args.board or default_board_dir()
     writable_folder(out.parent, "--out")
-    sub = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board, rerun=args.rerun,
-                            device=args.device, clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights)
+    writable_folder(record_path(board, out).parent, "--board")
+    sub, record = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board,
+                                    rerun=args.rerun, execute=args.execute, device=args.device,
+                                    clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights)
     write_submission(sub, out)
-    m, v = sub["metrics"], sub["verification"]
+    where = write_record(board, out, record)
+    m = sub["metrics"]
     print(f"{out}: verified ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, "
-          f"{len(v['predictions'])} prediction hashes)")
-    for line in v["mode"]["evidence"]:
+          f"{len(record['predictions'])} prediction hashes); record {where}")
+    for line in record["mode"]["evidence"]:
         print(f"  mode evidence: {line}")
+    ex = record["exec_sr"]
+    print(f"  exec SR: {'re-executed, ' + format(ex['value'], '.1f') if ex['re_executed'] else ex['reason']}")
     return 0
 
 

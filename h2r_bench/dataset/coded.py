@@ -41,7 +41,8 @@ def thumbnail(frame: np.ndarray) -> np.ndarray:
 
 
 class CodedFrameCheck:
-    """``add(key, frame)`` for every frame given to the encoder, in order; ``check(tmp_root, rows)`` at the end."""
+    """``add(key, frame)`` for every frame given to the encoder (clip by clip, frame by frame, key by key);
+    ``check(tmp_root, rows)`` once the files are final."""
 
     def __init__(self, folder: Path, name: str, keys: tuple[str, ...], frames_per_clip: int):
         self.keys, self.frames = keys, frames_per_clip
@@ -62,7 +63,7 @@ class CodedFrameCheck:
         from h2r_bench.video import iter_frames
 
         self._file.flush()
-        given = np.fromfile(self.path, np.uint8).reshape(len(rows), len(self.keys), self.frames, THUMB[1], THUMB[0])
+        given = np.fromfile(self.path, np.uint8).reshape(len(rows), self.frames, len(self.keys), THUMB[1], THUMB[0])
         for k, key in enumerate(self.keys):
             files: dict[str, list[int]] = {}
             for i in sorted(range(len(rows)), key=lambda i: rows[i]["videos"][key]["from_timestamp"]):
@@ -73,7 +74,7 @@ class CodedFrameCheck:
                     if n >= len(order):
                         break
                     i, t = order[n]
-                    diff = int(np.abs(thumbnail(frame).astype(np.int16) - given[i, k, t]).max())
+                    diff = int(np.abs(thumbnail(frame).astype(np.int16) - given[i, t, k]).max())
                     if diff > MAX_BLOCK_DIFF:
                         raise DatasetError(
                             f"{rel}: clip {rows[i]['clip_id']} frame {t} ({key}) was coded wrong: a 16x16 block "

@@ -2,8 +2,9 @@
 
 ``h2r-bench synth`` under ``torchrun`` gives rank r the sources r, r+w, r+2w, ... and writes them to
 ``ROOT.shard-<r>-of-<w>``. :func:`merge_shards` checks that the w shards belong together (every rank
-0..w-1 present, one world size, each a complete h2r-bench split with the round-robin share of
-clips, one source / protocol / feature set, no clip id twice) and only then writes ROOT:
+0..w-1 present, one world size, each a complete h2r-bench split whose info.json records that rank
+and world size, with the round-robin share of clips, one source / protocol / feature set, no clip id
+twice) and only then writes ROOT:
 
 * the LeRobot dataset through lerobot's own ``aggregate_datasets`` (shards in rank order; video
   files are copied or concatenated packet by packet, never re-encoded, so frames stay identical).
@@ -87,7 +88,11 @@ def find_shards(root: str | Path) -> list[Shard]:
         info, rows = layout.load_info(path), layout.load_clips(path)
         if info.num_clips != len(rows):
             raise DatasetError(f"{path}: info.json counts {info.num_clips} clips, clips.jsonl holds {len(rows)}")
-        recorded = (info.extra.get("rank", rank), info.extra.get("world_size", world))
+        if "rank" not in info.extra or "world_size" not in info.extra:  # a name alone is no proof of a shard
+            raise DatasetError(f"{path}: its info.json records no rank / world_size, so it was not written as rank "
+                               f"{rank} of {world} of a sharded run (`torchrun ... synth`); a folder named like a "
+                               "shard is not merged")
+        recorded = (info.extra["rank"], info.extra["world_size"])
         if recorded != (rank, world):
             raise DatasetError(f"{path}: its info.json says rank {recorded[0]} of {recorded[1]}, its name rank {rank} of {world}")
         shards.append(Shard(rank, world, path, info, rows))

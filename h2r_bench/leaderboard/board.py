@@ -34,11 +34,19 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
             problems += [f"{path.relative_to(submissions_dir)}: {p}" for p in err.problems]
             continue
         entry = entry_from_submission(sub, str(path.relative_to(submissions_dir)), facts)
-        if human_scores:  # expert-study scores files fill SR, preference and embodiment's human component
-            from h2r_bench.study.scores import board_cells
+        # SR, preference and embodiment's human component: only from the maintainer's scores files, bound to the
+        # entry's verified prediction files (never the submission's own claim, never a name)
+        from h2r_bench.errors import ScoreFileError
+        from h2r_bench.study.scores import board_cells
 
-            for name, (value, ci) in board_cells(human_scores, sub).items():
-                entry.cells[name] = Cell(value, ci)
+        try:
+            study = board_cells(human_scores or [], sub, facts.predictions)
+        except ScoreFileError as err:
+            raise H2RError(f"--human-scores {err}") from None
+        for name, (value, ci, reason) in study.items():
+            entry.cells[name] = Cell(value, ci, reason)
+        if facts.tier == "verified" and entry.cells["exec_sr"].value is not None and not facts.exec_sr_verified:
+            entry.self_reported = ("exec SR",)
         entries.append(entry)
     seen: dict[tuple[str, str, str, str], str] = {}
     for e in entries:

@@ -53,14 +53,15 @@ class Entry:
     source: str
     oracle: bool = False  # recognised from the data (features equal to the reference, PSNR at its cap): a ceiling
     privileged: bool = False  # the model read the split's labels (keypoints, masks): the ceiling of its method
-    tier: str = "self-reported"  # or "verified": `h2r-bench leaderboard verify` recomputed it from the videos
+    tier: str = "self-reported"  # or "verified": the board's record of `h2r-bench leaderboard verify` matches it
+    self_reported: tuple[str, ...] = ()  # columns of a verified entry that verify did not recompute (exec SR)
     rank: int | None = None  # None for an oracle: shown above the ranked entries, not ranked among them
     floors: dict[str, float] = field(default_factory=dict)  # the metric on the reference videos (estimator's error)
 
     @property
     def tags(self) -> list[str]:
         flags = (("baseline", self.baseline), ("oracle", self.oracle), ("privileged", self.privileged))
-        return [t for t, on in flags if on] + [self.tier]
+        return [t for t, on in flags if on] + [self.tier] + [f"{c} self-reported" for c in self.self_reported]
 
 
 @dataclass
@@ -200,10 +201,12 @@ NOTES = (
     "n/a: the metric was not computed; the submission records why. *oracle*: recognised from the data "
     "(generated I3D features equal to the reference, or PSNR at its cap on every clip): a ceiling, shown unranked. "
     "*privileged*: the model read the split's labels (ground-truth keypoints, masks): the ceiling of its own method.",
-    "*verified*: `h2r-bench leaderboard verify` recomputed every number but exec SR from the prediction videos (their "
-    "sha256 are in the submission) and checked the run record's mode; *self-reported*: consistent (aggregates, intervals and "
-    "FVD recomputed from the rows and features), not recomputed from videos. SR and preference come only from "
-    "expert-study scores files, never from a submission's own claim.",
+    "*verified*: the board's own record (`leaderboard/verified/`, written by `h2r-bench leaderboard verify`) says "
+    "every number was recomputed from the prediction videos whose sha256 it lists, exec SR by executing them again "
+    "(else tagged *exec SR self-reported*), and the run record's mode checked; nothing inside a submission gives this "
+    "tier. *self-reported*: consistent (aggregates, intervals and FVD recomputed from the rows and features), not "
+    "recomputed from videos. SR and preference come only from expert-study scores files given to the build, bound to "
+    "a verified entry's prediction files by their sha256, never from a submission's own claim or its name.",
     "exec SR is **automatic and sim-only**: the share of clips whose video, read by h2r-bench's pose estimator "
     "and followed by the Panda in H2R-Kitchen-v0, passes the simulator's success test (`h2r-bench execute`; its "
     "ceiling is the ground-truth video's exec SR).",

@@ -20,8 +20,10 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
   (``check_study_claims`` / ``validate_study_scores``).
 
 ``submission_facts`` then reads what the data shows: an *oracle* (features equal to the reference, or
-PSNR at its cap on every clip; whatever the submission says), and the tier: *verified* when a
-``verification`` record of ``h2r-bench leaderboard verify`` matches the numbers, else *self-reported*.
+PSNR at its cap on every clip; whatever the submission says), and the tier: *verified* only when the
+board holds a record of ``h2r-bench leaderboard verify`` for the entry that matches its numbers
+(``leaderboard/verified/<entry>.json``, see ``verified``), else *self-reported*; a ``verification``
+block inside a submission gives no tier.
 
     >>> validate_file("leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json")  # doctest: +SKIP
 """
@@ -31,7 +33,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,18 +58,17 @@ MAX_TEXT = 1_000  # characters of any one string (the features' base64 excepted)
 MAX_RECORD_BYTES = 16_384  # free-form records: metrics.model, run, environment, embodiment_status, fvd
 FVD_REL_TOL = 1e-3  # I3D features agree to float32 rounding across machines; FVD to about this
 FVD_ABS_TOL = 1e-2
-# Unicode categories refused in text: controls, format characters (bidi overrides like U+202E,
-# zero-width joiners), private use, surrogates, line and paragraph separators.
-_BAD_CATEGORIES = {"Cc", "Cf", "Co", "Cs", "Zl", "Zp"}
 STUDY_CLAIMS = ("sr", "preference", "human_score")
 
 
 @dataclass(frozen=True)
 class Facts:
-    """What a valid submission's data shows, whatever it says about itself."""
+    """What a valid submission's data shows and what the board's own records say, whatever it says about itself."""
 
     oracle: bool
-    tier: str  # "verified" or "self-reported"
+    tier: str  # "verified" (a matching record in <board>/verified/, see ``verified``) or "self-reported"
+    predictions: dict[str, str] | None = None  # the verified sha256 of each clip's prediction file
+    exec_sr_verified: bool = False  # verify ran the predictions again in the simulator
 
 
 def _fmt(x: float) -> str:
@@ -249,12 +249,9 @@ def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: lis
 
 
 def _bad_text(text: str) -> str | None:
-    if len(text) > MAX_TEXT:
-        return f"{len(text)} characters, more than {MAX_TEXT}"
-    for ch in text:
-        if unicodedata.category(ch) in _BAD_CATEGORIES:
-            return f"holds the character U+{ord(ch):04X} ({unicodedata.name(ch, 'unnamed')}); control and format characters are not allowed"
-    return None
+    from h2r_bench.text import bad_text  # the one text rule (names, pages, files, terminals)
+
+    return bad_text(text, MAX_TEXT)
 
 
 def _text_problems(tree: Any, path: str, problems: list[str]) -> None:
@@ -443,8 +440,11 @@ def _check_verification(sub: dict[str, Any], problems: list[str]) -> None:
         problems.append(f"verification.mode.claimed: {v['mode']['claimed']!r} but metrics.mode is {sub['metrics']['mode']!r}")
 
 
-def submission_facts(sub: dict[str, Any], manifests: dict[str, dict]) -> Facts:
-    """Oracle (from the data) and tier of a submission that ``check_submission`` accepted."""
+def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: dict[str, Any] | None = None) -> Facts:
+    """Oracle (from the data) and tier (from the board's verification ``record``, never from the submission's
+    own ``verification`` block) of a submission that ``check_submission`` accepted."""
+    from h2r_bench.leaderboard import verified
+
     m = sub["metrics"]
     rows = m["per_clip"]
     capped = bool(rows) and all(row.get("psnr") is not None and row["psnr"] >= m["psnr_cap_db"] for row in rows)
@@ -452,7 +452,10 @@ def submission_facts(sub: dict[str, Any], manifests: dict[str, dict]) -> Facts:
     fake, _ = decode_features(sub.get("features"), len(ids), "features")
     real = _ordered_reference(manifests[m["manifest_hash"]], ids)
     equal = fake is not None and real is not None and bool(np.allclose(fake, real, rtol=0, atol=ORACLE_ATOL))
-    return Facts(oracle=capped or equal, tier="verified" if sub.get("verification") else "self-reported")
+    if not verified.matches(record, sub):
+        return Facts(oracle=capped or equal, tier="self-reported")
+    return Facts(oracle=capped or equal, tier="verified", predictions=dict(record["predictions"]),
+                 exec_sr_verified=verified.exec_sr_verified(record))
 
 
 def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[str]:
@@ -511,4 +514,6 @@ def validate_entry(
     problems = check_submission(sub, manifests)
     if problems:
         raise SubmissionError(path, problems)
-    return sub, submission_facts(sub, manifests)
+    from h2r_bench.leaderboard.verified import load_record
+
+    return sub, submission_facts(sub, manifests, load_record(board_dir, path))

@@ -13,13 +13,17 @@ What ``verify`` proves, and what it cannot:
   regenerate the same frames -- the only proof of mode, for models that can be rerun. Without
   ``--rerun`` the mode of an outside model rests on its run record.
 
-The result is a ``verification`` record in the submission (tier *verified* on the board) whose
-``numbers_sha256`` binds it to the metrics and features it saw: editing them afterwards is refused.
+* **exec SR**: the predictions are executed again in H2R-Kitchen-v0 (``h2r_bench.policy.execute``) and must
+  give the submission's per-clip successes; with ``execute=False`` the record says exec SR was not
+  re-executed, and the board shows it as self-reported.
+
+The result is a record for the board's side (``verified``: ``<board>/verified/<entry>.json``, written by
+the CLI), never a block inside the submission: its digest binds it to the method, metrics and features
+it saw, and editing any of them afterwards drops the entry back to *self-reported*.
 """
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import math
 from datetime import UTC, datetime
@@ -36,14 +40,6 @@ FIRST_FRAME_DB = 50.0  # a first frame this close to the reference's was given, 
 ROW_REL_TOL = 1e-5
 FEATURE_ATOL = 1e-3
 TOOL = "h2r-bench leaderboard verify"
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return "sha256:" + digest.hexdigest()
 
 
 def _close(a: float | None, b: float | None, rel: float, abs_: float = 1e-9) -> bool:
@@ -168,20 +164,40 @@ def rerun_matches(sub: dict[str, Any], pred_dir: Path, split, device: str = "cpu
     return f"rerun: {record['model']} in mode {mode} regenerates every prediction frame for frame", []
 
 
+def reexecute(sub: dict[str, Any], pred_dir: Path, local) -> tuple[dict[str, Any], list[str]]:
+    """Run the predictions again in the simulator (``h2r-bench execute``); (exec_sr record, problems)."""
+    import json
+    import tempfile
+
+    from h2r_bench.policy.execute import ROWS_FILE, execute
+
+    rows = sub["metrics"]["per_clip"]
+    with tempfile.TemporaryDirectory(prefix="h2r-verify-") as tmp:
+        summary = execute(pred_dir, str(local.root), Path(tmp), seed=sub["metrics"]["bootstrap"]["seed"], progress=False)
+        done = {r["clip_id"]: r for r in map(json.loads, (Path(tmp) / ROWS_FILE).read_text().splitlines())}
+    problems = [f"metrics.per_clip[{i}].exec_sr: submitted {row['exec_sr']!r}, re-executed "
+                f"{100.0 if done[row['clip_id']]['success'] else 0.0}"
+                for i, row in enumerate(rows) if row["exec_sr"] != (100.0 if done[row["clip_id"]]["success"] else 0.0)]
+    return {"re_executed": True, "value": summary["exec_sr"]["value"], "estimator": summary["estimator"]}, problems
+
+
 def verify_submission(
     path: str | Path, pred_dir: str | Path, *, split: str | None = None, board_dir: str | Path | None = None,
-    rerun: bool = False, device: str = "cpu", clip_weights: Path | None = None, dreamsim_weights: Path | None = None,
-) -> dict[str, Any]:
-    """Recompute ``path`` from ``pred_dir``; return the submission with its ``verification`` record, or
-    raise ``SubmissionError`` listing every difference."""
+    rerun: bool = False, execute: bool | None = None, device: str = "cpu", clip_weights: Path | None = None,
+    dreamsim_weights: Path | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Recompute ``path`` from ``pred_dir``; return ``(submission, record)`` (``verified.write_record`` stores the
+    record on the board's side), or raise ``SubmissionError`` listing every difference. ``execute``: re-execute
+    exec SR (default: when the submission has one); ``False`` records it as not re-executed."""
     from h2r_bench import __version__
     from h2r_bench.evaluate import EvalConfig, evaluate
-    from h2r_bench.leaderboard.validate import numbers_digest, validate_entry
-    from h2r_bench.predictions import check_predictions, prediction_path
+    from h2r_bench.leaderboard.validate import validate_entry
+    from h2r_bench.leaderboard.verified import record_digest
+    from h2r_bench.predictions import check_predictions, prediction_hashes
     from h2r_bench.splits import resolve_split
 
     sub, facts = validate_entry(path, board_dir=board_dir)  # cheap refusals and consistency first
-    sub = dict(sub, verification=None)
+    sub = dict(sub, verification=None)  # a submission's own block proves nothing; the record is the board's
     m = sub["metrics"]
     local = resolve_split(split or m["split"])
     if local.manifest_hash != m["manifest_hash"]:
@@ -190,7 +206,7 @@ def verify_submission(
     pred_dir = Path(pred_dir)
     ids = [row["clip_id"] for row in m["per_clip"]]
     check_predictions(pred_dir, ids)
-    hashes = {cid: _sha256(prediction_path(pred_dir, cid)) for cid in ids}
+    hashes = prediction_hashes(pred_dir, ids)
     boot = m["bootstrap"]
     config = EvalConfig(bootstrap_samples=boot["num_samples"], fvd_bootstrap_samples=boot.get("fvd_num_samples", 200),
                         seed=boot["seed"], level=boot["level"], device=device, clip_weights=clip_weights,
@@ -204,11 +220,18 @@ def verify_submission(
         problems += rerun_problems
         if line:
             evidence.append(line)
+    has_exec = any("exec_sr" in row for row in m["per_clip"])
+    exec_sr: dict[str, Any] = {"re_executed": False, "reason": "no exec SR in the submission"}
+    if has_exec and execute is False:
+        exec_sr["reason"] = "not re-executed (verify --no-execute): exec SR is self-reported"
+    elif has_exec and not problems:
+        exec_sr, exec_problems = reexecute(sub, pred_dir, local)
+        problems += exec_problems
     if problems:
         raise SubmissionError(path, problems)
-    sub["verification"] = {
+    record = {
         "tool": TOOL, "h2r_bench": __version__, "verified_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "predictions": hashes, "numbers_sha256": numbers_digest(sub),
-        "mode": {"claimed": m["mode"], "evidence": evidence},
+        "split": m["split"], "manifest_hash": m["manifest_hash"], "mode": {"claimed": m["mode"], "evidence": evidence},
+        "numbers_sha256": record_digest(sub), "predictions": hashes, "exec_sr": exec_sr,
     }
-    return sub
+    return sub, record

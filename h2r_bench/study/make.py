@@ -38,18 +38,25 @@ def parse_run(spec: str) -> RunRef:
     label, sep, folder = spec.partition("=")
     if not sep:
         label, folder = "", spec
+    from h2r_bench.leaderboard import safejson
+    from h2r_bench.text import check_name
+
     folder_path = Path(folder)
     record_path = folder_path / "run.json"
     if not record_path.is_file():
         raise H2RError(f"--runs {spec}: {record_path} not found (give a folder written by `h2r-bench run`)")
     try:
-        record = json.loads(record_path.read_text())
-    except ValueError as err:
-        raise H2RError(f"{record_path}: not valid JSON ({err})") from None
+        record = safejson.load_path(record_path)
+    except (safejson.JSONProblems, OSError) as err:
+        raise H2RError(f"{record_path}: not a readable run record ({err})") from None
+    missing = [k for k in ("model", "mode", "split", "manifest_hash")
+               if not isinstance(record, dict) or not isinstance(record.get(k), str) or not record[k]]
+    if missing:
+        raise H2RError(f"{record_path}: the run record lacks {', '.join(missing)} (write it with `h2r-bench run`)")
     if not (folder_path / "predictions").is_dir():
         raise H2RError(f"--runs {spec}: {folder_path / 'predictions'} not found")
-    return RunRef(label or record["model"], folder_path, record["model"], record["mode"], record["split"],
-                  record["manifest_hash"])
+    return RunRef(check_name(label or record["model"], "--runs LABEL"), folder_path, record["model"], record["mode"],
+                  record["split"], record["manifest_hash"])
 
 
 def _encode(frames, out_dir: Path) -> str:
@@ -70,14 +77,21 @@ def _png(image, out_dir: Path) -> str:
 
 def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = None, seed: int = 0,
                split_override: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """Write ``out/page/`` and ``out/key.json``; returns the public study (study.json's content)."""
-    from h2r_bench.dataset import layout as dl
-    from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.predictions import finished_clips, load_prediction
+    """Write ``out/page/`` and ``out/key.json``; returns the public study (study.json's content).
+
+    ``out`` must be new (or empty); it is written under a temporary name and appears only when complete.
+    The key records the sha256 of every rated prediction file, which binds the scores to those videos.
+    """
+    from h2r_bench.predictions import finished_clips
     from h2r_bench.splits import resolve_split
+
+    from h2r_bench.checks import at_least
+    from h2r_bench.outputs import STUDY, check_out, staged
 
     if kind not in KINDS:
         raise H2RError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    at_least("--limit", limit, 1, why=" (omit it for every clip)")
+    check_out(out, kind=STUDY)  # a new folder (or an empty one): a study is never replaced
     spec = KINDS[kind]
     refs = [parse_run(r) for r in runs]
     if not refs or (kind == "preference" and len(refs) < 2):
@@ -99,11 +113,19 @@ def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = Non
     if not clip_ids:
         raise H2RError("--runs: no clip has a prediction in every run")
     clip_ids = clip_ids[:limit] if limit else clip_ids
-    out = Path(out)
-    if (out / KEY_FILE).exists() or (out / PAGE_DIR).exists():
-        raise H2RError(f"--out {out}: a study is already there; choose another folder")
+    with staged(out) as tmp:  # everything under .OUT.tmp-PID, renamed into place when complete
+        return _write_study(tmp, refs, split, spec, kind, clip_ids, seed, progress)
+
+
+def _write_study(out: Path, refs: list[RunRef], split, spec, kind: str, clip_ids: list[str], seed: int,
+                 progress: bool) -> dict[str, Any]:
+    from h2r_bench.dataset import layout as dl
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.predictions import load_prediction, prediction_hashes
+
     media = out / PAGE_DIR / MEDIA_DIR
     media.mkdir(parents=True)
+    rated = {r.label: prediction_hashes(r.folder / "predictions", clip_ids) for r in refs}
 
     rng = random.Random(seed)
     dataset = PairedClipDataset(split.root)
@@ -142,7 +164,8 @@ def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = Non
               "choices": list(spec.choices), "items": items}
     key = {"format": KEY_FORMAT, "format_version": 1, "study": study_id, "kind": kind, "split": split.name,
            "manifest_hash": split.manifest_hash, "seed": seed,
-           "methods": {r.label: {"run": str(r.folder), "model": r.model, "mode": r.mode} for r in refs},
+           "methods": {r.label: {"run": str(r.folder), "model": r.model, "mode": r.mode, "predictions": rated[r.label]}
+                       for r in refs},
            "items": key_items}
     write_json_atomic(out / PAGE_DIR / STUDY_FILE, public)
     from h2r_bench.study.page import render_page

@@ -1,8 +1,9 @@
 """``study score``: raters' answers + the private key -> per-method SR / preference / human score.
 
-Binary studies (success, embodiment): each item's label is the majority of its raters; a tie, or an
-item listed in a consensus file (``{item: choice}`` agreed after discussion), takes the consensus
-choice, and a tie without one is an error. Items where raters disagree are listed for the consensus
+Binary studies (success, embodiment): each item's label is the majority of its raters; an item the
+raters disagreed on may be settled by a consensus file (``{item: choice}`` agreed after discussion),
+a tie must be, and a consensus on an item without disagreement is refused; every consensus label is
+recorded with the votes it settled (``study.consensus``). Items where raters disagree are listed for the consensus
 round. SR = 100 x the share of a method's clips judged success, with a 95% percentile bootstrap over
 clips; the embodiment study gives per clip the share of raters answering *match* (the human
 component of embodiment consistency, in [0, 1]). Preference: each rater's pick on each item is one
@@ -13,19 +14,31 @@ choices, or for preference the methods).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from h2r_bench.errors import H2RError
+from h2r_bench.text import printable
 from h2r_bench.metrics.bootstrap import bootstrap_ci, bootstrap_statistic_ci
 from h2r_bench.study.agreement import agreement
 from h2r_bench.study.answers import RaterAnswers, load_all
 from h2r_bench.study.layout import KEY_FILE, KEY_FORMAT, KINDS, PAGE_DIR, STUDY_FILE, STUDY_FORMAT
 
 BOOTSTRAP = {"num_samples": 1000, "seed": 0, "level": 0.95}
+
+
+def _read_json(path: Path, what: str) -> Any:
+    """A JSON file under the size, depth, NaN and duplicate-key limits of ``safejson``; one line on failure."""
+    from h2r_bench.leaderboard import safejson
+
+    try:
+        return safejson.load_path(path)
+    except safejson.JSONProblems as err:
+        raise H2RError(f"{what} {path}: not acceptable JSON ({printable(err, 200)})") from None
+    except OSError as err:
+        raise H2RError(f"{what} {path}: cannot read ({err.strerror})") from None
 
 
 def load_study(folder: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -35,12 +48,10 @@ def load_study(folder: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     for path, fmt in ((folder / PAGE_DIR / STUDY_FILE, STUDY_FORMAT), (folder / KEY_FILE, KEY_FORMAT)):
         if not path.is_file():
             raise H2RError(f"{path}: not found; give the folder `h2r-bench study make --out` wrote")
-        try:
-            doc = json.loads(path.read_text())
-        except ValueError as err:
-            raise H2RError(f"{path}: not valid JSON ({err})") from None
-        if doc.get("format") != fmt:
-            raise H2RError(f"{path}: format {doc.get('format')!r}, expected {fmt!r}")
+        doc = _read_json(path, "study file")
+        if not isinstance(doc, dict) or doc.get("format") != fmt:
+            raise H2RError(f"{path}: format {printable(repr(doc.get('format') if isinstance(doc, dict) else doc), 60)}, "
+                           f"expected {fmt!r}")
         out.append(doc)
     public, key = out
     if public["study"] != key["study"]:
@@ -51,17 +62,14 @@ def load_study(folder: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
 def _load_consensus(path: str | Path | None, public: dict[str, Any]) -> dict[str, str]:
     if path is None:
         return {}
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as err:
-        raise H2RError(f"--consensus {path}: cannot read a JSON object {{item: choice}} ({err})") from None
+    data = _read_json(Path(path), "--consensus")
     items = {it["item"] for it in public["items"]}
     if not isinstance(data, dict):
         raise H2RError(f"--consensus {path}: expected a JSON object {{item: choice}}")
     for item, choice in data.items():
-        if item not in items or choice not in public["choices"]:
-            raise H2RError(f"--consensus {path}: {item!r}: {choice!r} is not an item of this study with one of "
-                           f"{', '.join(public['choices'])}")
+        if item not in items or not isinstance(choice, str) or choice not in public["choices"]:
+            raise H2RError(f"--consensus {path}: {printable(repr(item), 60)}: {printable(repr(choice), 60)} is not an "
+                           f"item of this study with one of {', '.join(public['choices'])}")
     return data
 
 
@@ -98,7 +106,8 @@ def score_study(folder: str | Path, answer_files: list[str | Path], *, consensus
     else:
         record["agreement"] = None
         record["agreement_reason"] = "needs two or more raters who answered the same items"
-    per_method: dict[str, dict[str, Any]] = {m: {"model": key["methods"][m]["model"], "mode": key["methods"][m]["mode"]}
+    per_method: dict[str, dict[str, Any]] = {m: {"model": key["methods"][m]["model"], "mode": key["methods"][m]["mode"],
+                                                 "predictions": key["methods"][m].get("predictions") or {}}
                                              for m in methods}
     if kind.binary:
         _score_binary(public, key, raters, _load_consensus(consensus, public), record, per_method)
@@ -110,24 +119,32 @@ def score_study(folder: str | Path, answer_files: list[str | Path], *, consensus
 def _score_binary(public, key, raters, consensus, record, per_method) -> None:
     positive = public["choices"][0]
     labels: dict[str, dict[str, Any]] = {}
-    disagreements = []
+    disagreements, overrides = [], []
     for item in (it["item"] for it in public["items"]):
         votes = [r.choices[item] for r in raters if item in r.choices]
+        info = key["items"][item]
         if not votes:
+            if item in consensus:
+                raise H2RError(f"--consensus: {item} was rated by nobody; a consensus settles only items the raters "
+                               "disagreed on")
             continue
         yes = sum(v == positive for v in votes)
-        info = key["items"][item]
         method = next(iter(info["candidates"].values()))
+        split_votes = {c: sum(v == c for v in votes) for c in public["choices"]}
+        majority = None if 2 * yes == len(votes) else (2 * yes > len(votes))
         if 0 < yes < len(votes):
-            disagreements.append({"item": item, "clip_id": info["clip_id"], "method": method,
-                                  "votes": {c: sum(v == c for v in votes) for c in public["choices"]},
+            disagreements.append({"item": item, "clip_id": info["clip_id"], "method": method, "votes": split_votes,
                                   "consensus": consensus.get(item)})
+        elif item in consensus:  # unanimous: there is nothing to settle, and the raters' verdict stands
+            raise H2RError(f"--consensus: {item} is not a disagreement (every rater answered {votes[0]!r}); a "
+                           "consensus may only settle the items `study score` listed for the consensus round")
         if item in consensus:
             label = consensus[item] == positive
-        elif 2 * yes == len(votes):
-            label = None
+            overrides.append({"item": item, "clip_id": info["clip_id"], "method": method, "votes": split_votes,
+                              "majority": None if majority is None else (positive if majority else public["choices"][1]),
+                              "consensus": consensus[item]})
         else:
-            label = 2 * yes > len(votes)
+            label = majority
         labels[item] = {"clip_id": info["clip_id"], "method": method, "label": label, "share": yes / len(votes),
                         "votes": len(votes)}
     ties = [i for i, v in labels.items() if v["label"] is None]
@@ -135,6 +152,7 @@ def _score_binary(public, key, raters, consensus, record, per_method) -> None:
         raise H2RError(f"{len(ties)} item(s) tied ({', '.join(ties[:10])}); decide them in a consensus file "
                        "(--consensus FILE with {item: choice})")
     record["disagreements"] = disagreements
+    record["consensus"] = overrides  # every label a consensus decided, beside the votes it settled
     for method, entry in per_method.items():
         rows = {v["clip_id"]: v for v in labels.values() if v["method"] == method}
         if not rows:

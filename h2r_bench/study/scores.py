@@ -1,41 +1,48 @@
 """The human-scores file: what expert studies measured, read by ``eval --human-scores`` and ``leaderboard build``.
 
-Format ``h2r-bench.human-scores`` version 1 (one file per split version; ``study score --out FILE``
+Format ``h2r-bench.human-scores`` version 2 (one file per split version; ``study score --out FILE``
 merges a new study into an existing file, replacing that study's kind for its methods)::
 
-    {"format": "h2r-bench.human-scores", "format_version": 1,
+    {"format": "h2r-bench.human-scores", "format_version": 2,
      "split": "sim-h2r/test", "manifest_hash": "sha256:...",
      "studies": [{"study": "study-3f2a...", "kind": "success" | "preference" | "embodiment",
                   "raters": ["ana", "ben", "eve"], "num_items": 150,
                   "agreement": {"fleiss_kappa", "randolph_kappa", "raw_agreement", "unanimous", "items",
                                 "raters_per_item", "categories"} | null,
                   "disagreements": [{"item", "clip_id", "method"?, "votes": {choice: count}, "consensus"?}],
+                  "consensus": [{"item", "clip_id", "method", "votes", "majority", "consensus"}],  # every override
                   "bootstrap": {"num_samples", "seed", "level", "method"}}],
-     "methods": {"<label>": {"model": "<model name as in metrics.json / the submission's method.name>",
-                             "mode": "h2r" | "hi2r",
+     "methods": {"<label>": {"model": "<model name as in metrics.json>", "mode": "h2r" | "hi2r",
+                             "predictions": {clip_id: "sha256:..."},      # every rated prediction file
                              "sr": {"value": 0-100, "ci95": [lo, hi], "n": clips, "study": id},          # success
                              "per_clip_success": {clip_id: 0 | 1},                                          # success
                              "preference": {"value": 0-100, "ci95": [lo, hi], "n": items, "votes", "study"},# preference
                              "human_score": {clip_id: 0-1},                                                # embodiment
                              "human_score_mean": {"value": 0-1, "ci95", "n", "study"}}}}                   # embodiment
 
-A method is matched to a run or a submission by ``(model, mode)`` and the split's manifest hash.
-``sr`` and ``preference`` are set-level aggregates (metrics.json ``aggregates.sr`` / ``.preference``);
-``human_score`` is the per-clip human component of embodiment consistency.
+Scores bind to the rated videos: ``eval --human-scores`` attaches a method's scores only to predictions
+whose files have the rated sha256 (and the method's name and mode), and ``leaderboard build`` only to
+an entry whose verified prediction hashes (``leaderboard/verified/``) are the rated ones; a name alone
+never carries a score. :func:`check_scores` refuses, with one line naming the file and field, anything
+else: a value out of range, an interval that does not bracket it, an ``n`` that is not the number of
+rated clips, an SR that is not the mean of its per-clip successes, a study id the file does not hold.
 """
 
 from __future__ import annotations
 
-import json
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from h2r_bench.atomic import write_json_atomic
-from h2r_bench.errors import ScoreFileError
+from h2r_bench.errors import ArgumentError, ScoreFileError
+from h2r_bench.text import check_name, printable
 
 FORMAT = "h2r-bench.human-scores"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the rated videos' sha256, consensus overrides, checked ranges
+_HASH = re.compile(r"^sha256:[0-9a-f]{64}$")
 SUBMITTED_FIELDS = ("sr", "preference", "human_score")  # what a submission's attached study carries
 _KIND_FIELDS = {"success": ("sr", "per_clip_success"), "preference": ("preference",),
                 "embodiment": ("human_score", "human_score_mean")}
@@ -43,28 +50,123 @@ _KIND_FIELDS = {"success": ("sr", "per_clip_success"), "preference": ("preferenc
 
 def is_scores_file(path: str | Path) -> bool:
     """True for a JSON file of this format (a CSV / ``{clip_id: score}`` file of human scores is not)."""
+    from h2r_bench.leaderboard import safejson
+
     path = Path(path)
     if path.suffix.lower() != ".json" or not path.is_file():
         return False
     try:
-        doc = json.loads(path.read_text())
-    except ValueError:
+        doc = safejson.load_path(path)
+    except (safejson.JSONProblems, OSError):
         return False
     return isinstance(doc, dict) and doc.get("format") == FORMAT
 
 
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _check_aggregate(agg: Any, where: str, top: float, studies: dict[str, str], kind: str, n: int | None) -> str | None:
+    if not isinstance(agg, dict):
+        return f"{where}: expected an object {{value, ci95, n, study}}"
+    value, ci = agg.get("value"), agg.get("ci95")
+    if not _number(value) or not 0 <= value <= top:
+        return f"{where}.value: {printable(repr(value), 40)} is not a number in [0, {top:g}]"
+    if not (isinstance(ci, list) and len(ci) == 2 and all(_number(c) for c in ci)):
+        return f"{where}.ci95: {printable(repr(ci), 60)} is not two numbers [low, high]"
+    if not 0 <= ci[0] <= value <= ci[1] <= top:
+        return f"{where}.ci95: {ci} does not bracket the value {value} inside [0, {top:g}]"
+    if type(agg.get("n")) is not int or agg["n"] < 1 or (n is not None and agg["n"] != n):
+        return f"{where}.n: {printable(repr(agg.get('n')), 40)}" + (f", but {n} clips were rated" if n else
+                                                                    " is not a positive integer")
+    if studies.get(agg.get("study")) != kind:
+        return f"{where}.study: {printable(repr(agg.get('study')), 60)} is no {kind} study of this file"
+    return None
+
+
+def _check_method(label: str, m: Any, studies: dict[str, str], num_items: dict[str, int]) -> str | None:
+    where = f"methods.{printable(label, 60)}"
+    if not isinstance(m, dict) or not isinstance(m.get("model"), str) or m.get("mode") not in ("h2r", "hi2r"):
+        return f"{where}: expected {{model, mode (h2r or hi2r), ...}}"
+    rated = m.get("predictions")
+    if not isinstance(rated, dict) or not rated or not all(isinstance(h, str) and _HASH.match(h) for h in rated.values()):
+        return (f"{where}.predictions: missing or not {{clip_id: sha256}}; a scores file records the rated videos "
+                "(score the study again with `h2r-bench study score`)")
+    if "sr" in m or "per_clip_success" in m:
+        clips = m.get("per_clip_success")
+        if not isinstance(clips, dict) or not clips or not all(v in (0, 1) and type(v) is int for v in clips.values()):
+            return f"{where}.per_clip_success: expected {{clip_id: 0 | 1}} beside sr"
+        if not set(clips) <= set(rated):
+            return f"{where}.per_clip_success: rates clips whose videos the file does not record"
+        why = _check_aggregate(m.get("sr"), f"{where}.sr", 100.0, studies, "success", len(clips))
+        if why:
+            return why
+        mean = 100.0 * sum(clips.values()) / len(clips)
+        if not math.isclose(m["sr"]["value"], mean, rel_tol=1e-9, abs_tol=1e-9):
+            return f"{where}.sr.value: {m['sr']['value']}, but the mean of per_clip_success is {mean:g}"
+    if "preference" in m:
+        pref = m["preference"]
+        why = _check_aggregate(pref, f"{where}.preference", 100.0, studies, "preference", None)
+        if why:
+            return why
+        if pref["n"] > num_items.get(pref["study"], 0):
+            return f"{where}.preference.n: {pref['n']} is more than the study's {num_items.get(pref['study'], 0)} items"
+    if "human_score" in m or "human_score_mean" in m:
+        human = m.get("human_score")
+        if not isinstance(human, dict) or not human or not all(_number(v) and 0 <= v <= 1 for v in human.values()):
+            return f"{where}.human_score: expected {{clip_id: a number in [0, 1]}}"
+        if not set(human) <= set(rated):
+            return f"{where}.human_score: rates clips whose videos the file does not record"
+        why = _check_aggregate(m.get("human_score_mean"), f"{where}.human_score_mean", 1.0, studies, "embodiment",
+                               len(human))
+        if why:
+            return why
+    return None
+
+
+def check_scores(doc: Any, path: str | Path) -> dict[str, Any]:
+    """``doc`` if it is a well-formed v2 scores file, else ``ScoreFileError`` naming the first problem."""
+    from h2r_bench.study.layout import KINDS
+
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ScoreFileError(path, f"not a {FORMAT} file (write one with `h2r-bench study score`)")
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise ScoreFileError(path, f"format_version {printable(repr(doc.get('format_version')), 20)}, expected "
+                             f"{FORMAT_VERSION} (v1 files record no rated videos: score the study again)")
+    for key, kind in (("split", str), ("manifest_hash", str), ("studies", list), ("methods", dict)):
+        if not isinstance(doc.get(key), kind):
+            raise ScoreFileError(path, f"{key}: missing or not a JSON {'string' if kind is str else kind.__name__}")
+    if not _HASH.match(doc["manifest_hash"]):
+        raise ScoreFileError(path, f"manifest_hash: {printable(repr(doc['manifest_hash']), 80)} is not sha256:<hex>")
+    studies, num_items = {}, {}
+    for i, st in enumerate(doc["studies"]):
+        if not (isinstance(st, dict) and isinstance(st.get("study"), str) and st.get("kind") in KINDS
+                and isinstance(st.get("raters"), list) and type(st.get("num_items")) is int):
+            raise ScoreFileError(path, f"studies[{i}]: expected {{study, kind, raters, num_items, ...}}")
+        for rater in st["raters"]:
+            try:
+                check_name(rater, f"studies[{i}].raters")
+            except ArgumentError as err:
+                raise ScoreFileError(path, str(err)) from None
+        studies[st["study"]], num_items[st["study"]] = st["kind"], st["num_items"]
+    for label, m in doc["methods"].items():
+        why = _check_method(label, m, studies, num_items)
+        if why:
+            raise ScoreFileError(path, why)
+    return doc
+
+
 def load_scores(path: str | Path) -> dict[str, Any]:
+    from h2r_bench.leaderboard import safejson
+
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise ScoreFileError(path, f"cannot read a human-scores JSON file ({err})") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("format_version") != FORMAT_VERSION:
-        raise ScoreFileError(path, f"not a {FORMAT} v{FORMAT_VERSION} file (write one with `h2r-bench study score`)")
-    for key in ("split", "manifest_hash", "studies", "methods"):
-        if key not in doc:
-            raise ScoreFileError(path, f"missing {key!r}")
-    return doc
+        doc = safejson.load_path(path)  # bounded size and depth: a hostile file is one line, not a RecursionError
+    except safejson.JSONProblems as err:
+        raise ScoreFileError(path, f"not acceptable JSON ({printable(err, 200)})") from None
+    except OSError as err:
+        raise ScoreFileError(path, f"cannot read a human-scores JSON file ({err.strerror})") from None
+    return check_scores(doc, path)
 
 
 def merge_scores(scored: dict[str, Any], path: str | Path) -> dict[str, Any]:
@@ -81,15 +183,20 @@ def merge_scores(scored: dict[str, Any], path: str | Path) -> dict[str, Any]:
     study = scored["study"]
     doc["studies"] = [s for s in doc["studies"] if s["study"] != study["study"]] + [study]
     for label, entry in scored["methods"].items():
-        old = doc["methods"].setdefault(label, {"model": entry["model"], "mode": entry["mode"]})
+        old = doc["methods"].setdefault(label, {"model": entry["model"], "mode": entry["mode"], "predictions": {}})
         if (old["model"], old["mode"]) != (entry["model"], entry["mode"]):
             raise ScoreFileError(path, f"method {label!r} is {old['model']} ({old['mode']}) there but "
                                  f"{entry['model']} ({entry['mode']}) in this study; label the run differently")
+        clash = [c for c, h in entry["predictions"].items() if old["predictions"].get(c, h) != h]
+        if clash:
+            raise ScoreFileError(path, f"method {label!r}: clip {clash[0]} was rated as another video there; "
+                                 "label the run differently")
+        old["predictions"] = {**old["predictions"], **entry["predictions"]}
         for name in _KIND_FIELDS[study["kind"]]:
             old.pop(name, None)
             if name in entry:
                 old[name] = entry[name]
-    write_json_atomic(path, doc)
+    write_json_atomic(path, check_scores(doc, path))
     return doc
 
 
@@ -103,9 +210,22 @@ class MethodScores:
     source: dict[str, Any]  # recorded as metrics.json "human_study"
 
 
+def bound_to(entry: dict[str, Any], hashes: dict[str, str]) -> str | None:
+    """Why ``entry``'s scores are not about the videos of ``hashes`` (``{clip_id: sha256}``), or None when they are."""
+    rated = entry["predictions"]
+    for clip_id, digest in rated.items():
+        if clip_id not in hashes:
+            return f"the study rated clip {clip_id}, which these predictions do not hold"
+        if hashes[clip_id] != digest:
+            return f"clip {clip_id}: the rated video was {digest[:19]}..., this prediction file is {hashes[clip_id][:19]}..."
+    return None
+
+
 def method_scores(path: str | Path, model: str | None, mode: str | None, manifest_hash: str,
-                  clip_ids: list[str] | None = None) -> MethodScores:
-    """The scores of ``(model, mode)`` on the split version ``manifest_hash``; errors say what the file holds."""
+                  clip_ids: list[str] | None = None, pred_dir: str | Path | None = None) -> MethodScores:
+    """The scores of ``(model, mode)`` on the split version ``manifest_hash``; errors say what the file holds.
+
+    With ``pred_dir`` the scores must be about those very files (the sha256 the study recorded)."""
     doc = load_scores(path)
     if doc["manifest_hash"] != manifest_hash:
         raise ScoreFileError(path, f"scores are for {doc['split']} {doc['manifest_hash'][:19]}..., the predictions "
@@ -118,6 +238,14 @@ def method_scores(path: str | Path, model: str | None, mode: str | None, manifes
         raise ScoreFileError(path, f"{what} method {model!r} in mode {mode!r} here (it holds {known}); "
                              "pass eval --name/--mode to match one")
     label, entry = found[0]
+    if pred_dir is not None:
+        from h2r_bench.predictions import prediction_hashes
+
+        present = [c for c in entry["predictions"] if clip_ids is None or c in clip_ids]
+        why = bound_to(entry, prediction_hashes(Path(pred_dir), present))
+        if why:
+            raise ScoreFileError(path, f"{label}: the study rated other videos than {pred_dir} ({why}); scores "
+                                 "follow the rated videos, not a name")
     human = entry.get("human_score")
     if human is not None and clip_ids is not None:
         missing = [c for c in clip_ids if c not in human]
@@ -182,33 +310,55 @@ def write_scores(doc: dict[str, Any], path: str | Path) -> Path:
     return write_json_atomic(path, doc)
 
 
-def board_cells(paths: list[str | Path], sub: dict[str, Any]) -> dict[str, tuple[float, tuple[float, float] | None]]:
-    """Board cells a submission gets from scores files: ``sr``, ``preference`` and ``embodiment`` recomputed
-    with the per-clip human component (the bootstrap settings of the submission), where a file rates it."""
+def embodiment_cell(sub: dict[str, Any], human: dict[str, float] | None) -> tuple[float, tuple[float, float]] | None:
+    """Embodiment consistency of a submission's rows recomputed with ``human`` as its human component (none:
+    without one), with the submission's bootstrap settings; None when no component is left."""
     import numpy as np
 
     from h2r_bench.metrics.bootstrap import bootstrap_ci
 
     m = sub["metrics"]
-    names = {sub["method"]["name"], m["model"]["name"]}
-    cells: dict[str, tuple[float, tuple[float, float] | None]] = {}
+    used = [c for c in (m["aggregates"].get("embodiment") or {}).get("components", []) if c != "human_score"]
+    if not used and human is None:
+        return None
+    values = np.array([100.0 * np.mean([row[c] for c in used] + ([human[row["clip_id"]]] if human else []))
+                       for row in m["per_clip"]])
+    boot = m["bootstrap"]
+    lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
+    return float(values.mean()), (lo, hi)
+
+
+Cell = tuple[float | None, tuple[float, float] | None, str | None]  # (value, ci95, reason when there is none)
+
+
+def board_cells(paths: list[str | Path], sub: dict[str, Any], predictions: dict[str, str] | None) -> dict[str, Cell]:
+    """The study cells of a board row: ``sr``, ``preference`` (and ``embodiment`` with its human component) from
+    the scores files whose rated videos are this entry's verified prediction files (``predictions``: clip id ->
+    sha256, from ``leaderboard/verified/``); never from the submission's own claims, never by name."""
+    m = sub["metrics"]
+    unbound = ("no expert study rated these videos" if predictions is not None else
+               "entry not verified: study scores attach only to verified prediction files")
+    cells: dict[str, Cell] = {"sr": (None, None, unbound), "preference": (None, None, unbound)}
+    if "human_score" in ((m["aggregates"].get("embodiment") or {}).get("components") or []):
+        own = embodiment_cell(sub, None)  # the submitter's human component does not count
+        cells["embodiment"] = (own[0], own[1], None) if own else (None, None, unbound)
+    if predictions is None:
+        return cells
     for path in paths:
         doc = load_scores(path)
         if doc["manifest_hash"] != m["manifest_hash"]:
             continue
-        for entry in doc["methods"].values():
-            if entry["model"] not in names or entry["mode"] != m["mode"]:
-                continue
+        matched = [(label, e) for label, e in doc["methods"].items()
+                   if e["mode"] == m["mode"] and bound_to(e, predictions) is None]
+        if len(matched) > 1:
+            raise ScoreFileError(path, f"methods {', '.join(label for label, _ in matched)} all rated the same videos; "
+                                 "one label per run")
+        for _, entry in matched:
             for name in ("sr", "preference"):
                 if entry.get(name):
-                    cells[name] = (float(entry[name]["value"]), tuple(entry[name]["ci95"]))
+                    cells[name] = (float(entry[name]["value"]), tuple(entry[name]["ci95"]), None)
             human = entry.get("human_score")
             if human and all(row["clip_id"] in human for row in m["per_clip"]):
-                components = (m["aggregates"].get("embodiment") or {}).get("components", [])
-                used = [c for c in components if c != "human_score"]
-                values = np.array([100.0 * np.mean([row[c] for c in used] + [human[row["clip_id"]]])
-                                   for row in m["per_clip"]])
-                boot = m["bootstrap"]
-                lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
-                cells["embodiment"] = (float(values.mean()), (lo, hi))
+                value, ci = embodiment_cell(sub, human)
+                cells["embodiment"] = (value, ci, None)
     return cells

@@ -83,3 +83,37 @@ def test_synth_shards_then_merge(tmp_path, monkeypatch, capsys):
     review = json.loads((tmp_path / "paired.qc" / "review.json").read_text())
     assert [r["clip_id"] for r in review["clips"]] == tiny
     assert main(["data", "info", str(out), "--verify"]) == 0
+
+
+def test_synth_never_writes_over_its_own_input_split(tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "tinycopy"
+    shutil.copytree(resolve_split("sim-h2r/tiny").root, copy)
+    before = sorted((p.relative_to(copy), p.stat().st_size) for p in copy.rglob("*") if p.is_file())
+    assert main(["synth", "--split", str(copy), "--gt-pose", "--out", str(copy), "--overwrite"]) == 2
+    assert "holds an input" in capsys.readouterr().err
+    assert sorted((p.relative_to(copy), p.stat().st_size) for p in copy.rglob("*") if p.is_file()) == before
+
+
+def test_accept_replaces_the_first_run_and_keeps_the_edited_review(tmp_path, capsys):
+    """The documented two-step flow: the same --out, no --overwrite; the reviewer's file stays as edited."""
+    out = tmp_path / "syn"
+    assert main(["synth", "--split", "sim-h2r/tiny", "--gt-pose", "--limit", "2", "--out", str(out)]) == 0
+    review_path = tmp_path / "syn.qc" / "review.json"
+    review = json.loads(review_path.read_text())
+    review["clips"][0]["accept"], review["clips"][1]["accept"] = False, True
+    review["clips"][0]["note"] = "arm clips through the table"
+    review_path.write_text(json.dumps(review, indent=1))
+    edited = review_path.read_bytes()
+    assert main(["synth", "--split", "sim-h2r/tiny", "--gt-pose", "--out", str(out), "--accept", str(review_path)]) == 0
+    assert PairedClipDataset(out).clip_ids == [review["clips"][1]["clip_id"]]
+    assert review_path.read_bytes() == edited  # rows and notes kept
+    accepted = json.loads((tmp_path / "syn.qc" / "review.accepted.json").read_text())
+    assert [r["clip_id"] for r in accepted["clips"]] == [review["clips"][1]["clip_id"]]
+    # a folder that is not that synth split is still never replaced without --overwrite
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep")
+    assert main(["synth", "--split", "sim-h2r/tiny", "--gt-pose", "--out", str(other), "--accept", str(review_path)]) == 2
+    assert (other / "notes.txt").read_text() == "keep"

@@ -197,3 +197,81 @@ def test_fields_bad_input(epic_root, tmp_path):
                      fields=tmp_path / "nowhere")
     for name in ("o1", "o2", "o3"):
         assert not (tmp_path / name).exists() or not any((tmp_path / name).iterdir())
+
+
+# ---- issue 23: data loss, a killed conversion, frames that carry their own index -----------------------------
+def test_overwrite_never_deletes_a_folder_that_is_not_a_split(epic_root, tmp_path):
+    from h2r_bench.errors import DatasetError
+
+    out = tmp_path / "epic"
+    (out / "train").mkdir(parents=True)
+    (out / "train" / "NOTES.txt").write_text("mine")
+    (out / "seen" / "photos").mkdir(parents=True)
+    (out / "seen" / "photos" / "a.jpg").write_bytes(b"precious")
+    with pytest.raises(DatasetError, match="is not an h2r-bench split"):
+        convert_epic(epic_root, epic_root / "EPIC_100_train.csv", out, test_clips=1, overwrite=True, progress=False)
+    assert (out / "train" / "NOTES.txt").read_text() == "mine"
+    assert (out / "seen" / "photos" / "a.jpg").read_bytes() == b"precious"
+    links = tmp_path / "links"  # an --out whose train folder is the source tree itself
+    links.mkdir()
+    (links / "train").symlink_to(epic_root)
+    with pytest.raises(DatasetError, match="holds an input"):
+        convert_epic(epic_root, epic_root / "EPIC_100_train.csv", links, test_clips=1, overwrite=True, progress=False)
+    assert (epic_root / "EPIC_100_train.csv").is_file() and (epic_root / "P01" / "videos" / "P01_01.MP4").is_file()
+
+
+def test_a_killed_conversion_leaves_nothing_after_the_next_run(epic_root, tmp_path):
+    """kill -9 while the splits are being written, then convert again: the temporary folder is swept."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "epic"
+    out.mkdir()
+    cmd = [sys.executable, "-m", "h2r_bench.cli", "data", "convert", "epic", "--src", str(epic_root),
+           "--annotations", str(epic_root / "EPIC_100_train.csv"), "--out", str(out), "--test-clips", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any("tmp" in p.name for p in out.iterdir()):
+        assert proc.poll() is None, "the conversion ended before it could be killed"
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert any("tmp" in p.name for p in out.iterdir())
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert sorted(p.name for p in out.iterdir()) == ["seen", "train", "unseen"]
+
+
+@pytest.mark.slow
+def test_many_segments_per_video_keep_every_frame_index(tmp_path):
+    """8 kitchens, one 50 fps video each, 5 overlapping segments per video: every written frame is the source frame
+    the protocol picks. lerobot's default AV1 preset wrote 2 of these 2,050 frames with blocks of other frames."""
+    from conftest import BITS
+
+    from h2r_bench.dataset.loader import PairedClipDataset
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for p in range(1, 9):
+        video = f"P{p:02d}_01"
+        folder = tmp_path / "src" / video[:3] / "videos"
+        folder.mkdir(parents=True)
+        write_video(folder / f"{video}.MP4", np.stack([barcode_frame(i) for i in range(24 * 50)]), fps=50, lossless=False)
+        for s in range(5):
+            start = float(rng.uniform(0, 17))
+            stop = min(start + float(rng.uniform(5.2, 12)), 23.5)
+            rows.append((f"{video}_{s}", video[:3], video, f"00:00:{start:05.2f}", f"00:00:{stop:05.2f}", f"task {s}"))
+    src = tmp_path / "src"
+    csv = write_csv(src / "EPIC_100_train.csv", rows)
+    out = tmp_path / "out"
+    report = convert_epic(src, csv, out, test_clips=4, progress=False)
+    assert sum(report.clips.values()) == 49
+    for name in ("train", "seen", "unseen"):
+        ds = PairedClipDataset(out / name)
+        for clip_id in ds.clip_ids:
+            clip = ds.clip(clip_id)
+            want = [i % (1 << BITS) for i in expected_indices(clip.meta["clip_start_s"], 50)]
+            assert [read_barcode(f) for f in clip.human] == want, clip_id

@@ -153,3 +153,33 @@ def test_remove_shards_only_when_asked(clips, tmp_path, capsys):
     assert PairedClipDataset(root).clip_ids == [c.clip_id for c in clips[:2]]
     assert not list(tmp_path.glob("done.shard-*-of-2")) and (tmp_path / "done.shard-0-of-2.qc").is_dir()
     assert main(["data", "merge", "--out", str(root)]) == 2  # ROOT exists now: refused without --overwrite
+
+
+def test_folders_that_only_look_like_shards_are_not_merged(clips, tmp_path, capsys):
+    """Two unrelated splits named R.shard-0-of-2 / R.shard-1-of-2 with no rank / world-size record (issue 23)."""
+    root = tmp_path / "m" / "R"
+    for rank in (0, 1):
+        out = shard_name(root, rank, 2)
+        write_paired_dataset(out, clips[rank::2][:1], f"h2r-bench/{out.name}", split=out.name, source="synth",
+                             progress=False)
+    with pytest.raises(DatasetError, match="records no rank / world_size"):
+        merge_shards(root)
+    assert main(["data", "merge", "--out", str(root)]) == 2
+    assert not root.exists()
+
+
+def test_merge_never_writes_over_a_qc_folder_it_did_not_make(clips, tmp_path, capsys):
+    from h2r_bench.baselines.masquerade.synth import write_review
+
+    root = tmp_path / "done"
+    write_shards(root, clips[:2])
+    for rank in (0, 1):
+        qc = tmp_path / f"done.shard-{rank}-of-2.qc"
+        qc.mkdir()
+        write_review(qc, [{"clip_id": clips[rank].clip_id, "accept": True, "sheet": "none.png"}])
+    mine = tmp_path / "done.qc"
+    mine.mkdir()
+    (mine / "review.json").write_text('{"my": "notes"}')
+    assert main(["data", "merge", "--out", str(root), "--overwrite"]) == 2
+    assert "not a synth QC folder" in capsys.readouterr().err
+    assert (mine / "review.json").read_text() == '{"my": "notes"}' and not root.exists()

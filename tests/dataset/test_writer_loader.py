@@ -114,3 +114,29 @@ def test_a_clip_read_again_after_others_gives_the_same_frames():
     again, _, once_more = ds.clip(first), ds.clip(second), ds.clip(first)
     for clip in (again, once_more):
         assert np.array_equal(clip.robot, a.robot) and np.array_equal(clip.human, a.human)
+
+
+def test_a_frame_the_encoder_wrote_wrong_is_refused(tmp_path):
+    """The coded-frame check compares every decoded frame with the frame given to the encoder (issue 23, item 24)."""
+    from h2r_bench.dataset.coded import CodedFrameCheck
+    from h2r_bench.synthetic import moving_shapes
+    from h2r_bench.video import write_video
+
+    given = moving_shapes(0)
+    coded = given.copy()
+    coded[23, 32:96, 32:96] = 255 - given[23, 32:96, 32:96]  # a block the encoder got wrong
+    rows = [{"clip_id": "c", "videos": {"observation.images.human": {"file": "v.mp4", "from_timestamp": 0.0}}}]
+    for video, fails in ((given, False), (coded, True)):
+        write_video(tmp_path / "v.mp4", video, fps=8)
+        check = CodedFrameCheck(tmp_path, "split", ("observation.images.human",), 41)
+        for frame in given:
+            check.add("observation.images.human", frame)
+        try:
+            if fails:
+                with pytest.raises(DatasetError, match="clip c frame 23 .* was coded wrong"):
+                    check.check(tmp_path, rows)
+            else:
+                check.check(tmp_path, rows)
+        finally:
+            check.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]

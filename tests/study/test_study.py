@@ -117,7 +117,7 @@ def test_bad_answer_files_are_refused_with_the_reason(success_study, tmp_path):
         "incomplete": (write_answers(tmp_path / "i.json", sid, "ben", dict(list(good.items())[:2])), "answered 2 of 6"),
         "malformed": (tmp_path / "m.json", "not valid JSON"),
         "duplicate key": (tmp_path / "d.json", "duplicate key"),
-        "NaN": (tmp_path / "n.json", "not a JSON number"),
+        "NaN": (tmp_path / "n.json", "not a finite number"),
         "duplicate rater": (write_answers(tmp_path / "r.json", sid, "ana", good), "also answered"),
     }
     (tmp_path / "m.json").write_text('{"study": "x", "rater": ')

@@ -1,0 +1,72 @@
+"""One rule for every name and every foreign text that reaches a terminal, a file or a page.
+
+* :func:`bad_text`: why a string may not be stored or shown (too long; a control, format -- bidi such as
+  U+202E, zero-width --, private-use, surrogate or line/paragraph-separator character), else None. The
+  leaderboard validator applies it to every string of a submission.
+* :func:`check_name`: a person's or method's name (a rater, a study label): :func:`bad_text` plus HTML's
+  ``< > & " '`` and the backtick refused; returns the name stripped of surrounding spaces.
+* :func:`name_key`: the identity of a name: NFKC, case-folded, format characters dropped, and Cyrillic and
+  Greek letters that look like Latin ones mapped to them, so ``ana``, ``Ana``, ``ana`` + U+200B and
+  Cyrillic ``аna`` are one rater.
+* :func:`printable`: foreign text (a server's ``error`` field) safe to print or store: every character
+  :func:`bad_text` refuses is shown as an escape (``\\x1b``), and the text is cut to ``limit``.
+"""
+
+from __future__ import annotations
+
+import unicodedata
+
+from h2r_bench.errors import ArgumentError
+
+BAD_CATEGORIES = frozenset({"Cc", "Cf", "Co", "Cs", "Zl", "Zp"})
+HTML = frozenset('<>&"\'`')
+MAX_NAME = 100
+# Lower-case Cyrillic and Greek letters drawn like Latin ones (after case folding), the common confusables.
+_CONFUSABLE = str.maketrans({
+    "а": "a", "в": "b", "е": "e", "ё": "e", "һ": "h", "н": "h", "і": "i", "ї": "i", "ј": "j", "к": "k", "ӏ": "l",
+    "м": "m", "о": "o", "р": "p", "ԛ": "q", "ѕ": "s", "т": "t", "у": "y", "х": "x", "ԝ": "w", "ԁ": "d",
+    "с": "c", "ь": "b", "α": "a", "β": "b", "ε": "e", "η": "n", "ι": "i", "κ": "k", "ν": "v", "ο": "o", "ρ": "p",
+    "τ": "t", "υ": "u", "χ": "x", "γ": "y", "ω": "w",
+})
+
+
+def bad_text(text: str, limit: int = 1_000) -> str | None:
+    if len(text) > limit:
+        return f"{len(text)} characters, more than {limit}"
+    for ch in text:
+        if unicodedata.category(ch) in BAD_CATEGORIES:
+            return (f"holds the character U+{ord(ch):04X} ({unicodedata.name(ch, 'unnamed')}); control and format "
+                    "characters are not allowed")
+    return None
+
+
+def check_name(name: object, what: str = "name") -> str:
+    """``name`` stripped, or ``ArgumentError`` saying why it cannot name a person or a method."""
+    if not isinstance(name, str) or not name.strip():
+        raise ArgumentError(f"{what}: must be a non-empty name, got {printable(repr(name), 60)}")
+    name = name.strip()
+    why = bad_text(name, MAX_NAME)
+    if why is None and HTML & set(name):
+        why = f"holds {''.join(sorted(HTML & set(name)))!r}; names may not hold HTML characters"
+    if why:
+        raise ArgumentError(f"{what} {printable(name, 60)!r}: {why}")
+    return name
+
+
+def name_key(name: str) -> str:
+    """The identity two spellings of one name share (see the module docstring)."""
+    text = unicodedata.normalize("NFKC", name)
+    text = "".join(ch for ch in text if unicodedata.category(ch) not in BAD_CATEGORIES)
+    return " ".join(text.casefold().translate(_CONFUSABLE).split())
+
+
+def printable(text: object, limit: int = 300) -> str:
+    out = []
+    for ch in str(text):
+        if unicodedata.category(ch) in BAD_CATEGORIES:
+            code = ord(ch)
+            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}")
+        else:
+            out.append(ch)
+    text = "".join(out)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
