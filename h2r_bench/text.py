@@ -3,8 +3,9 @@
 * :func:`bad_text`: why a string may not be stored or shown (too long; a control, format -- bidi such as
   U+202E, zero-width --, private-use, surrogate or line/paragraph-separator character), else None. The
   leaderboard validator applies it to every string of a submission.
-* :func:`check_name`: a person's or method's name (a rater, a study label): :func:`bad_text` plus HTML's
-  ``< > & " '`` and the backtick refused; returns the name stripped of surrounding spaces.
+* :func:`check_name`: a person's or method's name (a rater, a study label): format characters (bidi such as
+  U+202E, zero-width) are dropped; control characters (ESC), the other :func:`bad_text` categories and
+  HTML's ``< > & " '`` and the backtick are refused; returns the cleaned name.
 * :func:`name_key`: the identity of a name: NFKC, case-folded, format characters dropped, and Cyrillic and
   Greek letters that look like Latin ones mapped to them, so ``ana``, ``Ana``, ``ana`` + U+200B and
   Cyrillic ``аna`` are one rater.
@@ -42,9 +43,10 @@ def bad_text(text: str, limit: int = 1_000) -> str | None:
 
 def check_name(name: object, what: str = "name") -> str:
     """``name`` stripped, or ``ArgumentError`` saying why it cannot name a person or a method."""
-    if not isinstance(name, str) or not name.strip():
+    if isinstance(name, str):
+        name = "".join(ch for ch in name if unicodedata.category(ch) != "Cf").strip()
+    if not isinstance(name, str) or not name:
         raise ArgumentError(f"{what}: must be a non-empty name, got {printable(repr(name), 60)}")
-    name = name.strip()
     why = bad_text(name, MAX_NAME)
     if why is None and HTML & set(name):
         why = f"holds {''.join(sorted(HTML & set(name)))!r}; names may not hold HTML characters"

@@ -155,6 +155,31 @@ def prepare(split: str, estimator_path: Path | str | None = None):
     return local, spec, estimator
 
 
+def check_merge_target(out: Path, pred_dir: Path, clip_ids: list[str]) -> None:
+    """Before any work: an ``OUT/metrics.json`` gets exec SR only from the predictions it was computed from, i.e.
+    ``OUT/predictions`` (the run and eval layout) or byte-identical copies of them; never another run's videos."""
+    from h2r_bench.predictions import prediction_hashes
+    from h2r_bench.results import METRICS_FILE
+
+    if not (out / METRICS_FILE).is_file():
+        return
+    own = out / "predictions"
+    if own.is_dir() and own.resolve() == Path(pred_dir).resolve():
+        return
+    if not own.is_dir():
+        raise H2RError(f"--out {out}: its {METRICS_FILE} has no predictions/ beside it, so nothing shows it was computed "
+                       f"from {pred_dir}; give the run folder of these predictions, or a new --out")
+    try:
+        differ = [c for c, h in prediction_hashes(Path(pred_dir), clip_ids).items()
+                  if h != prediction_hashes(own, [c])[c]]
+    except OSError:
+        differ = ["(a prediction of OUT is missing)"]
+    if differ:
+        raise H2RError(f"--out {out}: its {METRICS_FILE} was computed from {own}, and {len(differ)} of these predictions "
+                       f"differ from those ({', '.join(differ[:3])}); exec SR of {pred_dir} would be put on another "
+                       "run's numbers: give the run folder of these predictions, or a new --out")
+
+
 def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_path: Path | None = None,
             resample: bool = False, limit: int | None = None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
     """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary."""
@@ -168,6 +193,7 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     from h2r_bench.policy.reading import TrajectoryCache, default_cache_dir
 
     out = Path(out) if out else Path(pred_dir).resolve().parent
+    check_merge_target(out, Path(pred_dir), clip_ids)
     env = make_env(str(local.root))
     cache = TrajectoryCache(default_cache_dir(), estimator) if getattr(estimator, "path", None) else None
     rows = []

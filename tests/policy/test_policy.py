@@ -341,3 +341,27 @@ def test_training_both_parts_writes_a_loadable_estimator(tmp_path):
     with pytest.raises(H2RError, match="holds no grip head"):
         train_grip.main(["--split", "sim-h2r/tiny", "--keypoints", str(keypoints), "--init", str(keypoints), "--out",
                          str(joined), "--steps", "0", "--val-clips", "1", *threads])
+
+
+def test_execute_never_puts_one_runs_exec_sr_on_another_run(tmp_path):
+    """`execute --pred runs/gt/predictions --out runs/ch` (issue 23): ch's metrics.json was computed from other videos."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.policy.execute import execute
+    from h2r_bench.predictions import write_prediction
+    from h2r_bench.results import write_metrics
+
+    gt = _predictions(tmp_path / "gt", ["sim-h2r-tiny-000000"])
+    ch = tmp_path / "ch"
+    ds = PairedClipDataset(TINY)
+    write_prediction(ch / "predictions", "sim-h2r-tiny-000000", ds.video("sim-h2r-tiny-000000", "observation.images.human"))
+    metrics = {"format": "h2r-bench.metrics", "split": "sim-h2r/tiny", "per_clip": [{"clip_id": "sim-h2r-tiny-000000"}],
+               "aggregates": {}, "bootstrap": {"num_samples": 1000, "seed": 0, "level": 0.95}}
+    write_metrics(metrics, ch)
+    before = (ch / "metrics.json").read_bytes()
+    with pytest.raises(H2RError, match="differ from those"):
+        execute(gt, "sim-h2r/tiny", ch, limit=1, progress=False)
+    alone = tmp_path / "alone"  # a metrics.json with no predictions beside it proves nothing either
+    write_metrics(metrics, alone)
+    with pytest.raises(H2RError, match="no predictions/ beside it"):
+        execute(gt, "sim-h2r/tiny", alone, limit=1, progress=False)
+    assert (ch / "metrics.json").read_bytes() == before and not (ch / "execute.json").exists()

@@ -30,11 +30,15 @@ def test_verify_records_hashes_and_refuses_a_changed_video(tmp_path):
     out = tmp_path / "run"
     run(RunConfig(model="first-frame", split="sim-h2r/tiny", mode="hi2r", out=out, progress=False))
     register_split("sim-h2r/tiny", board)
-    sub = verify_submission(out / "submission.json", out / "predictions", board_dir=board, rerun=True)
-    assert set(sub["verification"]["predictions"]) == {r["clip_id"] for r in sub["metrics"]["per_clip"]}
-    assert any(line.startswith("rerun: first-frame in mode hi2r") for line in sub["verification"]["mode"]["evidence"])
+    sub, record = verify_submission(out / "submission.json", out / "predictions", board_dir=board, rerun=True)
+    assert set(record["predictions"]) == {r["clip_id"] for r in sub["metrics"]["per_clip"]}
+    assert any(line.startswith("rerun: first-frame in mode hi2r") for line in record["mode"]["evidence"])
     path = board / "submissions" / "ff.json"
     path.write_text(json.dumps(sub))
+    assert validate_entry(path, board_dir=board)[1].tier == "self-reported"  # no record on the board's side yet
+    from h2r_bench.leaderboard.verified import write_record
+
+    write_record(board, path, record)
     assert validate_entry(path, board_dir=board)[1].tier == "verified"
     # the same videos claimed as h2r: the first frames give it away
     claim = json.loads((out / "submission.json").read_text())
