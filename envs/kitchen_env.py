@@ -187,11 +187,15 @@ class H2RKitchenEnv(gym.Env):
         unknown = set(options) - {"split", "clip_id", "plan"}
         if unknown:
             raise EnvOptionError(f"unknown reset option(s) {sorted(unknown)}; known: split, clip_id, plan")
+        self._clip = None  # a reset that fails leaves no episode to step (step says: call reset())
         split, rows = self._split(str(options.get("split", self.default_split)))
         clip_id = options.get("clip_id")
         if clip_id is None:
             ids = sorted(rows)
             clip_id = ids[int(self.np_random.integers(len(ids)))]
+        if not isinstance(clip_id, str):
+            raise EnvOptionError(f"options['clip_id'] must be a clip id string, got {type(clip_id).__name__} "
+                                 f"{str(clip_id)[:60]!r}")
         if clip_id not in rows:
             import difflib
 
@@ -209,9 +213,12 @@ class H2RKitchenEnv(gym.Env):
             raise EnvOptionError("call reset() before step()")
         if self._k >= self.num_steps:
             raise EnvOptionError(f"the episode ended after {self.num_steps} steps; call reset()")
-        action = np.asarray(action, dtype=np.float64).reshape(-1)
-        if action.shape != (7,) or not np.all(np.isfinite(action)):
-            raise EnvOptionError(f"action must be 7 finite numbers in [-1, 1], got {action!r}")
+        try:
+            action = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            action = None
+        if action is None or action.shape != (7,) or not np.all(np.isfinite(action)):
+            raise EnvOptionError(f"action must be 7 finite numbers in [-1, 1], got {str(action)[:80]!r}")
         target = denormalize_action(action)
         self._advance(target)
         self._k += 1
@@ -254,12 +261,16 @@ class H2RKitchenEnv(gym.Env):
             finally:
                 dataset.close()
         if isinstance(plan, (str, Path)):
+            from h2r_bench.errors import VideoError
             from h2r_bench.video import read_video
 
             path = Path(plan)
             if not path.is_file():
                 raise EnvOptionError(f"options['plan']={str(plan)!r}: no such video file")
-            plan = read_video(path)[0]
+            try:  # a plan is one protocol clip: a file that would decode to more is refused before decoding
+                plan = read_video(path, max_bytes=int(np.prod(shape)))[0]
+            except VideoError as err:
+                raise EnvOptionError(f"options['plan'] ({path}): {err.reason}") from None
             where = f"options['plan'] ({path})"
         else:
             where = "options['plan']"

@@ -122,6 +122,10 @@ class EditAPIError(H2RError):
     """A video-editing API job failed, or its answer breaks the protocol (messages never hold the API key)."""
 
 
+class EditAPIJobFailed(EditAPIError):
+    """The provider says the job failed: it is over, and a rerun may order it again."""
+
+
 class ClipsFailedError(H2RError):
     """A model could not produce some clips of a batch; the runner goes on and lists them at the end."""
 

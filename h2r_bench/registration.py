@@ -23,7 +23,10 @@ def register_envs() -> None:
 
     for env_id, (entry_point, steps) in ENVS.items():
         if env_id not in registry:
-            register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
+            # Gymnasium's PassiveEnvChecker wrapper breaks after a reset that raised (a clip id typo): its first
+            # step unpacks the reset result it never got (TypeError) instead of the env's own EnvOptionError.
+            # The full check_env runs over every id in the tests instead (tests/envs).
+            register(id=env_id, entry_point=entry_point, max_episode_steps=steps, disable_env_checker=True)
 
 
 class _AfterGymnasiumImport:

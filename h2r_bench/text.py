@@ -11,10 +11,13 @@
   Cyrillic ``аna`` are one rater.
 * :func:`printable`: foreign text (a server's ``error`` field) safe to print or store: every character
   :func:`bad_text` refuses is shown as an escape (``\\x1b``), and the text is cut to ``limit``.
+* :func:`redact_urls`: every URL in a text without its userinfo (``user:token@``) and query (``?token=``),
+  for what is written to run records, lock files and messages.
 """
 
 from __future__ import annotations
 
+import re
 import unicodedata
 
 from h2r_bench.errors import ArgumentError
@@ -22,6 +25,7 @@ from h2r_bench.errors import ArgumentError
 BAD_CATEGORIES = frozenset({"Cc", "Cf", "Co", "Cs", "Zl", "Zp"})
 HTML = frozenset('<>&"\'`')
 MAX_NAME = 100
+_URL = re.compile(r"(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*://)(?P<userinfo>[^/?#@\s]*@)?(?P<rest>[^?#\s]*)(?P<query>\?[^#\s]*)?")
 # Lower-case Cyrillic and Greek letters drawn like Latin ones (after case folding), the common confusables.
 _CONFUSABLE = str.maketrans({
     "а": "a", "в": "b", "е": "e", "ё": "e", "һ": "h", "н": "h", "і": "i", "ї": "i", "ј": "j", "к": "k", "ӏ": "l",
@@ -72,3 +76,12 @@ def printable(text: object, limit: int = 300) -> str:
             out.append(ch)
     text = "".join(out)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def redact_urls(text: str) -> str:
+    """``text`` with each URL's userinfo and query replaced (``http://[redacted]@host/p?[redacted]``)."""
+    def one(m: re.Match) -> str:
+        return (m["scheme"] + ("[redacted]@" if m["userinfo"] else "") + m["rest"]
+                + ("?[redacted]" if m["query"] else ""))
+
+    return _URL.sub(one, text)

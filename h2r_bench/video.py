@@ -1,8 +1,10 @@
 """Video read/write with PyAV.
 
 Reading returns RGB uint8 frames and their presentation timestamps in seconds. A file that cannot
-be opened, holds no video stream, decodes to nothing, or stops before the frame count its container
-declares raises :class:`VideoError` naming the file: never a hang, never a silent black clip.
+be opened, holds no video stream, decodes to nothing, stops before the frame count its container
+declares, or would decode to more than ``max_bytes`` (checked from the container before decoding)
+raises :class:`VideoError` naming the file: never a hang, never a silent black clip, never a
+decompression bomb.
 
 Predictions are written losslessly (H.264 RGB at qp 0 where the encoder exists) so that a model
 returning the reference video scores exactly MSE 0; every write goes to a temporary name first.
@@ -23,6 +25,7 @@ import numpy as np
 from h2r_bench.errors import VideoError
 
 av.logging.set_level(av.logging.ERROR)  # FFmpeg's informational lines ("moving the moov atom") are noise
+MAX_DECODED_BYTES = 1 << 30  # what read_video may hold: about 180 frames of 1920x1080, 3,800 of 416x224
 
 
 @dataclass(frozen=True)
@@ -158,19 +161,48 @@ class RangeReader:
         self.close()
 
 
-def read_video(path: str | Path, threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """All frames (T, H, W, 3) uint8 RGB and their timestamps (T,) in seconds."""
+def _size(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB" if n >= 2**30 else f"{n / 2**20:.1f} MiB"
+
+
+def read_video(path: str | Path, threads: int | None = None,
+               max_bytes: int = MAX_DECODED_BYTES) -> tuple[np.ndarray, np.ndarray]:
+    """All frames (T, H, W, 3) uint8 RGB and their timestamps (T,) in seconds.
+
+    Probe before decoding: frames x W x H x 3 from the container must fit ``max_bytes`` (a 15 KB file can
+    hold 240 frames of 1920x1080, 1.5 GB decoded), and decoding stops there too, in case the container
+    understates its frames or a frame changes size mid-stream. Frames go straight into one array."""
     path = Path(path)
-    declared = probe_video(path).num_frames
-    times, frames = [], []
+    info = probe_video(path)
+    frame_bytes = info.width * info.height * 3
+    if frame_bytes <= 0:
+        raise VideoError(path, f"its container declares a frame size of {info.width}x{info.height}")
+    declared = info.num_frames
+    if declared * frame_bytes > max_bytes or frame_bytes > max_bytes:
+        raise VideoError(path, f"holds {declared} frames of {info.width}x{info.height}, {_size(declared * frame_bytes)} "
+                         f"decoded, over the limit of {_size(max_bytes)}; refused before decoding")
+    out = np.empty((declared, info.height, info.width, 3), np.uint8) if declared else None
+    extra: list[np.ndarray] = []
+    times: list[float] = []
     for t, frame in iter_frames(path, threads=threads):
+        if frame.shape[:2] != (info.height, info.width):
+            raise VideoError(path, f"a frame of {frame.shape[1]}x{frame.shape[0]} in a stream of "
+                             f"{info.width}x{info.height}; refused")
+        if (len(times) + 1) * frame_bytes > max_bytes:
+            raise VideoError(path, f"decodes to more than {len(times)} frames of {info.width}x{info.height} (its "
+                             f"container declares {declared}), over the limit of {_size(max_bytes)}; refused")
+        if out is not None and len(times) < declared:
+            out[len(times)] = frame
+        else:
+            extra.append(frame)
         times.append(t)
-        frames.append(frame)
-    if not frames:
+    if not times:
         raise VideoError(path, "decoded no frames (truncated or corrupt file)")
-    if declared and len(frames) < declared:
-        raise VideoError(path, f"truncated: decoded {len(frames)} of the {declared} frames its container declares")
-    return np.stack(frames), np.asarray(times, dtype=np.float64)
+    if declared and len(times) < declared:
+        raise VideoError(path, f"truncated: decoded {len(times)} of the {declared} frames its container declares")
+    frames = out[: len(times)] if out is not None and not extra else np.concatenate(
+        ([out] if out is not None else []) + [np.stack(extra)])
+    return frames, np.asarray(times, dtype=np.float64)
 
 
 def _pick_lossless_codec() -> tuple[str, str, dict[str, str]]:

@@ -51,3 +51,66 @@ def test_write_keeps_old_file_when_encoding_fails(tmp_path, clip):
     with pytest.raises(ValueError):
         write_video(path, clip.astype(np.float32), fps=8)
     assert path.read_bytes() == before
+
+
+def _bomb(path, frames: int = 240, width: int = 1920, height: int = 1080) -> None:
+    """A few KB of H.264 that decode to frames x width x height x 3 bytes (1.5 GB for the defaults)."""
+    import av
+
+    black = av.VideoFrame.from_ndarray(np.zeros((height, width, 3), np.uint8), format="rgb24")
+    with av.open(str(path), mode="w", format="mp4") as container:
+        stream = container.add_stream("libx264", rate=8)
+        stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
+        stream.options = {"preset": "ultrafast", "crf": "51"}
+        for _ in range(frames):
+            container.mux(stream.encode(black))
+        container.mux(stream.encode())
+
+
+@pytest.mark.slow
+def test_a_decompression_bomb_is_refused_before_decoding(tmp_path):
+    """issue 23: read_video, `--resample` and the env's plan path probe frames x W x H first; peak stays small."""
+    import subprocess
+    import sys
+    import textwrap
+
+    bomb = tmp_path / "bomb.mp4"
+    _bomb(bomb)
+    assert bomb.stat().st_size < 200_000 and probe_video(bomb).num_frames == 240
+    script = textwrap.dedent(f"""
+        import numpy as np
+        from h2r_bench.errors import VideoError, EnvOptionError
+        from h2r_bench.video import read_video
+        from h2r_bench.predictions import load_prediction
+        try:
+            read_video({str(bomb)!r})
+        except VideoError as err:
+            print("read:", err.reason)
+        try:
+            load_prediction({str(tmp_path)!r}, "bomb", resample=True)
+        except VideoError as err:
+            print("resample:", err.reason)
+        import gymnasium, h2r_bench
+        env = gymnasium.make("H2R-Kitchen-v0")
+        try:
+            env.reset(options={{"clip_id": "sim-h2r-tiny-000000", "plan": {str(bomb)!r}}})
+        except EnvOptionError as err:
+            print("plan:", err)
+        hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+        print("peak_mb", hwm // 1024)
+    """)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    lines = dict(line.split(" ", 1) for line in done.stdout.splitlines())
+    assert "over the limit of 1.00 GiB; refused before decoding" in lines["read:"], done.stdout + done.stderr
+    assert "240 frames of 1920x1080" in lines["resample:"]
+    assert "over the limit of 10.9 MiB" in lines["plan:"]
+    assert int(lines["peak_mb"]) < 600, lines  # was 2.97 GB
+
+
+def test_a_stream_that_outgrows_its_limit_stops_decoding(tmp_path):
+    """A limit below what the frames decode to stops decoding (a container may understate its frames)."""
+    _bomb(tmp_path / "small.mp4", frames=12, width=64, height=48)
+    with pytest.raises(VideoError, match="refused before decoding"):
+        read_video(tmp_path / "small.mp4", max_bytes=11 * 64 * 48 * 3)
+    frames, _ = read_video(tmp_path / "small.mp4", max_bytes=12 * 64 * 48 * 3)
+    assert frames.shape == (12, 48, 64, 3)

@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from h2r_bench.baselines.edit_api.cache import JobCache, content_key
+from h2r_bench.baselines.edit_api.cache import JobCache, JobLedger, content_key
 from h2r_bench.baselines.edit_api.client import JobClient
-from h2r_bench.baselines.edit_api.http import HttpClient, origin
+from h2r_bench.baselines.edit_api.http import HttpClient, origin, redact_url
 from h2r_bench.baselines.edit_api.media import decode_result, mask_bytes, png_bytes, video_bytes
 from h2r_bench.baselines.edit_api.profiles import get_profile
-from h2r_bench.errors import ClipsFailedError, EditAPIError, ModelError
+from h2r_bench.errors import ClipsFailedError, EditAPIError, EditAPIJobFailed, ModelError
 from h2r_bench.models.base import ModelInput, VideoModel
 from h2r_bench.protocol import PROTOCOL
 
@@ -75,7 +75,7 @@ class EditAPI(VideoModel):
         "prompt": "prompt template; {task} is replaced by the clip's task text",
         "mask": "none or hand (edit-api); robot (edit-api-masked: the sim splits' privileged robot mask)",
         "concurrency": "jobs in flight at once within a batch (default 4; use --batch-size to feed it)",
-        "timeout": "seconds per HTTP request (default 60)",
+        "timeout": "seconds per HTTP request attempt, in all: connect, headers and body (default 60)",
         "job_timeout": "seconds a job may stay queued/running (default 1800)",
         "poll_interval": "seconds between status polls (default 2)",
         "retries": "retries of a request on 429, 5xx, timeouts (default 4, exponential backoff)",
@@ -112,17 +112,19 @@ class EditAPI(VideoModel):
         self._key = os.environ.get(KEY_ENV) or None
         if self._key is None:
             log.warning("%s: $%s is not set; requests go without Authorization", self.name, KEY_ENV)
-        if s["cache"] in (None, "on"):
-            from h2r_bench.splits import cache_home
+        from h2r_bench.splits import cache_home
 
+        if s["cache"] in (None, "on"):
             self.cache: JobCache | None = JobCache(cache_home() / "edit-api")
         else:
             self.cache = None if s["cache"] in ("off", False) else JobCache(str(s["cache"]))
+        # jobs submitted and not yet fetched, kept even with cache=off: a resumed run never orders a job twice
+        self.jobs = JobLedger(self.cache.root if self.cache else cache_home() / "edit-api")
         self._diagnostics: dict[str, dict[str, float | int | str]] = {}
 
     def info(self) -> dict[str, Any]:
         info = super().info()
-        info["api"] = {"endpoint": self.settings["endpoint"], "profile": self.profile.name,
+        info["api"] = {"endpoint": redact_url(str(self.settings["endpoint"])), "profile": self.profile.name,
                        "mask": self.settings["mask"],
                        "auth": f"bearer token from ${KEY_ENV}" if self._key else "none"}
         return info
@@ -164,15 +166,25 @@ class EditAPI(VideoModel):
                                           "requests": 0, "conformed": int(record.get("conformed", 0)),
                                           "original_latency_s": float(record.get("latency_s", 0.0))}
             return frames
-        mask_mp4 = mask_bytes(mask) if mask is not None else None
-        job = self._client().run(video_bytes(human), png_bytes(first), prompt, mask_mp4)
+        client = self._client()
+        job_id, submitted = self.jobs.get(key), 0
+        if job_id is None:  # else a job an interrupted run ordered: poll it, do not pay again
+            mask_mp4 = mask_bytes(mask) if mask is not None else None
+            job_id, submitted = client.submit(video_bytes(human), png_bytes(first), prompt, mask_mp4, idempotency_key=key)
+            self.jobs.put(key, job_id)
+        try:
+            job = client.wait(job_id)
+        except EditAPIJobFailed:
+            self.jobs.drop(key)  # over: a rerun may order it again
+            raise
         frames, conformed = decode_result(job.video, conform=bool(s["conform"]))
         latency = round(time.monotonic() - start, 4)
         record = {"cost": job.cost, "latency_s": latency, "job_id": job.job_id, "conformed": int(conformed)}
         if self.cache:
             self.cache.put(key, frames, record, fps=PROTOCOL.fps)
+        self.jobs.drop(key)
         self._diagnostics[clip_id] = {"latency_s": latency, "cost": float(job.cost or 0.0), "cached": 0,
-                                      "requests": job.requests, "conformed": int(conformed)}
+                                      "requests": job.requests + submitted, "conformed": int(conformed)}
         return frames
 
     def generate(self, inputs: ModelInput) -> torch.Tensor:

@@ -2,18 +2,23 @@
 
 * The API key goes in ``Authorization: Bearer`` only to the endpoint's own origin (scheme, host,
   port); a redirect elsewhere (a CDN holding the result) is followed without it.
+* ``timeout`` is a total deadline per attempt (connect, send, headers and body together), not per
+  socket read: a server that trickles a byte a second is cut off at the deadline.
 * Every body is read up to ``max_bytes``; a larger one is refused before it is held in memory.
 * 429, 5xx, timeouts and dropped connections are retried with exponential backoff (honouring a
-  short ``Retry-After``); other statuses are returned to the caller.
-* Every message this module builds passes through :func:`redact`, so the key never reaches an
-  error, a log line or a file, even when a server echoes it back.
+  short ``Retry-After``); other statuses are returned to the caller. A POST is retried only with
+  the caller's ``Idempotency-Key`` header, so a retry never orders a second paid job.
+* Every message this module builds passes through :func:`redact`, so the key, a URL's userinfo and
+  its query never reach an error, a log line or a file, even when a server echoes them back.
 """
 
 from __future__ import annotations
 
+import contextlib
 import http.client
 import logging
 import socket
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -38,9 +43,10 @@ def origin(url: str) -> tuple[str, str, int]:
 
 
 def redact_url(url: str) -> str:
-    """The URL without its query string (presigned result URLs carry credentials there)."""
-    parts = urlsplit(url)
-    return f"{parts.scheme}://{parts.netloc}{parts.path}" + ("?..." if parts.query else "")
+    """The URL without userinfo and query string (``user:token@`` and presigned ``?token=`` carry credentials)."""
+    from h2r_bench.text import redact_urls
+
+    return redact_urls(url)
 
 
 @dataclass
@@ -70,16 +76,19 @@ class HttpClient:
         self._origin = origin(self.endpoint)
 
     def redact(self, text: object, limit: int = 300) -> str:
-        """``text`` with the key replaced, shortened to ``limit`` characters."""
+        """``text`` with the key and URL credentials replaced, control characters escaped, cut to ``limit``."""
+        from h2r_bench.text import printable, redact_urls
+
         text = str(text)
         if self.key:
             text = text.replace(self.key, "[redacted]")
-        return text if len(text) <= limit else text[: limit - 3] + "..."
+        return printable(redact_urls(text), limit)
 
     def request(self, method: str, url: str, body: bytes | None = None, headers: dict[str, str] | None = None,
                 max_bytes: int | None = None) -> Response:
         """One request with retries and redirects; the final response whatever its status (after retries)."""
         attempt = 0
+        retries = self.retries if method != "POST" or "Idempotency-Key" in (headers or {}) else 0
         while True:
             attempt += 1
             try:
@@ -87,14 +96,14 @@ class HttpClient:
             except (TimeoutError, socket.timeout, ConnectionError, http.client.HTTPException, OSError) as err:
                 if isinstance(err, EditAPIError):
                     raise
-                if attempt > self.retries:
+                if attempt > retries:
                     raise EditAPIError(self.redact(f"{method} {redact_url(url)}: {type(err).__name__}: {err} "
                                                    f"(after {attempt} attempts)")) from None
                 delay = self.backoff * 2 ** (attempt - 1)
                 log.debug("%s %s: %s; retrying in %.1f s", method, redact_url(url), type(err).__name__, delay)
                 self.sleep(delay)
                 continue
-            if response.status in RETRY_STATUSES and attempt <= self.retries:
+            if response.status in RETRY_STATUSES and attempt <= retries:
                 delay = self._retry_delay(response, attempt)
                 log.debug("%s %s: HTTP %d; retrying in %.1f s", method, redact_url(url), response.status, delay)
                 self.sleep(delay)
@@ -133,8 +142,19 @@ class HttpClient:
         send = dict(headers)
         if self.key and (scheme, host, port) == self._origin:
             send["Authorization"] = f"Bearer {self.key}"
+        expired = threading.Event()
+
+        def cut_off() -> None:  # the deadline: whatever the socket is waiting for, it stops now
+            expired.set()
+            with contextlib.suppress(OSError, AttributeError):
+                conn.sock.shutdown(socket.SHUT_RDWR)
+
+        timer = threading.Timer(self.timeout, cut_off)
+        timer.daemon = True
         try:
             path = (parts.path or "/") + (f"?{parts.query}" if parts.query else "")
+            conn.connect()
+            timer.start()
             conn.request(method, path, body=body, headers=send)
             raw = conn.getresponse()
             got = {k.lower(): v for k, v in raw.getheaders()}
@@ -143,14 +163,24 @@ class HttpClient:
                 raise EditAPIError(f"{method} {redact_url(url)}: response of {int(declared)} bytes is over the "
                                    f"limit of {max_bytes} bytes (model option max_bytes)")
             chunks, size = [], 0
-            while chunk := raw.read(_CHUNK):
+            while chunk := raw.read1(_CHUNK):  # what one recv gives, so the deadline is checked as bytes arrive
                 size += len(chunk)
                 if size > max_bytes:
                     raise EditAPIError(f"{method} {redact_url(url)}: response is over the limit of {max_bytes} "
                                        "bytes (model option max_bytes)")
+                if expired.is_set():
+                    break
                 chunks.append(chunk)
+            if expired.is_set():
+                raise TimeoutError(f"no complete answer within the deadline of {self.timeout:g} s (model option timeout)")
             return Response(raw.status, got, b"".join(chunks), url)
+        except (OSError, http.client.HTTPException) as err:
+            if expired.is_set() and not isinstance(err, EditAPIError):
+                raise TimeoutError(f"no complete answer within the deadline of {self.timeout:g} s "
+                                   "(model option timeout)") from None
+            raise
         finally:
+            timer.cancel()
             conn.close()
 
 

@@ -12,10 +12,13 @@ so another job API of the same shape needs only a new :class:`Profile`, not new 
 
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
 from h2r_bench.errors import EditAPIError, ModelError
+from h2r_bench.text import printable
 
 STATES = ("queued", "running", "succeeded", "failed")
 
@@ -39,27 +42,39 @@ class Profile:
 
     def job_id(self, answer: Any) -> str:
         value = lookup(answer, self.id_key)
-        if not isinstance(value, (str, int)) or not str(value) or len(str(value)) > 200:
+        if not isinstance(value, (str, int)) or isinstance(value, bool) or not str(value):
             raise EditAPIError(f"submit answer has no usable job id at {self.id_key!r}")
-        value = str(value)
-        if any(c in value for c in "/\\?#") or value in (".", ".."):
-            raise EditAPIError(f"job id {value[:40]!r} holds characters that could leave {self.status_path}")
-        return value
+        return check_job_id(str(value))
 
     def status(self, answer: Any) -> tuple[str, str | None, str | None, float | None]:
-        """``(state, result_url, error, cost)`` of a status answer."""
+        """``(state, result_url, error, cost)`` of a status answer; ``error`` made safe to print."""
         word = lookup(answer, self.status_key)
         state = self.states.get(word) if isinstance(word, str) else None
         if state is None:
-            raise EditAPIError(f"status answer: {self.status_key} = {str(word)[:40]!r} is none of "
+            raise EditAPIError(f"status answer: {self.status_key} = {printable(repr(word), 40)} is none of "
                                f"{', '.join(self.states)}")
         result = lookup(answer, self.result_key)
         error = lookup(answer, self.error_key)
         cost = lookup(answer, self.cost_key)
-        cost = float(cost) if isinstance(cost, (int, float)) and not isinstance(cost, bool) else None
+        if cost is not None and (not isinstance(cost, (int, float)) or isinstance(cost, bool)
+                                 or not math.isfinite(cost) or cost < 0):
+            raise EditAPIError(f"status answer: {self.cost_key} = {printable(repr(cost), 40)} is not a finite number "
+                               ">= 0; the provider's bill is not believable, so the clip is not accepted")
         if state == "succeeded" and not isinstance(result, str):
             raise EditAPIError(f"status answer says succeeded but has no {self.result_key}")
-        return state, result if isinstance(result, str) else None, None if error is None else str(error), cost
+        return (state, result if isinstance(result, str) else None, None if error is None else printable(error, 300),
+                None if cost is None else float(cost))
+
+
+_JOB_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._:-]{0,199}$")
+
+
+def check_job_id(value: str) -> str:
+    """A job id goes into a URL path: letters, digits and ``. _ : -`` only (no ``/``, ``%``-escapes, ``..``)."""
+    if not isinstance(value, str) or not _JOB_ID.match(value) or ".." in value:
+        raise EditAPIError(f"job id {printable(repr(value), 60)}: only letters, digits and . _ : - are allowed in a "
+                           "job id (anything else could leave the status path)")
+    return value
 
 
 def lookup(obj: Any, path: str) -> Any:

@@ -193,3 +193,21 @@ def test_forked_child_of_a_rendering_process_gets_a_clear_error():
             os._exit(code)
     _, status = os.waitpid(pid, 0)
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_a_failed_reset_then_step_is_the_envs_own_error():
+    """Through gymnasium.make's wrappers (issue 23): a clip id typo, then step, then bad actions and ids."""
+    env = gymnasium.make("H2R-Kitchen-v0")
+    with pytest.raises(EnvOptionError, match="no such clip"):
+        env.reset(options={"clip_id": "sim-h2r-tiny-00000"})
+    with pytest.raises(EnvOptionError, match="call reset"):
+        env.step(np.zeros(7))
+    with pytest.raises(EnvOptionError, match="clip id string"):
+        env.reset(options={"clip_id": ["sim-h2r-tiny-000000"]})
+    env.reset(seed=0, options={"clip_id": "sim-h2r-tiny-000000"})
+    for bad in ("abc", {}, None, [1, 2], object()):
+        with pytest.raises(EnvOptionError, match="7 finite numbers"):
+            env.step(bad)
+    obs, *_ = env.step(np.zeros(7))  # the episode goes on after the refusals
+    assert obs["image"].shape == (224, 416, 3)
+    env.close()
