@@ -113,8 +113,11 @@ class FolderLock:
             holder = _read_holder(fd)
             os.close(fd)
             raise FolderBusyError(f"{self.folder}: in use by {holder}; wait for it to finish or choose another --out") from None
+        from h2r_bench.text import redact_urls  # a command line may carry user:token@ or ?token= in a URL
+
         record = {"pid": os.getpid(), "host": socket.gethostname(), "what": self.what,
-                  "command": " ".join(sys.argv)[:300], "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+                  "command": redact_urls(" ".join(sys.argv))[:300],
+                  "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(record).encode(), 0)
         self._fd = fd

@@ -41,6 +41,7 @@ from h2r_bench.models import MODES, ModelInput, load_model
 from h2r_bench.predictions import check_finished, finished_clips, prediction_path, write_prediction
 from h2r_bench.results import write_metrics
 from h2r_bench.splits import DEFAULT_SPLIT, resolve_split
+from h2r_bench.text import redact_values
 
 log = logging.getLogger(__name__)
 RUN_FILE = "run.json"
@@ -150,7 +151,7 @@ def run(config: RunConfig) -> dict[str, Any] | None:
         raise ModelError(f"model {model.name} does not support mode {mode!r}; it supports {', '.join(sorted(model.modes))}")
     out = Path(config.out or default_out(split.name, model.name, mode))
     writable_folder(out)
-    record = {"model": model.name, "model_args": config.model_args, "split": split.name,
+    record = {"model": model.name, "model_args": redact_values(config.model_args), "split": split.name,
               "manifest_hash": split.manifest_hash, "mode": mode, "seed": config.seed, "limit": config.limit}
     if rank != 0:
         return _run_in(out, config, split, model, mode, clip_ids, record, rank, world, device)

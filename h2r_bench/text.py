@@ -85,3 +85,8 @@ def redact_urls(text: str) -> str:
                 + ("?[redacted]" if m["query"] else ""))
 
     return _URL.sub(one, text)
+
+
+def redact_values(options: dict) -> dict:
+    """``options`` with :func:`redact_urls` applied to every string value (model options in run records)."""
+    return {k: redact_urls(v) if isinstance(v, str) else v for k, v in options.items()}

@@ -67,7 +67,6 @@ def _bomb(path, frames: int = 240, width: int = 1920, height: int = 1080) -> Non
         container.mux(stream.encode())
 
 
-@pytest.mark.slow
 def test_a_decompression_bomb_is_refused_before_decoding(tmp_path):
     """issue 23: read_video, `--resample` and the env's plan path probe frames x W x H first; peak stays small."""
     import subprocess

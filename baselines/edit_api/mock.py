@@ -4,7 +4,9 @@ The edit: the reference image pasted through the mask onto every human frame (wi
 reference blended half and half over the human video). Jobs are ``queued`` for the first half of
 ``latency`` seconds, ``running`` for the second, then ``succeeded``. Faults, drawn from one seeded
 generator in request order: ``fail_rate`` answers 503 or 429 instead; ``malformed_rate`` returns, as
-the result, either bytes that are no video or a video of the wrong size and length.
+the result, either bytes that are no video or a video of the wrong size and length; ``submit_delay``
+answers a submission late (the job already exists). A repeated ``Idempotency-Key`` gets the job it
+ordered before, not a new one.
 
 When ``$H2R_EDIT_API_KEY`` is set for the server, job calls without that bearer token get 401;
 results are served without one (like presigned URLs). ``redirect_host`` makes result URLs redirect
@@ -45,6 +47,7 @@ class MockConfig:
     key: str | None = None
     redirect_host: str | None = None
     price: float = 0.05  # cost reported per job
+    submit_delay: float = 0.0  # seconds the answer to POST /jobs waits after the job exists (a slow gateway)
 
 
 @dataclass
@@ -52,6 +55,7 @@ class MockState:
     config: MockConfig
     rng: random.Random = field(init=False)
     jobs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    by_key: dict[str, str] = field(default_factory=dict)  # Idempotency-Key -> job id
     log: list[dict[str, Any]] = field(default_factory=list)  # method, path, host, auth (bool) of every request
     lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -182,16 +186,26 @@ class Handler(BaseHTTPRequestHandler):
         if missing:
             self._json(400, {"error": f"missing fields {missing}"})
             return
-        try:
-            result = _edit_job(fields, profile)
-        except Exception as err:  # noqa: BLE001 - a bad upload is the client's error, answered as such
-            self._json(400, {"error": f"cannot edit: {err}"})
-            return
+        idempotency = self.headers.get("Idempotency-Key")
         with self.state.lock:
-            job_id = f"job-{len(self.state.jobs) + 1:05d}"
-            self.state.jobs[job_id] = {"created": time.monotonic(), "result": result,
-                                       "prompt": fields[profile.prompt_field].decode("utf-8", "replace")}
-        self._json(200, _nest(profile.id_key, job_id, {}))
+            known = self.state.by_key.get(idempotency) if idempotency else None
+        if known is None:
+            try:
+                result = _edit_job(fields, profile)
+            except Exception as err:  # noqa: BLE001 - a bad upload is the client's error, answered as such
+                self._json(400, {"error": f"cannot edit: {err}"})
+                return
+            with self.state.lock:
+                known = self.state.by_key.get(idempotency) if idempotency else None
+                if known is None:  # one job per key, as a provider that honours Idempotency-Key keeps it
+                    known = f"job-{len(self.state.jobs) + 1:05d}"
+                    self.state.jobs[known] = {"created": time.monotonic(), "result": result,
+                                              "prompt": fields[profile.prompt_field].decode("utf-8", "replace")}
+                    if idempotency:
+                        self.state.by_key[idempotency] = known
+        if self.state.config.submit_delay:
+            time.sleep(self.state.config.submit_delay)
+        self._json(200, _nest(profile.id_key, known, {}))
 
     def do_GET(self):
         profile = get_profile(self.state.config.profile)

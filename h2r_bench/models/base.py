@@ -96,7 +96,9 @@ class VideoModel(ABC):
 
     def info(self) -> dict[str, Any]:
         """Recorded in metrics.json: which model, configured how, with which weights."""
-        return {"name": self.name, "description": self.description, "weights": None, "config": self.config,
+        from h2r_bench.text import redact_values  # an endpoint's user:token@ or ?token= never reaches a file
+
+        return {"name": self.name, "description": self.description, "weights": None, "config": redact_values(self.config),
                 "oracle": self.uses_reference, "privileged": self.uses_privileged}
 
     def check_output(self, videos: torch.Tensor, inputs: ModelInput, spec: ClipSpec = PROTOCOL) -> torch.Tensor:

@@ -39,7 +39,8 @@ def test_edit_api_run_with_faults_resumes_and_never_writes_the_key(tmp_path, mon
     finally:
         server.shutdown()
         server.server_close()
-    assert len(server.state.jobs) == jobs_before + len(failed)  # saved clips were not submitted again
+    assert jobs_before <= 4 and len(server.state.jobs) == 4  # one job per clip: saved clips were not submitted
+    # again, and a job the first run ordered but could not fetch was polled on --resume, not ordered twice
     metrics = json.loads((out / "metrics.json").read_text())
     rows = [json.loads(line) for line in (out / "per_clip.jsonl").read_text().splitlines()]
     assert len(rows) == 4 and all({"latency_s", "cost", "requests"} <= set(r["diagnostics"]) for r in rows)
