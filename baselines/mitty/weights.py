@@ -122,7 +122,7 @@ def load_lora(wan, folder: Path) -> None:
     if getattr(wan, "peft_config", None):
         wan.delete_adapters("default")
     wan.add_adapter(cfg)
-    result = set_peft_model_state_dict(wan, load_file(folder / ADAPTER_WEIGHTS))
+    result = set_peft_model_state_dict(wan, _safetensors(load_file, folder / ADAPTER_WEIGHTS))
     unexpected = getattr(result, "unexpected_keys", None) or []
     missing = [k for k in (getattr(result, "missing_keys", None) or []) if "lora_" in k]
     if unexpected or missing:
@@ -206,11 +206,11 @@ def load_components(folder: str | Path, base: str | Path | None = None, dtype: t
         for sub in ("transformer", "codec", "text_encoder"):
             if not (folder / sub / "config.json").is_file():
                 raise MittyConfigError(f"{folder}: tiny Mitty weights lack {sub}/config.json")
-        wan = WanTransformer3DModel.from_pretrained(folder / "transformer")
+        wan = load_checked(WanTransformer3DModel, folder / "transformer")
         transformer = MittyTransformer(wan, config.variant, sigma_data=config.sigma_data,
                                        num_train_timesteps=config.num_train_timesteps)
-        codec = PatchPCACodec.from_pretrained(folder / "codec")
-        text = HashTextEncoder.from_pretrained(folder / "text_encoder")
+        codec = load_checked(PatchPCACodec, folder / "codec")
+        text = load_checked(HashTextEncoder, folder / "text_encoder")
         comps = MittyComponents(config, transformer, codec, text, str(folder))
     else:
         wan_base = base or config.base
@@ -225,13 +225,54 @@ def load_components(folder: str | Path, base: str | Path | None = None, dtype: t
         comps.source = f"{folder} (LoRA) on {wan_base}"
     if not (folder / EXTRAS_FILE).is_file():
         raise MittyConfigError(f"{folder}: no {EXTRAS_FILE} (the condition patch embedding)")
-    extras = load_file(folder / EXTRAS_FILE)
+    extras = _safetensors(load_file, folder / EXTRAS_FILE)
     cond = {k.removeprefix("cond_patch_embedding."): v for k, v in extras.items() if k.startswith("cond_patch_embedding.")}
     try:
         comps.transformer.cond_patch_embedding.load_state_dict(cond)
     except RuntimeError as err:
         raise MittyConfigError(f"{folder / EXTRAS_FILE}: does not fit the transformer ({err})") from err
     return comps
+
+
+def _safetensors(read, path: Path):
+    """``read(path)`` of a safetensors file, or ``MittyConfigError`` naming it (garbage, truncated, not safetensors)."""
+    try:
+        return read(str(path))
+    except Exception as err:  # noqa: BLE001 - safetensors raises its own SafetensorError and OSError, ValueError
+        raise MittyConfigError(f"{path}: not a readable safetensors file ({type(err).__name__}: {str(err)[:120]})") from None
+
+
+def load_checked(cls, folder: Path):
+    """``cls.from_pretrained(folder)`` once its weights hold exactly the keys and shapes its config's model has:
+    a garbage, corrupt or foreign file is an error naming the file and the missing keys, not a traceback."""
+    from safetensors import safe_open
+
+    files = sorted(Path(folder).glob("*.safetensors"))
+    if not files:
+        raise MittyConfigError(f"{folder}: no .safetensors weights file")
+    try:
+        with torch.device("meta"):  # the expected keys and shapes, without allocating the weights
+            model = cls.from_config(cls.load_config(folder))
+    except Exception as err:  # noqa: BLE001 - a config that builds no model, whatever the reason
+        raise MittyConfigError(f"{folder / 'config.json'}: does not describe a {cls.__name__} ({str(err)[:160]})") from None
+    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
+    found: dict[str, tuple[int, ...]] = {}
+    for path in files:
+        def shapes(name: str, path=path) -> dict[str, tuple[int, ...]]:
+            with safe_open(name, "pt") as f:
+                return {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
+
+        found.update(_safetensors(shapes, path))
+    missing = sorted(set(expected) - set(found))
+    unexpected = sorted(set(found) - set(expected))
+    wrong = sorted(k for k in set(expected) & set(found) if expected[k] != found[k])
+    if missing or unexpected or wrong:
+        where = files[0] if len(files) == 1 else folder
+        parts = [f"{len(missing)} missing keys ({', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''})"] if missing else []
+        parts += [f"{len(unexpected)} unexpected keys ({', '.join(unexpected[:4])})"] if unexpected else []
+        parts += [f"other shapes for {', '.join(f'{k} {found[k]} (needs {expected[k]})' for k in wrong[:3])}"] if wrong else []
+        raise MittyConfigError(f"{where}: not the weights of this {cls.__name__}: {'; '.join(parts)}")
+    return cls.from_pretrained(folder)
 
 
 def parameter_count(comps: MittyComponents) -> dict[str, int]:

@@ -189,3 +189,40 @@ def test_c_skip_is_the_best_linear_flow_predictor_and_wraps_the_output():
     torch.testing.assert_close(diff, expected, atol=1e-5, rtol=1e-4)
     with pytest.raises(MittyConfigError, match="sigma_data"):
         ModelConfig(kind="wan", base="x", sigma_data=0.9)
+
+
+@pytest.mark.parametrize("damage, why", [
+    ("garbage", "not a readable safetensors file"),
+    ("corrupt", "not a readable safetensors file"),
+    ("foreign", r"not the weights of this WanTransformer3DModel: \d+ missing keys \(blocks\.0\."),
+    ("shapes", "other shapes for"),
+])
+def test_weights_that_are_not_mittys_name_the_file_and_the_keys(tmp_path, capsys, damage, why):
+    """`run --model mitty --model-arg weights=DIR` with a damaged transformer file (issue 23): one line, no traceback."""
+    import shutil
+
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    from h2r_bench.baselines.mitty.weights import SHIPPED
+    from h2r_bench.cli.main import main
+
+    weights = tmp_path / "w"
+    shutil.copytree(SHIPPED, weights)
+    f = weights / "transformer" / "diffusion_pytorch_model.safetensors"
+    if damage == "garbage":
+        f.write_bytes(b"not weights at all" * 100)
+    elif damage == "corrupt":
+        f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    elif damage == "foreign":  # another model's file: the codec's weights
+        shutil.copy(weights / "codec" / "diffusion_pytorch_model.safetensors", f)
+    else:
+        state = load_file(str(f))
+        key = sorted(state)[0]
+        state[key] = torch.zeros(*(n + 1 for n in state[key].shape))
+        save_file(state, str(f))
+    assert main(["run", "--model", "mitty", "--model-arg", f"weights={weights}", "--out", str(tmp_path / "run"),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert str(f) in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert __import__("re").search(why, err), err
