@@ -383,7 +383,7 @@ def _ordered_reference(entry: dict, ids: list[str]) -> np.ndarray | None:
 
 def _check_fvd(sub: dict[str, Any], entry: dict, problems: list[str]) -> None:
     """FVD and its interval recomputed from the features: the submission's against the board's reference."""
-    from h2r_bench.metrics.fvd import fvd_report
+    from h2r_bench.metrics.frechet import fvd_report  # numpy/scipy only: validating imports no torch
 
     m = sub["metrics"]
     ids = [row["clip_id"] for row in m["per_clip"]]

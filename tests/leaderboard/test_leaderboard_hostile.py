@@ -161,3 +161,28 @@ def test_submission_files_stay_pickle_free(board, put, synth):
     assert json.loads(text)["features"]["encoding"] == "base64-float32-le"
     write_submission(json.loads(text), path)  # round trip through the writer keeps it valid
     validate_file(path, board_dir=board)
+
+
+def test_validate_imports_no_torch_and_stays_small(board, put, synth):
+    """issue 23: validating JSON peaked at 861 MB because FVD's check imported torch; the check needs numpy only."""
+    good = put(synth.submission("m", seed=1), "good.json")
+    hostile = synth.submission("m2", seed=2)
+    hostile["features"] = synth.submission("x", fvd=300.0)["features"]  # consistent but for the features: FVD recomputed
+    bad = put(hostile, "bad.json")
+    script = textwrap.dedent(f"""
+        import sys
+        from h2r_bench.errors import SubmissionError
+        from h2r_bench.leaderboard import validate_file
+        validate_file({str(good)!r}, board_dir={str(board)!r})
+        try:
+            validate_file({str(bad)!r}, board_dir={str(board)!r})
+        except SubmissionError as err:
+            print(err.problems[0][:60])
+        hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+        print("torch" in sys.modules, hwm // 1024)
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("metrics.aggregates.fvd.value"), out.stdout + out.stderr
+    torch_loaded, peak_mb = lines[1].split()
+    assert torch_loaded == "False" and int(peak_mb) < 300, lines
