@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate every committed leaderboard submission from `h2r-bench run`, verify each one against its
-# prediction videos (tier "verified"), register the split manifests with their reference features, and
-# rebuild the board.  Usage:  scripts/board_runs.sh            (or: make board)
+# prediction videos (the board's record leaderboard/verified/<name>.json: tier "verified"; exec SR executed
+# again in the simulator), register the split manifests with their reference features, and rebuild the
+# board.  Usage:  scripts/board_runs.sh            (or: make board)
 #                             scripts/board_runs.sh REGEX      (only the entries whose name matches, e.g. 'mitty|sim-h2r__test')
 #
 # Each board entry is one line of RUNS below: "<model> <split> <mode> [--model-arg k=v ...]".
@@ -50,7 +51,7 @@ if [[ -n "$ONLY" ]]; then
   (( ${#selected[@]} )) || { echo "no entry of RUNS matches '$ONLY'" >&2; exit 2; }
   RUNS=("${selected[@]}")
 else
-  rm -rf "$OUT"
+  rm -rf "$OUT" leaderboard/verified   # every record is written again below; none may outlive its entry
 fi
 mkdir -p "$OUT"
 splits=()
@@ -69,7 +70,10 @@ done
 for line in "${RUNS[@]}"; do
   read -r model split mode extra <<<"$line"
   name="${model}__${split/\//__}__${mode}"
-  "$H2R" leaderboard verify --rerun --pred "$OUT/$name/predictions" "$OUT/$name/submission.json" \
+  rm -f "leaderboard/verified/$name.json"
+  # recomputes every number from the videos, reruns the model in its mode, executes exec SR again; writes the
+  # submission and the board's record of it (leaderboard/verified/$name.json)
+  "$H2R" leaderboard verify --rerun --execute --pred "$OUT/$name/predictions" "$OUT/$name/submission.json" \
     --out "leaderboard/submissions/$name.json"
 done
 "$H2R" leaderboard build
