@@ -66,3 +66,49 @@ def test_validate_works_from_an_installed_wheel(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     where, ok = done.stdout.split()
     assert where == str(site / "h2r_bench" / "leaderboard_files") and ok == "ok"
+
+
+@pytest.mark.slow
+def test_verify_executes_exec_sr_again_and_writes_the_boards_record(tmp_path, capsys):
+    """issue 23: exec SR is re-executed by verify; a submission whose exec SR the videos do not give is refused."""
+    from h2r_bench.cli.main import main
+    from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
+    from h2r_bench.leaderboard.validate import validate_entry
+    from h2r_bench.leaderboard.verified import load_record
+    from h2r_bench.metrics.bootstrap import bootstrap_ci
+
+    board = tmp_path / "board"
+    (board / "submissions").mkdir(parents=True)
+    shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
+    register_split("sim-h2r/tiny", board)
+    out = tmp_path / "gt"
+    assert main(["run", "--model", "ground-truth", "--split", "sim-h2r/tiny", "--out", str(out), "--execute",
+                 "--no-progress"]) == 0
+    entry = board / "submissions" / "gt.json"
+    assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(out / "predictions"),
+                 str(out / "submission.json"), "--out", str(entry)]) == 0
+    assert "exec SR: re-executed" in capsys.readouterr().out
+    record = load_record(board, entry)
+    assert record["exec_sr"]["re_executed"] is True and len(record["predictions"]) == 4
+    assert validate_entry(entry, board_dir=board)[1].exec_sr_verified
+    # every clip's outcome flipped, self-consistently (rows, aggregate, interval): the simulator disagrees
+    import numpy as np
+
+    sub = json.loads((out / "submission.json").read_text())
+    m = sub["metrics"]
+    for row in m["per_clip"]:
+        row["exec_sr"] = 100.0 - row["exec_sr"]
+    values = np.array([row["exec_sr"] for row in m["per_clip"]])
+    boot = m["bootstrap"]
+    lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
+    m["aggregates"]["exec_sr"].update(value=float(values.mean()), ci95=[lo, hi])
+    forged = tmp_path / "forged.json"
+    forged.write_text(json.dumps(sub))
+    assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(out / "predictions"), str(forged),
+                 "--out", str(board / "submissions" / "forged.json")]) == 2
+    assert "re-executed" in capsys.readouterr().err
+    assert load_record(board, "forged.json") is None
+    # without re-execution the record says so, and the board tags the entry
+    assert main(["leaderboard", "verify", "--board", str(board), "--no-execute", "--pred", str(out / "predictions"),
+                 str(out / "submission.json"), "--out", str(entry)]) == 0
+    assert not validate_entry(entry, board_dir=board)[1].exec_sr_verified
