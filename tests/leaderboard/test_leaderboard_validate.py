@@ -220,7 +220,7 @@ def t_study_forged(sub, s):
     """A well-formed study slice that does not support the claimed SR."""
     t_sr_claim(sub, s)
     m = sub["metrics"]
-    sub["study"] = {"format": "h2r-bench.human-scores", "format_version": 1, "manifest_hash": m["manifest_hash"],
+    sub["study"] = {"format": "h2r-bench.human-scores", "format_version": 2, "manifest_hash": m["manifest_hash"],
                     "model": m["model"]["name"], "mode": m["mode"], "studies": ["study-x"],
                     "scores": {"sr": {"value": 0.0, "ci95": [0.0, 0.0], "n": 4, "study": "study-x"}}}
 
@@ -278,7 +278,7 @@ TAMPERINGS = [
     (t_fvd_interval, "metrics.aggregates.fvd.ci95: ", "bootstrap of the features gives"),
     (t_features_missing, "features: missing required field", ""),
     (t_sr_claim, "metrics.aggregates.sr: claimed, but no study scores file is attached", ""),
-    (t_study_unchecked, "study: format 'h2r-bench.study-scores' v1, expected h2r-bench.human-scores v1", ""),
+    (t_study_unchecked, "study: format 'h2r-bench.study-scores' v1, expected h2r-bench.human-scores v2", ""),
     (t_study_forged, "metrics.aggregates.sr: 100.0 [100.0, 100.0], the study says 0.0 [0.0, 0.0]", ""),
     (t_num_clips_float, "metrics.num_clips: 4.0 is not an integer", ""),
     (t_bidi_name, "method.name: holds the character U+202E (RIGHT-TO-LEFT OVERRIDE)", ""),
