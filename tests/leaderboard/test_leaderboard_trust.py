@@ -12,8 +12,15 @@ from h2r_bench.cli.main import main
 from h2r_bench.errors import H2RError, ScoreFileError
 from h2r_bench.leaderboard.board import collect
 from h2r_bench.leaderboard.validate import numbers_digest, validate_entry
-from h2r_bench.leaderboard.verified import record_digest, write_record
-from h2r_bench.study.scores import FORMAT, FORMAT_VERSION, load_scores
+from h2r_bench.study.scores import FORMAT, load_scores
+
+FORMAT_VERSION = 2  # of the scores file: the rated videos' sha256 (h2r_bench.study.scores)
+
+
+def write_record(board, entry, record):
+    from h2r_bench.leaderboard.verified import write_record
+
+    return write_record(board, entry, record)
 
 
 def hashes(ids, tag="a"):
@@ -25,6 +32,8 @@ def entries(board, scores=None):
 
 
 def record_for(sub, ids, tag="a", re_executed=False):
+    from h2r_bench.leaderboard.verified import record_digest
+
     return {"numbers_sha256": record_digest(sub), "predictions": hashes(ids, tag),
             "mode": {"claimed": sub["metrics"]["mode"], "evidence": []},
             "exec_sr": {"re_executed": re_executed, "reason": "test"}}
