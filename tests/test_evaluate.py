@@ -44,15 +44,21 @@ def test_embodiment_components_and_feature_cache(tmp_path, tiny_clip_dir):
     result = evaluate(tmp_path / "pred", split, config=config, clip_ids=ids)
 
     emb = result["aggregates"]["embodiment"]
-    assert emb["components"] == ["clip_similarity", "human_score"]
+    assert emb["components"] == ["arm_similarity", "clip_similarity", "human_score"]
     assert "dreamsim" in emb["unavailable"]["dreamsim_similarity"]
     assert result["embodiment_status"]["clip_similarity"]["weights"] == "tiny-random (test)"
+    assert result["embodiment_status"]["crops"]["weights"] == "reference robot mask boxes"
     for i, row in enumerate(result["per_clip"]):
         assert 0 <= row["clip_similarity"] <= 1 and row["human_score"] == 0.25 * (i + 1)
-        assert row["embodiment"] == pytest.approx(100 * np.mean([row["clip_similarity"], row["human_score"]]))
+        parts = [row["arm_similarity"], row["clip_similarity"], row["human_score"]]
+        assert row["embodiment"] == pytest.approx(100 * np.mean(parts))
     assert emb["value"] == pytest.approx(np.mean([r["embodiment"] for r in result["per_clip"]]))
-    cached = list((tmp_path / "cache").rglob("*.npy"))
-    assert sorted(p.stem for p in cached) == sorted(ids)  # real-video features, reused by the next model
+    from h2r_bench.metrics.feature_cache import I3D_FEATURE_VERSION
+    from h2r_bench.metrics.motion import FLOW_VERSION
+
+    for version in (I3D_FEATURE_VERSION, FLOW_VERSION):  # the references' I3D features and flows, reused next time
+        cached = list((tmp_path / "cache" / version).rglob("*.npy"))
+        assert sorted(p.stem for p in cached) == sorted(ids), version
 
     from h2r_bench.leaderboard.features import encode_features
 

@@ -64,6 +64,15 @@ def test_still_reversed_shuffled_and_the_human_video_score_far_below(scored):
     assert scored["reference"]["no_robot_frames"]["value"] == 0.0
 
 
+def test_embodiment_looks_at_the_arm(scored):
+    """The shipped arm judge on the crops at the robot's mask: the human video (no robot at all) at least 30 points
+    below the reference (whole-frame CLIP gave it 99.85)."""
+    ref, human = scored["reference"]["embodiment"], scored["copy-human"]["embodiment"]
+    assert ref["components"] == human["components"] == ["arm_similarity"]
+    assert ref["value"] == pytest.approx(100.0)
+    assert human["value"] <= ref["value"] - 30, human["value"]
+
+
 def test_trajectory_metrics_are_na_with_the_reason_on_a_split_without_robot_state(tmp_path):
     from h2r_bench.dataset.writer import write_paired_dataset
     from h2r_bench.synthetic import synthetic_clips

@@ -124,6 +124,9 @@ def save(path: Path, net, record: dict) -> Path:
     try:
         save_file(tensors, str(tmp), metadata={"format": FORMAT, "config": json.dumps(net.config.to_dict()),
                                                "training": json.dumps(record)})
+        from h2r_bench.atomic import current_umask
+
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -59,17 +59,18 @@ def build_metrics(
     rng = np.random.default_rng(seed)
     ids = clip_ids(split, n)
     if perfect:
-        cols = {"psnr": np.full(n, 100.0), "ssim": np.ones(n), "mse": np.zeros(n),
+        cols = {"psnr": np.full(n, 100.0), "ssim": np.ones(n), "mse": np.zeros(n), "arm_similarity": np.ones(n),
                 "clip_similarity": np.ones(n), "dreamsim_similarity": np.ones(n)}
     else:
         cols = {
             "psnr": rng.uniform(15, 22, n) if psnr is None else np.full(n, float(psnr)),
             "ssim": rng.uniform(0.4, 0.8, n),
             "mse": rng.uniform(0.005, 0.03, n),
+            "arm_similarity": rng.uniform(0.5, 0.9, n),
             "clip_similarity": rng.uniform(0.8, 0.95, n),
             "dreamsim_similarity": rng.uniform(0.6, 0.8, n),
         }
-    cols["embodiment"] = 100.0 * (cols["clip_similarity"] + cols["dreamsim_similarity"]) / 2
+    cols["embodiment"] = 100.0 * (cols["arm_similarity"] + cols["clip_similarity"] + cols["dreamsim_similarity"]) / 3
     motion = {"motion_similarity": np.ones(n) if perfect else rng.uniform(0.2, 0.6, n),
               "dynamic_degree": np.ones(n) if perfect else rng.uniform(0.5, 0.9, n)}
     trajectory = {"trajectory_error_cm": np.full(n, 0.6) if perfect else
@@ -115,9 +116,10 @@ def build_metrics(
             "ssim": _agg(cols["ssim"], boot),
             "mse": _agg(cols["mse"], boot),
             "fvd": fvd_agg,
-            "embodiment": _agg(cols["embodiment"], boot, components=["clip_similarity", "dreamsim_similarity"],
+            "embodiment": _agg(cols["embodiment"], boot, components=["arm_similarity", "clip_similarity", "dreamsim_similarity"],
                                unavailable={"human_score": "no --human-scores file given"}),
             "sr": None,
+            "arm_similarity": _agg(cols["arm_similarity"], boot),
             "clip_similarity": _agg(cols["clip_similarity"], boot),
             "dreamsim_similarity": _agg(cols["dreamsim_similarity"], boot),
             "human_score": {"value": None, "reason": "no human score file given"},

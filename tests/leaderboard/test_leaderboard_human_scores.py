@@ -56,7 +56,7 @@ def test_board_takes_sr_preference_and_human_embodiment_from_the_scores_file(boa
     assert scored["copy-human"].cells["preference"].value == 40.0
     assert scored["first-frame"].cells["sr"].value is None
     rows = copy_sub["metrics"]["per_clip"]
-    want = np.mean([100 * np.mean([r["clip_similarity"], r["dreamsim_similarity"], 0.25]) for r in rows])
+    want = np.mean([100 * np.mean([r["arm_similarity"], r["clip_similarity"], r["dreamsim_similarity"], 0.25]) for r in rows])
     assert board_cells([path], copy_sub, copy_hashes)["embodiment"][0] == pytest.approx(want)
     assert scored["copy-human"].cells["embodiment"].value == pytest.approx(want)
 

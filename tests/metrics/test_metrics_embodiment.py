@@ -121,8 +121,10 @@ def test_missing_weights_are_reported_not_replaced(tmp_path: Path, make_clip):
 def test_defaults_a_hub_id_offline_and_the_dreamsim_cache_under_the_weights_root(tmp_path: Path, monkeypatch):
     """Offline (the tests' HF_HUB_OFFLINE=1) with nothing cached: CLIP's default hub id is n/a with the command
     that provides it; DreamSim's default cache is <weights root>/dreamsim; the shipped arm judge is there."""
+    from huggingface_hub import constants
+
     monkeypatch.setenv("H2R_BENCH_WEIGHTS", str(tmp_path / "weights"))
-    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hf"))
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hf"))
     status = EmbodimentScorer().status_by_component()
     assert status[CLIP]["path"] == DEFAULT_CLIP and status[CLIP]["available"] is False
     assert "HF_HUB_OFFLINE" in status[CLIP]["reason"] and f"hf download {DEFAULT_CLIP}" in status[CLIP]["how_to_fix"]
@@ -145,7 +147,9 @@ def _hub_cache(root: Path, repo: str, source: Path) -> Path:
 def test_a_hub_id_resolves_through_the_hugging_face_cache(clip_dir: Path, tmp_path: Path, monkeypatch, make_clip):
     """The hub id a user passes (or the default) loads from the HF cache with no network: the second run of a user
     who was online once. The tiny random weights stand in for the real ones, in the cache's own layout."""
-    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hf"))
+    from huggingface_hub import constants
+
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hf"))  # read at call time, as HF_HUB_CACHE would be
     _hub_cache(tmp_path / "hf", "someone/tiny-clip", clip_dir)
     scorer = EmbodimentScorer("someone/tiny-clip", "off", None)
     status = scorer.status_by_component()[CLIP]
