@@ -45,7 +45,7 @@ def main() -> None:
         per_clip, warmup = [], None
         for i, b in enumerate(batches):
             start = time.perf_counter()
-            out = pipe(b.human[0].numpy(), b.calibration[0], b.labels[0])
+            out = pipe(b.human[0].numpy(), b.calibration[0], b.labels[0], b.task[0])
             elapsed = time.perf_counter() - start
             if i == 0:
                 warmup = elapsed

@@ -24,10 +24,15 @@ use the entry fitted on every task together), in the spirit of Phantom's hand-to
   sideways); elsewhere the steady ``offset``. In the sim's scripted grasps these are nearly constant across
   clips (standard deviation under 1.2 cm from 7 frames before the close on).
 
-Fitted on the ground-truth hand keypoints of the train splits only (never a test split) by::
+One fit per hand source, as the pipeline's hand stage sees hands: ``gt`` (the split's ground-truth 3-D keypoints,
+``masquerade-gt-pose``) and ``mediapipe`` (MediaPipe Hands lifted to 3-D by PnP, the default ``masquerade``). PnP of
+MediaPipe's metric landmarks puts the sim hand too near the camera, so the ``mediapipe`` source first fits a
+**depth scale** per camera kind (still or moving): the median ratio of the true to the estimated distance from
+the camera, applied about the camera centre (the projection is unchanged); its offsets are then fitted on the
+rescaled estimates, so they absorb what bias is left. Fitted on the train splits only (never a test split) by::
 
     python -m h2r_bench.baselines.masquerade.calibrate --split sim-h2r/train --split sim-epic/train \\
-        --out baselines/masquerade/calibration.json
+        --mediapipe-clips 48 --out baselines/masquerade/calibration.json
 
 The file (``h2r-bench.masquerade-calibration/1``) records the robot, the hand keypoint convention, the splits and
 manifests it was fitted on, the command and each task's fit quality. ``retarget=rule`` keeps the uncalibrated
@@ -66,20 +71,35 @@ class TaskCalibration:
     reopen_offsets: dict[int, np.ndarray] | None = None  # frame relative to the re-open -> (3,) m
 
 
+def _task(e: dict) -> TaskCalibration:
+    return TaskCalibration(np.asarray(e["offset_m"], float), float(e["yaw_offset_rad"]), float(e["close_below_m"]),
+                           int(e["shift_frames"]), str(e["yaw_mode"]), _profile(e.get("close_offsets_m")),
+                           _profile(e.get("reopen_offsets_m")))
+
+
 class Calibration:
-    """A loaded calibration file: ``for_task(text)`` -> :class:`TaskCalibration`."""
+    """A loaded calibration file: ``for_task(text, source)`` -> :class:`TaskCalibration`; ``depth_scale(source, still)``."""
 
     def __init__(self, data: dict, path: Path | str = "<calibration>"):
         self.data, self.path = data, str(path)
-        self.tasks = {name: TaskCalibration(np.asarray(e["offset_m"], float), float(e["yaw_offset_rad"]),
-                                            float(e["close_below_m"]), int(e["shift_frames"]), str(e["yaw_mode"]),
-                                            _profile(e.get("close_offsets_m")), _profile(e.get("reopen_offsets_m")))
-                      for name, e in data["tasks"].items()}
+        self.sources = {src: {name: _task(e) for name, e in entry["tasks"].items()} for src, entry in data["sources"].items()}
         self.texts = dict(data.get("texts", {}))
 
-    def for_task(self, text: str | None) -> tuple[str, TaskCalibration]:
+    @property
+    def tasks(self) -> dict[str, TaskCalibration]:
+        return self.sources["gt"]
+
+    def for_task(self, text: str | None, source: str = "gt") -> tuple[str, TaskCalibration]:
+        """The entry of the task ``text`` names (the pooled one for texts the file does not know) for a hand source;
+        a source the file has no fit for uses the ground-truth one (recorded in the name)."""
+        tasks = self.sources.get(source)
+        used = source if tasks is not None else "gt"
         name = self.texts.get((text or "").strip().lower(), ALL_TASKS)
-        return name, self.tasks[name]
+        return f"{name}, {used} fit", (tasks or self.sources["gt"])[name]
+
+    def depth_scale(self, source: str, still: bool | None) -> float:
+        scales = self.data["sources"].get(source, {}).get("depth_scale") or {}
+        return float(scales.get("still" if still else "moving", scales.get(ALL_TASKS, 1.0)))
 
     def provenance(self) -> dict:
         return {k: self.data[k] for k in ("format", "robot", "hand", "fitted_on", "command") if k in self.data}
@@ -107,14 +127,20 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
                          f"{data.get('hand')!r}; this pipeline drives a {ROBOT!r} from {HAND!r} keypoints")
     try:
         cal = Calibration(data, path)
-        for name, entry in cal.tasks.items():
+        if "gt" not in cal.sources:
+            raise ValueError("no 'gt' source")
+        for name, entry in ((f"{src}:{n}", e) for src, tasks in cal.sources.items() for n, e in tasks.items()):
             if entry.offset.shape != (3,) or not np.all(np.isfinite(entry.offset)) or not math.isfinite(entry.yaw_offset) \
                     or not 0 < entry.close_below < 1 or abs(entry.shift) > 20 or entry.yaw_mode not in ("hand", "world") \
                     or any(v.shape != (3,) or not np.all(np.isfinite(v)) for prof in (entry.close_offsets, entry.reopen_offsets)
                            if prof for v in prof.values()):
                 raise ValueError(f"task {name!r} has out-of-range values")
-        if ALL_TASKS not in cal.tasks:
-            raise ValueError(f"no {ALL_TASKS!r} entry (the fallback for unknown tasks)")
+        for src, tasks in cal.sources.items():
+            if ALL_TASKS not in tasks:
+                raise ValueError(f"source {src!r} has no {ALL_TASKS!r} entry (the fallback for unknown tasks)")
+            for kind, scale in (data["sources"][src].get("depth_scale") or {}).items():
+                if not 0.25 < float(scale) < 4:
+                    raise ValueError(f"source {src!r}: depth scale {kind} = {scale} is out of range")
     except (KeyError, TypeError, ValueError) as err:
         raise ModelError(f"masquerade: calibration {path}: malformed ({err})") from None
     return cal
@@ -193,10 +219,13 @@ def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
     every = np.einsum("tji,tj->ti", frames, eef_pose[:, :3] - mid)  # H^T (q - p) in every frame
     close, reopen = transitions(closed)
     around = {}
+    finite = np.isfinite(every).all(axis=1)  # frames where the hand was seen
     if close is not None:
-        around["close"] = {k: every[close + k] for k in range(-CLOSE_BEFORE, CLOSE_AFTER + 1) if 0 <= close + k < len(every)}
+        around["close"] = {k: every[close + k] for k in range(-CLOSE_BEFORE, CLOSE_AFTER + 1)
+                           if 0 <= close + k < len(every) and finite[close + k]}
     if reopen is not None:
-        around["reopen"] = {k: every[reopen + k] for k in range(0, REOPEN_AFTER + 1) if reopen + k < len(every)}
+        around["reopen"] = {k: every[reopen + k] for k in range(0, REOPEN_AFTER + 1)
+                            if reopen + k < len(every) and finite[reopen + k]}
     return {"offsets": offsets, "yaw": _wrap_half_turn(rec_yaw - hand_yaw(frames))[holding], "world_yaw": rec_yaw[holding],
             "aperture": aperture, "closed": closed, "around": around}
 
@@ -204,6 +233,8 @@ def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
 def fit_task(samples: list[dict]) -> tuple[dict, dict]:
     """One task's entry and its fit quality from its clips' samples."""
     offsets = np.concatenate([s["offsets"] for s in samples])
+    if len(offsets) == 0:
+        raise ModelError("calibration: no frame where the hand holds the object was seen in this task's clips")
     offset = offsets.mean(0)
     fits = {}
     for mode, key in (("hand", "yaw"), ("world", "world_yaw")):
@@ -223,8 +254,9 @@ def fit_task(samples: list[dict]) -> tuple[dict, dict]:
                            for k in ks if sum(k in h for h in having) >= len(having) / 2}
     best = (-1.0, 0.0, 0)
     for shift in SHIFTS:
-        for th in THRESHOLDS:
-            agree = np.mean(np.concatenate([closed_from_aperture(s["aperture"], th, shift) == s["closed"] for s in samples]))
+        for th in THRESHOLDS:  # an unseen frame (NaN aperture) reads as open
+            agree = np.mean(np.concatenate([closed_from_aperture(np.nan_to_num(s["aperture"], nan=np.inf), th, shift)
+                                            == s["closed"] for s in samples]))
             if agree > best[0] + 1e-12:
                 best = (float(agree), float(th), int(shift))
     entry = {"offset_m": [round(float(v), 5) for v in offset], "yaw_mode": yaw_mode, "yaw_offset_rad": round(yaw, 5),
@@ -238,54 +270,98 @@ def fit_task(samples: list[dict]) -> tuple[dict, dict]:
     return entry, quality
 
 
-def fit(split_names: list[str], progress: bool = True) -> dict:
-    """The calibration file's content, fitted on ``split_names`` (train splits)."""
-    from tqdm import tqdm
-
-    from h2r_bench.dataset.layout import load_extras
-    from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.envs.tasks import TASKS
-    from h2r_bench.protocol import PROTOCOL
-    from h2r_bench.splits import resolve_split
-
-    by_task: dict[str, list[dict]] = {}
-    fitted_on = []
-    for name in split_names:
-        split = resolve_split(name)
-        if not split.name.endswith("/train"):
-            raise ModelError(f"--split {split.name}: the calibration is fitted on train splits only")
-        fitted_on.append({"split": split.name, "manifest_hash": split.manifest_hash, "clips": len(split.clip_ids)})
-        dataset = PairedClipDataset(split.root, with_labels=True)
-        for row in tqdm(dataset.rows, desc=f"calibration samples of {split.name}", disable=not progress):
-            clip = dataset.clip(row["clip_id"])
-            labels = load_extras(split.root, row["clip_id"], keys=("eef_pose", "gripper"))
-            kp = np.asarray(clip.hand_keypoints[:, 0], float)  # slot 0: the right hand, the sim's only one
-            kp[np.all(kp == 0, axis=(1, 2))] = np.nan
-            sample = clip_samples(kp, labels["eef_pose"].astype(float), labels["gripper"], row["meta"]["phases"], PROTOCOL.fps)
-            by_task.setdefault(row["meta"]["task_name"], []).append(sample)
+def _fit_tasks(by_task: dict[str, list[dict]]) -> tuple[dict, dict]:
     tasks, quality = {}, {}
     for task in sorted(by_task):
         tasks[task], quality[task] = fit_task(by_task[task])
     tasks[ALL_TASKS], quality[ALL_TASKS] = fit_task([s for v in by_task.values() for s in v])
-    texts = {TASKS[t].text.strip().lower(): t for t in by_task if t in TASKS}
-    command = "python -m h2r_bench.baselines.masquerade.calibrate " + " ".join(f"--split {n}" for n in split_names)
+    return tasks, quality
+
+
+def rescale_depth(kp3d: np.ndarray, cam_pos: np.ndarray, scale: float) -> np.ndarray:
+    """Points moved along their line of sight: ``cam + scale (p - cam)`` per frame (their projection is unchanged)."""
+    return cam_pos[:, None] + scale * (kp3d - cam_pos[:, None])
+
+
+def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True) -> dict:
+    """The calibration file's content, fitted on ``split_names`` (train splits): the ``gt`` source on every clip,
+    the ``mediapipe`` source on the first ``mediapipe_clips`` clips of each split (0: not fitted)."""
+    from tqdm import tqdm
+
+    from h2r_bench.dataset.layout import load_extras
+    from h2r_bench.dataset.loader import PairedClipLoader
+    from h2r_bench.envs.tasks import TASKS
+    from h2r_bench.protocol import PROTOCOL
+    from h2r_bench.splits import resolve_split
+
+    gt: dict[str, list[dict]] = {}
+    estimated: list[tuple[str, bool, np.ndarray, np.ndarray, dict]] = []  # task, still, kp3d, camera, clip inputs
+    fitted_on = []
+    hands = None
+    for name in split_names:
+        split = resolve_split(name)
+        if not split.name.endswith("/train"):
+            raise ModelError(f"--split {split.name}: the calibration is fitted on train splits only")
+        fitted_on.append({"split": split.name, "manifest_hash": split.manifest_hash, "clips": len(split.clip_ids),
+                          "mediapipe_clips": min(mediapipe_clips, len(split.clip_ids))})
+        loader = PairedClipLoader(split.root, batch_size=1, with_labels=True)
+        for i, batch in enumerate(tqdm(loader, desc=f"calibration samples of {split.name}", disable=not progress)):
+            cid, meta = batch.clip_ids[0], batch.meta[0]
+            labels = load_extras(split.root, cid, keys=("eef_pose", "gripper"))
+            inputs = (labels["eef_pose"].astype(float), labels["gripper"], meta["phases"])
+            kp = np.asarray(batch.labels[0]["hand_keypoints"][:, 0], float)  # slot 0: the right hand, the sim's only one
+            kp[np.all(kp == 0, axis=(1, 2))] = np.nan
+            gt.setdefault(meta["task_name"], []).append(clip_samples(kp, *inputs, PROTOCOL.fps))
+            if i < mediapipe_clips:
+                from h2r_bench.baselines.masquerade.hands import MediaPipeHands
+
+                hands = hands or MediaPipeHands()
+                calib = batch.calibration[0]
+                track = hands(batch.human[0].numpy(), calib, None).get("right")
+                if track is not None and track.present.any():
+                    cams = calib.poses(len(kp))[:, :3, 3]
+                    estimated.append((meta["task_name"], bool(calib.is_still()), track.kp3d, cams, inputs, kp))
+    sources = {"gt": dict(zip(("tasks", "quality"), _fit_tasks(gt)))}
+    if estimated:
+        scales = {}
+        for kind, still in (("still", True), ("moving", False)):
+            ratios = [np.linalg.norm(g.mean(1) - c, axis=1) / np.linalg.norm(e.mean(1) - c, axis=1)
+                      for task, st, e, c, _, g in estimated if st == still]
+            ratios = np.concatenate(ratios) if ratios else np.array([])
+            ratios = ratios[np.isfinite(ratios)]
+            if len(ratios):
+                scales[kind] = round(float(np.median(ratios)), 4)
+        by_task: dict[str, list[dict]] = {}
+        for task, still, est, cams, inputs, _ in estimated:
+            scaled = rescale_depth(est, cams, scales.get("still" if still else "moving", 1.0))
+            by_task.setdefault(task, []).append(clip_samples(scaled, *inputs, PROTOCOL.fps))
+        tasks, quality = _fit_tasks(by_task)
+        sources["mediapipe"] = {"depth_scale": scales, "tasks": tasks, "quality": quality}
+    texts = {TASKS[t].text.strip().lower(): t for t in gt if t in TASKS}
+    command = ("python -m h2r_bench.baselines.masquerade.calibrate " + " ".join(f"--split {n}" for n in split_names)
+               + (f" --mediapipe-clips {mediapipe_clips}" if mediapipe_clips else ""))
     return {"format": FORMAT, "robot": ROBOT, "hand": HAND, "fitted_on": fitted_on, "command": command,
-            "keypoints": "ground-truth 3-D hand keypoints (observation.hand_keypoints)", "tasks": tasks, "texts": texts,
-            "quality": quality}
+            "keypoints": {"gt": "ground-truth 3-D hand keypoints (observation.hand_keypoints)",
+                          "mediapipe": "MediaPipe Hands 0.10.14 landmarks lifted by PnP, depth rescaled"},
+            "sources": sources, "texts": texts}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--split", action="append", required=True, help="a train split (repeatable)")
     parser.add_argument("--out", type=Path, default=SHIPPED, help=f"calibration file (default {SHIPPED})")
+    parser.add_argument("--mediapipe-clips", type=int, default=0,
+                        help="fit the mediapipe source too, on the first N clips of each split (MediaPipe runs on them)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     from h2r_bench.atomic import write_json_atomic
 
-    data = fit(args.split, progress=not args.no_progress)
+    data = fit(args.split, args.mediapipe_clips, progress=not args.no_progress)
     write_json_atomic(args.out, data)
-    for task, q in data["quality"].items():
-        print(f"{task:<12} {json.dumps(data['tasks'][task])}  {json.dumps(q)}")
+    for src, entry in data["sources"].items():
+        print(f"source {src}: depth scale {entry.get('depth_scale')}")
+        for task, q in entry["quality"].items():
+            print(f"  {task:<12} {json.dumps(entry['tasks'][task])}  {json.dumps(q)}")
     print(f"wrote {args.out}")
     return 0
 

@@ -125,7 +125,15 @@ class Pipeline:
         lap("segment")
         erased = self.inpainter(video, hand_mask, still=calib.is_still())
         lap("inpaint")
-        task_fit = self.calibration.for_task(task) if self.calibration else (None, None)
+        task_fit = self.calibration.for_task(task, self.config.hands) if self.calibration else (None, None)
+        depth_scale = 1.0
+        if self.calibration and self.config.hands in self.calibration.sources and self.config.hands != "gt":
+            from h2r_bench.baselines.masquerade.calibrate import rescale_depth
+
+            depth_scale = self.calibration.depth_scale(self.config.hands, calib.is_still())
+            cams = calib.poses(num)[:, :3, 3]
+            for tr in tracks.values():
+                tr.kp3d = rescale_depth(tr.kp3d, cams, depth_scale)
         targets = {side: retarget(tr.kp3d, self.config.down, self.config.smooth, self.config.carry, task_fit[1])
                    for side, tr in tracks.items()}
         targets = {s: t for s, t in targets.items() if t is not None}
@@ -176,6 +184,7 @@ class Pipeline:
             "no_hand_in_clip": not arms,
             "calibration_defaults": list(calib.defaults),
             "retarget": self.config.retarget + (f" ({task_fit[0]})" if task_fit[0] else ""),
+            "hand_depth_scale": depth_scale,
             "lighting": lighting,
         }
         return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states, targets)
