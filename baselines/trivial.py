@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from h2r_bench.models.base import ModelInput, VideoModel
+from h2r_bench.models.options import Option
 
 
 class CopyHuman(VideoModel):
@@ -36,15 +37,12 @@ class GroundTruth(VideoModel):
     description = "oracle: returns the reference robot video (upper bound; checks the metrics)"
     uses_reference = True
     ALTERATIONS = ("none", "reversed", "shuffled", "still")
-    options = {"alter": f"break the reference on purpose to probe the metrics: {' | '.join(ALTERATIONS)} (default none)"}
+    options = {"alter": Option("break the reference on purpose to probe the metrics (default none)", str,
+                               choices=ALTERATIONS)}
 
     def __init__(self, device: str = "cpu", **config):
         super().__init__(device=device, **config)
-        self.alter = str(config.get("alter", "none"))
-        if self.alter not in self.ALTERATIONS:
-            from h2r_bench.errors import ModelError
-
-            raise ModelError(f"model ground-truth: alter must be one of {', '.join(self.ALTERATIONS)}, got {self.alter!r}")
+        self.alter = self.config.get("alter", "none")
 
     def generate(self, inputs: ModelInput) -> torch.Tensor:
         video = inputs.reference_robot.clone()

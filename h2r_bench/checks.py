@@ -12,7 +12,7 @@ from pathlib import Path
 from h2r_bench.errors import ArgumentError
 
 MAX_BOOTSTRAP = 10_000  # the submission schema's bound; more only costs time
-MIN_FVD_CLIPS = 2  # a covariance needs two clips
+MIN_FVD_CLIPS = 2  # a covariance needs two clips: FVD is n/a (with this reason) below
 
 
 def at_least(name: str, value: int | None, minimum: int, *, maximum: int | None = None, why: str = "") -> None:
@@ -22,12 +22,6 @@ def at_least(name: str, value: int | None, minimum: int, *, maximum: int | None 
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (maximum is not None and value > maximum):
         bound = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
         raise ArgumentError(f"{name} must be {bound}{why}, got {value!r}")
-
-
-def enough_clips_for_fvd(num_clips: int, what: str) -> None:
-    if num_clips < MIN_FVD_CLIPS:
-        raise ArgumentError(f"{what}: {num_clips} clip(s), but FVD needs at least {MIN_FVD_CLIPS} clips "
-                            "(a feature covariance); evaluate two or more")
 
 
 def writable_folder(path: str | Path, name: str = "--out") -> Path:

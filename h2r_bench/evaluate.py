@@ -123,7 +123,14 @@ def _per_clip_rows(clip_ids: list[str], columns: list[str], values: np.ndarray, 
 
 
 def _fvd_aggregate(real: np.ndarray, fake: np.ndarray, config: EvalConfig):
+    """(aggregates.fvd, the FVD report or None); n/a with the reason below two clips (a covariance needs two)."""
+    from h2r_bench.checks import MIN_FVD_CLIPS
     from h2r_bench.metrics.fvd import fvd_report
+
+    if len(fake) < MIN_FVD_CLIPS:
+        reason = (f"FVD needs at least {MIN_FVD_CLIPS} clips (a feature covariance); {len(fake)} evaluated")
+        log.warning("%s: FVD is n/a", reason)
+        return {"value": None, "reason": reason}, None
 
     with warnings.catch_warnings():  # one line below instead of one warning per feature set
         warnings.simplefilter("ignore", RankDeficientCovarianceWarning)
@@ -228,7 +235,7 @@ def evaluate(
         "psnr_cap_db": PSNR_CAP_DB,
         "embodiment_status": status,
         **({"human_study": study.source} if study else {}),
-        "fvd": fvd.to_dict(),
+        **({"fvd": fvd.to_dict()} if fvd is not None else {}),
         "environment": environment(config.device, world_size),
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         # In memory only (write_metrics drops "_" keys): the I3D features, per_clip order, for submissions.

@@ -31,13 +31,13 @@ from typing import Any
 from tqdm import tqdm
 
 from h2r_bench.atomic import FolderLock, clean_stale, write_json_atomic
-from h2r_bench.checks import at_least, enough_clips_for_fvd, writable_folder
+from h2r_bench.checks import at_least, writable_folder
 from h2r_bench.dataset import layout
 from h2r_bench.dataset.loader import PairedClipLoader
 from h2r_bench.diagnostics import merge_diagnostics, write_clip_diagnostics
 from h2r_bench.errors import ClipsFailedError, H2RError, ModelError, PredictionError
 from h2r_bench.evaluate import EvalConfig, evaluate
-from h2r_bench.models import MODES, ModelInput, load_model
+from h2r_bench.models import MODES, ModelInput, model_class
 from h2r_bench.predictions import check_finished, finished_clips, prediction_path, write_prediction
 from h2r_bench.results import write_metrics
 from h2r_bench.splits import DEFAULT_SPLIT, resolve_split
@@ -51,6 +51,7 @@ RUN_FILE = "run.json"
 class RunConfig:
     model: str
     split: str = DEFAULT_SPLIT
+    name: str | None = None  # the method's name on the board (default: the model's); names the default --out
     model_args: dict[str, Any] = field(default_factory=dict)
     mode: str | None = None
     out: Path | None = None
@@ -68,6 +69,10 @@ class RunConfig:
         at_least("--batch-size", self.batch_size, 1)
         at_least("--seed", self.seed, 0, maximum=2**32 - 1)
         at_least("--preview-clips", self.preview_clips, 0)
+        if self.name is not None:
+            from h2r_bench.text import check_name
+
+            self.name = check_name(self.name, "--name")
         if self.out is not None:
             writable_folder(self.out)
 
@@ -77,8 +82,12 @@ def clip_seed(seed: int, clip_id: str) -> int:
     return int.from_bytes(hashlib.sha256(f"{seed}:{clip_id}".encode()).digest()[:4], "little")
 
 
-def default_out(split: str, model: str, mode: str) -> Path:
-    return Path("runs") / split.replace("/", "_") / f"{model}-{mode}"
+def default_out(split: str, model: str, mode: str, tag: str = "") -> Path:
+    """``runs/<split>/<model>[-<tag>]-<mode>``; ``tag`` names the model options that change its output."""
+    import re
+
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", model)  # a method name may hold spaces or slashes
+    return Path("runs") / split.replace("/", "_") / f"{stem}{'-' + tag if tag else ''}-{mode}"
 
 
 def _distributed() -> tuple[int, int]:
@@ -127,7 +136,9 @@ def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
         return
     previous = json.loads(path.read_text())
     if not resume:
-        raise H2RError(f"{out}: a run is already here; pass --resume to continue it or choose another --out")
+        state = "finished" if (out / "metrics.json").is_file() else "unfinished"
+        raise H2RError(f"{out}: a run is already here ({state}, model {previous.get('model')}); pass --resume to "
+                       "continue or re-evaluate it, or --out DIR for a new run")
     differs = [k for k in record if previous.get(k) != record[k]]
     if differs:
         shown = ", ".join(f"{k}: {previous.get(k)!r} -> {record[k]!r}" for k in differs)
@@ -135,24 +146,32 @@ def _check_run_file(out: Path, record: dict[str, Any], resume: bool) -> None:
 
 
 def run(config: RunConfig) -> dict[str, Any] | None:
-    """Generate, evaluate and write a run; returns metrics.json's dict on rank 0."""
+    """Generate, evaluate and write a run; returns metrics.json's dict on rank 0.
+
+    Every argument, the model's options and the run folder are checked before the model loads.
+    """
     config.check()
     split = resolve_split(config.split)
     split.require_robot("evaluate against")  # an argument error: before torch.distributed and the model
     clip_ids = split.clip_ids[: config.limit] if config.limit else split.clip_ids
-    enough_clips_for_fvd(len(clip_ids), f"{split.name}" + (f" with --limit {config.limit}" if config.limit else ""))
-    rank, world = _distributed()
-    device = _rank_device(config.device)
-    model = load_model(config.model, device=device, **config.model_args)
-    mode = config.mode or ("h2r" if "h2r" in model.modes else sorted(model.modes)[0])
+    cls = model_class(config.model)
+    model_args = cls.check_options(config.model_args)
+    mode = config.mode or ("h2r" if "h2r" in cls.modes else sorted(cls.modes)[0])
     if mode not in MODES:
         raise ModelError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if mode not in model.modes:
-        raise ModelError(f"model {model.name} does not support mode {mode!r}; it supports {', '.join(sorted(model.modes))}")
-    out = Path(config.out or default_out(split.name, model.name, mode))
+    if mode not in cls.modes:
+        raise ModelError(f"model {cls.name} does not support mode {mode!r}; it supports {', '.join(sorted(cls.modes))}")
+    out = Path(config.out or default_out(split.name, config.name or cls.name, mode, cls.output_tag(model_args)))
     writable_folder(out)
-    record = {"model": model.name, "model_args": redact_values(config.model_args), "split": split.name,
-              "manifest_hash": split.manifest_hash, "mode": mode, "seed": config.seed, "limit": config.limit}
+    record = {"model": cls.name, "model_args": redact_values(model_args), "split": split.name,
+              "manifest_hash": split.manifest_hash, "mode": mode, "seed": config.seed, "limit": config.limit,
+              "name": config.name}
+    _check_run_file(out, record, config.resume)  # again under the lock; here before the model loads
+    rank, world = _distributed()
+    device = _rank_device(config.device)
+    if rank == 0:
+        log.info("run folder %s", out)
+    model = cls(device=device, **model_args)
     if rank != 0:
         return _run_in(out, config, split, model, mode, clip_ids, record, rank, world, device)
     with FolderLock(out, f"h2r-bench run --model {model.name}"):
@@ -213,19 +232,21 @@ def _run_in(out: Path, config: RunConfig, split, model, mode: str, clip_ids: lis
     if rank != 0:
         return None
     result["run"] = {**record, "batch_size": config.batch_size, "world_size": world}
+    result["_out"] = out  # in memory only, as "_features": where this run was written
     clip_meta = {row["clip_id"]: row.get("meta", {}) for row in layout.load_clips(split.root)}
     merge_diagnostics(result, out, check=lambda clip_id, d: model.check_diagnostics(d, clip_meta.get(clip_id, {})))
     write_metrics(result, out)
-    _write_submission(result, model, out)
+    _write_submission(result, model, out, config.name)
     _write_pictures(result, split, pred_dir, out, config.preview_clips)
     return result
 
 
-def _write_submission(result: dict[str, Any], model, out: Path) -> None:
+def _write_submission(result: dict[str, Any], model, out: Path, name: str | None = None) -> None:
     from h2r_bench.leaderboard.submission import make_submission, write_submission
 
     baseline = type(model).__module__.startswith("h2r_bench.baselines")  # shipped with h2r-bench, not a submission
-    method = {"name": model.name, "description": model.description, "url": None, "authors": None, "baseline": baseline}
+    method = {"name": name or model.name, "description": model.description, "url": None, "authors": None,
+              "baseline": baseline}
     write_submission(make_submission(result, method), out / "submission.json")
 
 

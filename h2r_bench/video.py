@@ -19,12 +19,12 @@ from fractions import Fraction
 from pathlib import Path
 
 import av
-import av.logging
 import numpy as np
 
 from h2r_bench.errors import VideoError
+from h2r_bench.logs import quiet_ffmpeg
 
-av.logging.set_level(av.logging.ERROR)  # FFmpeg's informational lines ("moving the moov atom") are noise
+quiet_ffmpeg()  # FFmpeg's informational lines ("moving the moov atom") are noise; errors go through logging
 MAX_DECODED_BYTES = 1 << 30  # what read_video may hold: about 180 frames of 1920x1080, 3,800 of 416x224
 
 
@@ -44,6 +44,7 @@ def _open(path: str | Path) -> av.container.InputContainer:
         raise VideoError(path, "no such file")
     if path.stat().st_size == 0:
         raise VideoError(path, "file is empty")
+    quiet_ffmpeg()  # lerobot may have handed FFmpeg its own terminal output back
     try:
         container = av.open(str(path), mode="r")
     except (av.error.FFmpegError, OSError, ValueError) as err:
@@ -231,6 +232,7 @@ def write_video(path: str | Path, frames: np.ndarray, fps: int, lossless: bool =
         codec, pix_fmt, options = "libx264", "yuv420p", {"crf": "18", "preset": "veryfast"}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    quiet_ffmpeg()
     try:
         with av.open(str(tmp), mode="w", format="mp4") as container:
             stream = container.add_stream(codec, rate=Fraction(fps))

@@ -30,9 +30,10 @@ from h2r_bench.baselines.edit_api.cache import JobCache, JobLedger, content_key
 from h2r_bench.baselines.edit_api.client import JobClient
 from h2r_bench.baselines.edit_api.http import HttpClient, origin, redact_url
 from h2r_bench.baselines.edit_api.media import decode_result, mask_bytes, png_bytes, video_bytes
-from h2r_bench.baselines.edit_api.profiles import get_profile
+from h2r_bench.baselines.edit_api.profiles import PROFILES, get_profile
 from h2r_bench.errors import ClipsFailedError, EditAPIError, EditAPIJobFailed, ModelError
 from h2r_bench.models.base import ModelInput, VideoModel
+from h2r_bench.models.options import Option
 from h2r_bench.protocol import PROTOCOL
 
 log = logging.getLogger(__name__)
@@ -70,38 +71,39 @@ class EditAPI(VideoModel):
     modes = frozenset({"hi2r"})
     default_mask = "none"
     options = {
-        "endpoint": f"base URL of the job API (default {DEFAULT_ENDPOINT}, the mock's)",
-        "profile": "provider profile mapping its API onto the protocol: default, task-style",
-        "prompt": "prompt template; {task} is replaced by the clip's task text",
-        "mask": "none or hand (edit-api); robot (edit-api-masked: the sim splits' privileged robot mask)",
-        "concurrency": "jobs in flight at once within a batch (default 4; use --batch-size to feed it)",
-        "timeout": "seconds per HTTP request attempt, in all: connect, headers and body (default 60)",
-        "job_timeout": "seconds a job may stay queued/running (default 1800)",
-        "poll_interval": "seconds between status polls (default 2)",
-        "retries": "retries of a request on 429, 5xx, timeouts (default 4, exponential backoff)",
-        "backoff": "first backoff delay in seconds, doubled each retry (default 1)",
-        "max_bytes": "largest response accepted, in bytes (default 256 MiB)",
-        "cache": "cache folder of finished jobs (default <cache home>/edit-api), or off",
-        "conform": "resample a returned video of another length/size to the protocol (default true) or refuse it",
+        "endpoint": Option(f"base URL of the job API (default {DEFAULT_ENDPOINT}, the mock's)"),
+        "profile": Option("provider profile mapping its API onto the protocol (default default)",
+                          choices=tuple(PROFILES)),
+        "prompt": Option("prompt template; {task} is replaced by the clip's task text"),
+        "mask": Option("none or hand (edit-api); robot (edit-api-masked: the sim splits' privileged robot mask)",
+                       choices=MASKS),
+        "concurrency": Option("jobs in flight at once within a batch (default 4; use --batch-size to feed it)", int,
+                              minimum=1, changes_output=False),
+        "timeout": Option("seconds per HTTP request attempt, in all: connect, headers and body (default 60)", float,
+                          minimum=0, changes_output=False),
+        "job_timeout": Option("seconds a job may stay queued/running (default 1800)", float, minimum=0,
+                              changes_output=False),
+        "poll_interval": Option("seconds between status polls (default 2)", float, minimum=0, changes_output=False),
+        "retries": Option("retries of a request on 429, 5xx, timeouts (default 4, exponential backoff)", int, minimum=0,
+                          changes_output=False),
+        "backoff": Option("first backoff delay in seconds, doubled each retry (default 1)", float, minimum=0,
+                          changes_output=False),
+        "max_bytes": Option("largest response accepted, in bytes (default 256 MiB)", int, minimum=1,
+                            changes_output=False),
+        "cache": Option("cache folder of finished jobs (default <cache home>/edit-api), or off", changes_output=False),
+        "conform": Option("resample a returned video of another length/size to the protocol (default true) or refuse it",
+                          bool),
     }
 
     def __init__(self, device: str = "cpu", **config: Any):
         super().__init__(device=device, **config)
-        self.settings = {**DEFAULTS, "mask": self.default_mask, **config}
+        self.settings = {**DEFAULTS, "mask": self.default_mask, **self.config}  # config: checked against `options`
         s = self.settings
-        if s["mask"] not in MASKS:
-            raise ModelError(f"{self.name}: mask must be one of {', '.join(MASKS)}, got {s['mask']!r}")
         if s["mask"] == "robot" and not self.uses_privileged:
             raise ModelError(f"{self.name}: mask=robot reads the split's robot mask, a privileged label; "
                              "use --model edit-api-masked (marked privileged in every result)")
         if s["mask"] != "robot" and self.uses_privileged:
             raise ModelError(f"{self.name}: this name is for mask=robot; use --model edit-api for mask={s['mask']}")
-        for k in ("concurrency", "retries", "max_bytes"):
-            if not isinstance(s[k], int) or isinstance(s[k], bool) or s[k] < (1 if k != "retries" else 0):
-                raise ModelError(f"{self.name}: {k} must be a positive integer, got {s[k]!r}")
-        for k in ("timeout", "job_timeout", "poll_interval", "backoff"):
-            if not isinstance(s[k], (int, float)) or isinstance(s[k], bool) or s[k] < 0:
-                raise ModelError(f"{self.name}: {k} must be a number >= 0, got {s[k]!r}")
         if "{task}" not in str(s["prompt"]):
             raise ModelError(f"{self.name}: prompt must contain {{task}}, got {s['prompt']!r}")
         try:

@@ -14,20 +14,26 @@ import numpy as np
 import torch
 
 from h2r_bench.models.base import ModelInput, VideoModel
+from h2r_bench.models.options import Option
 
 OPTIONS = {
-    "hands": "hand keypoint stage: mediapipe (default for masquerade), gt, or module:Class (HaMeR, WiLoR hooks)",
-    "segment": "hand mask stage: keypoints (default), gt, or module:Class (SAM2 hook)",
-    "light": "lighting of the pasted arm: default (the sim's neutral light) or hand (fit to the hand; needs its pose)",
-    "inpaint": "inpainting stage: temporal (default) or module:Class (E2FGVI / ProPainter hook)",
-    "down": "lean of the gripper's approach toward straight down, 0..1 (default 1: top-down, as the sim robot grasps)",
-    "smooth": "moving-average window of the gripper targets, frames (default 3)",
-    "carry": "frames a lost hand's last target is carried forward before it counts as held (default 4)",
-    "physics": "track with the torque controller (true, default) or kinematic IK per frame (false)",
-    "retarget": "hand -> gripper mapping: calibrated (default: fitted on sim train splits, calibration.json) or rule",
-    "calibration": "a calibration file for retarget=calibrated (default: the shipped one)",
-    "pedestal": "draw the sim's pedestal under the arm (default: when the split gives the robot base)",
-    "occlude": "let the sim kitchen's counter hide the arm's base (default: when the clip is filmed in the sim world)",
+    "hands": Option("hand keypoint stage: mediapipe (default for masquerade), gt, or module:Class (HaMeR, WiLoR hooks)"),
+    "segment": Option("hand mask stage: keypoints (default), gt, or module:Class (SAM2 hook)"),
+    "light": Option("lighting of the pasted arm: default (the sim's neutral light), hand (fit to the hand; needs its "
+                    "pose) or module:Class"),
+    "inpaint": Option("inpainting stage: temporal (default) or module:Class (E2FGVI / ProPainter hook)"),
+    "down": Option("lean of the gripper's approach toward straight down (default 1: top-down, as the sim robot grasps)",
+                   float, minimum=0, maximum=1),
+    "smooth": Option("moving-average window of the gripper targets, frames (default 3)", int, minimum=1),
+    "carry": Option("frames a lost hand's last target is carried forward before it counts as held (default 4)", int,
+                    minimum=0),
+    "physics": Option("track with the torque controller (true, default) or kinematic IK per frame (false)", bool),
+    "retarget": Option("hand -> gripper mapping: calibrated (default: fitted on sim train splits, calibration.json) or "
+                       "rule", choices=("calibrated", "rule")),
+    "calibration": Option("a calibration file for retarget=calibrated (default: the shipped one)"),
+    "pedestal": Option("draw the sim's pedestal under the arm (default: when the split gives the robot base)", bool),
+    "occlude": Option("let the sim kitchen's counter hide the arm's base (default: when the clip is filmed in the sim "
+                      "world)", bool),
 }
 
 
@@ -35,7 +41,7 @@ class Masquerade(VideoModel):
     name = "masquerade"
     description = ("rendering pipeline: MediaPipe hands, keypoint mask, temporal inpainting, retargeted Panda "
                    "rendered in the sim world and composited (estimates everything from the video)")
-    options: ClassVar[dict[str, str]] = OPTIONS
+    options: ClassVar[dict[str, Option]] = OPTIONS
     defaults: ClassVar[dict[str, Any]] = {"hands": "mediapipe", "segment": "keypoints"}
 
     def __init__(self, device: str = "cpu", **config: Any):

@@ -16,6 +16,7 @@ import torch
 
 from h2r_bench.errors import ModelError
 from h2r_bench.models.base import ModelInput, VideoModel
+from h2r_bench.models.options import Option
 
 DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}
 
@@ -25,27 +26,31 @@ class Mitty(VideoModel):
     description = ("Mitty: Wan 2.2 in-context video diffusion (diffusers + peft); default: the shipped tiny "
                    "sim-trained checkpoint, `--model-arg weights=DIR` for real or trained weights")
     options = {
-        "weights": "trainer output / Mitty weights dir / diffusers Wan 2.2 dir (default: the shipped tiny checkpoint)",
-        "base": "diffusers Wan 2.2 directory for a LoRA weights dir (overrides its mitty.json 'base')",
-        "steps": "UniPC sampling steps (default: the checkpoint's, 10 for the tiny one; the paper uses 50)",
-        "guidance": "classifier-free guidance on the text (default: the checkpoint's, 1 = off for the tiny one; the paper uses 5)",
-        "shift": "the sampler's flow shift (default: the checkpoint's flow_shift, 5)",
-        "attention": "self-attention mask: mitty (conditions see only themselves) or full (bidirectional)",
-        "use_human": "false = the paper's 'w/o human video' ablation (only meaningful with weights trained so)",
-        "use_text": "false = the paper's 'w/o text' ablation",
-        "dtype": "float32 | bfloat16 | float16 (default float32 on CPU, bfloat16 on CUDA)",
+        "weights": Option("trainer output / Mitty weights dir / diffusers Wan 2.2 dir (default: the shipped tiny "
+                          "checkpoint)"),
+        "base": Option("diffusers Wan 2.2 directory for a LoRA weights dir (overrides its mitty.json 'base')"),
+        "steps": Option("UniPC sampling steps (default: the checkpoint's, 10 for the tiny one; the paper uses 50)", int,
+                        minimum=1),
+        "guidance": Option("classifier-free guidance on the text (default: the checkpoint's, 1 = off for the tiny one; "
+                           "the paper uses 5)", float, minimum=0),
+        "shift": Option("the sampler's flow shift (default: the checkpoint's flow_shift, 5)", float, minimum=0),
+        "attention": Option("self-attention mask: mitty (conditions see only themselves) or full (bidirectional)",
+                            choices=("mitty", "full")),
+        "use_human": Option("false = the paper's 'w/o human video' ablation (only meaningful with weights trained so)",
+                            bool),
+        "use_text": Option("false = the paper's 'w/o text' ablation", bool),
+        "dtype": Option("default float32 on CPU, bfloat16 on CUDA", choices=tuple(DTYPES)),
     }
 
     def __init__(self, device: str = "cpu", **config: Any):
         super().__init__(device=device, **config)
+        config = self.config  # parsed and checked against `options`
         from h2r_bench.baselines.mitty.config import MittyConfigError
         from h2r_bench.baselines.mitty.pipeline import MittyPipeline
         from h2r_bench.baselines.mitty.weights import SHIPPED, load_components, parameter_count
 
         default_dtype = "bfloat16" if str(device).startswith("cuda") else "float32"
-        dtype_name = str(config.get("dtype", default_dtype))
-        if dtype_name not in DTYPES:
-            raise ModelError(f"model mitty: dtype must be one of {', '.join(DTYPES)}, got {dtype_name!r}")
+        dtype_name = config.get("dtype", default_dtype)
         self.shipped = "weights" not in config
         folder = SHIPPED if self.shipped else config["weights"]
         try:
@@ -57,20 +62,14 @@ class Mitty(VideoModel):
             raise
         cfg = comps.config
         if "attention" in config:
-            if config["attention"] not in ("mitty", "full"):
-                raise ModelError(f"model mitty: attention must be 'mitty' or 'full', got {config['attention']!r}")
             cfg.variant = comps.transformer.variant = config["attention"]
         for key in ("use_human", "use_text"):
             if key in config:
-                if not isinstance(config[key], bool):
-                    raise ModelError(f"model mitty: {key} must be true or false, got {config[key]!r}")
                 setattr(cfg, key, config[key])
         self.steps = int(config.get("steps", cfg.sample_steps))
         self.guidance = float(config.get("guidance", cfg.guidance))
         if "shift" in config:
             cfg.flow_shift = float(config["shift"])
-        if self.steps < 1:
-            raise ModelError(f"model mitty: steps must be >= 1, got {self.steps}")
         if cfg.kind == "tiny" and DTYPES[dtype_name] != torch.float32:
             comps.transformer.to(DTYPES[dtype_name])
             comps.text_encoder.to(DTYPES[dtype_name])

@@ -7,12 +7,15 @@
     $ h2r-bench data build-sim --split sim-h2r/test --num-clips 50 --out sim-test --seed 0
     $ h2r-bench data merge --out data/epic/train     # data/epic/train.shard-<r>-of-<w> (torchrun synth) -> one split
     $ h2r-bench data info sim-h2r/tiny --verify
+    $ h2r-bench data clips sim-h2r/test                      # the clip ids a submission must hold, with their tasks
+    $ h2r-bench data clips sim-h2r/test --export inputs/     # + each clip's human video and first robot frame
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -85,6 +88,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     info.add_argument("--verify", action="store_true", help="check every video's sha256 against the manifest")
     info.add_argument("--json", action="store_true", help="print JSON")
     info.set_defaults(func=_info)
+
+    clips = verbs.add_parser("clips", help="list a split's clip ids and tasks (the <clip_id>.mp4 files to generate)",
+                             description="Print one line per clip, `<clip_id>  <task>`, in the split's order: a "
+                             "submission holds one <clip_id>.mp4 per line. --export also writes the model inputs.")
+    clips.add_argument("split", help="split name (e.g. sim-h2r/test) or path of a split root")
+    clips.add_argument("--json", action="store_true", help="one JSON object per line: clip_id, task")
+    clips.add_argument("--export", type=Path, metavar="DIR", help="also write DIR/human/<clip_id>.mp4, "
+                       "DIR/first_frame/<clip_id>.png and DIR/inputs.json (to generate on another machine)")
+    clips.add_argument("--overwrite", action="store_true", help="replace an earlier --export folder")
+    clips.set_defaults(func=_clips)
 
 
 def _convert_h2r(args: argparse.Namespace) -> int:
@@ -238,4 +251,19 @@ def _info(args: argparse.Namespace) -> int:
           f"{', sha256 verified' if args.verify else ''})")
     print(f"  features: {', '.join(info.features)}")
     print(f"  tasks ({len(tasks)}): {'; '.join(tasks[:8])}{' ...' if len(tasks) > 8 else ''}")
+    return 0
+
+
+def _clips(args: argparse.Namespace) -> int:
+    from h2r_bench.dataset.export import clip_rows, export_inputs
+    from h2r_bench.splits import resolve_split
+
+    split = resolve_split(args.split)
+    rows = clip_rows(split)
+    if args.export:  # before the listing, so that a refused folder is the only output
+        where = export_inputs(split, args.export, overwrite=args.overwrite)
+    for row in rows:
+        print(json.dumps(row) if args.json else f"{row['clip_id']}  {row['task']}")
+    if args.export:
+        print(f"wrote {len(rows)} clips' inputs to {where} (inputs.json lists them)", file=sys.stderr)
     return 0

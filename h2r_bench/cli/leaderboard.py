@@ -1,4 +1,4 @@
-"""``h2r-bench leaderboard``: validate submissions, register split manifests, build the board.
+r"""``h2r-bench leaderboard``: validate submissions, register split manifests, build the board.
 
     h2r-bench leaderboard validate runs/copy-human/submission.json
     h2r-bench leaderboard verify --pred runs/sim-h2r_tiny/copy-human-h2r/predictions \
@@ -42,6 +42,8 @@ def register(subparsers) -> None:
     p.add_argument("--pred", type=Path, required=True, metavar="DIR", help="the folder of <clip_id>.mp4 predictions")
     p.add_argument("--split", help="split name or root holding the reference videos (default: the submission's split)")
     p.add_argument("--out", type=Path, help="where the verified submission goes (default: replace SUBMISSION)")
+    p.add_argument("--name", help="the method's name on the board, replacing the submission's (e.g. a second entry "
+                   "of one model: mitty-20-steps)")
     p.add_argument("--rerun", action="store_true",
                    help="also run the run record's registered model again in the claimed mode (proves the mode)")
     p.add_argument("--execute", action=argparse.BooleanOptionalAction, default=None,
@@ -104,6 +106,7 @@ def run_verify(args) -> int:
     from h2r_bench.leaderboard.submission import write_submission
     from h2r_bench.leaderboard.verified import record_path, write_record
     from h2r_bench.leaderboard.verify import verify_submission
+    from h2r_bench.metrics.registry import METRICS
 
     out = args.out or args.submission
     board = args.board or default_board_dir()
@@ -111,7 +114,8 @@ def run_verify(args) -> int:
     writable_folder(record_path(board, out).parent, "--board")
     sub, record = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board,
                                     rerun=args.rerun, execute=args.execute, device=args.device,
-                                    clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights)
+                                    clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights,
+                                    name=args.name)
     write_submission(sub, out)
     where = write_record(board, out, record)
     m = sub["metrics"]
@@ -120,7 +124,7 @@ def run_verify(args) -> int:
     for line in record["mode"]["evidence"]:
         print(f"  mode evidence: {line}")
     ex = record["exec_sr"]
-    print(f"  exec SR: {'re-executed, ' + format(ex['value'], '.1f') if ex['re_executed'] else ex['reason']}")
+    print(f"  exec SR: {'re-executed, ' + METRICS['exec_sr'].format(ex['value']) if ex['re_executed'] else ex['reason']}")
     return 0
 
 

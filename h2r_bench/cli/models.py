@@ -1,7 +1,7 @@
-"""``h2r-bench models``: every registered model adapter and the modes it serves.
+"""`h2r-bench models`: every registered model adapter, the modes it serves and its options.
 
     $ h2r-bench models
-    $ h2r-bench run --model M --model-arg key=value     # options listed under each model
+    $ h2r-bench run --model M --model-arg key=value     # options listed under each model, with what they take
 """
 
 from __future__ import annotations
@@ -10,16 +10,18 @@ import argparse
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("models", help="list the model adapters and their modes", description=__doc__,
+    parser = subparsers.add_parser("models", help="list the model adapters, their modes and options", description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from h2r_bench.errors import ModelError
+    from h2r_bench.models.options import as_option
     from h2r_bench.models.registry import BUILTIN, model_class, model_targets
 
     print("modes: h2r = human video + task text; hi2r = also the first robot frame\n")
+    listed: dict[int, str] = {}  # id of an options table -> the model it was printed under
     for name, target in model_targets().items():
         try:
             cls = model_class(name)
@@ -31,6 +33,12 @@ def run(args: argparse.Namespace) -> int:
             modes, about, options = "?", f"cannot load: {err}", {}
         origin = "built-in" if name in BUILTIN else f"plugin {target}"
         print(f"  {name:<20} {modes:<9} {about}  ({origin})")
-        for key, help_text in options.items():
-            print(f"  {'':<20} {'':<9}   --model-arg {key}=...  {help_text}")
+        pad = " " * 33
+        if options and id(options) in listed:
+            print(f"{pad}--model-arg: the options of {listed[id(options)]}")
+            continue
+        listed[id(options)] = name
+        for key, spec in options.items():
+            option = as_option(spec)
+            print(f"{pad}--model-arg {key}=...  {option.describe()}: {option.help}")
     return 0

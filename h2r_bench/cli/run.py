@@ -23,11 +23,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--model-arg", action="append", default=[], metavar="KEY=VALUE", dest="model_args",
                         help="a model option, repeatable (`h2r-bench models` lists each model's); "
                         "recorded in run.json and metrics.json")
+    parser.add_argument("--name", help="the method's name on the leaderboard (default: the model's); also names the "
+                        "default --out")
     parser.add_argument("--split", default=DEFAULT_SPLIT, help=f"split name or split root (default {DEFAULT_SPLIT})")
     parser.add_argument("--mode", choices=("h2r", "hi2r"),
                         help="h2r: human video + text; hi2r: also the first robot frame (default: h2r if supported)")
-    parser.add_argument("--out", type=Path, help="run folder (default runs/<split>/<model>-<mode>)")
-    parser.add_argument("--limit", type=int, help="only the first N clips of the split")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/<split>/<name>[-<hash>]-<mode>, the hash "
+                        "naming the --model-arg values that change the output)")
+    parser.add_argument("--limit", type=int, help="only the first N clips of the split (FVD needs 2: n/a with 1)")
     parser.add_argument("--batch-size", type=int, default=1, help="clips per model call (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed for generation and the bootstrap (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run in --out, skipping finished clips")
@@ -43,12 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from h2r_bench.models import parse_model_args
-    from h2r_bench.runner import RunConfig, default_out
+    from h2r_bench.runner import RunConfig
     from h2r_bench.runner import run as run_benchmark
 
-    config = RunConfig(model=args.model, model_args=parse_model_args(args.model_args), split=args.split, mode=args.mode, out=args.out, limit=args.limit,
-                       batch_size=args.batch_size, seed=args.seed, resume=args.resume, device=args.device,
-                       progress=not args.no_progress)
+    config = RunConfig(model=args.model, model_args=parse_model_args(args.model_args), name=args.name, split=args.split,
+                       mode=args.mode, out=args.out, limit=args.limit, batch_size=args.batch_size, seed=args.seed,
+                       resume=args.resume, device=args.device, progress=not args.no_progress)
     if args.execute:  # fail before generating anything
         from h2r_bench.policy.execute import prepare
 
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_benchmark(config)
     if result is None:  # not rank 0
         return 0
-    out = args.out or default_out(result["split"], result["model"]["name"], result["mode"])
+    out = result["_out"]
     print(summary(result))
     if args.execute:
         from h2r_bench.cli.execute import summary_line
@@ -95,7 +98,7 @@ def summary(result: dict) -> str:
         if floor:
             line += f"   floor (reference video) {info.format(floor['value'])}"
         lines.append(line.rstrip())
-    if "fvd" in result["aggregates"]:
+    if (result["aggregates"].get("fvd") or {}).get("note"):
         lines.append(f"  ({result['aggregates']['fvd']['note']})")
     if result["aggregates"].get("embodiment", {}).get("unavailable"):
         lines.append("  (metrics.json aggregates.embodiment.unavailable says where each missing component's weights go)")

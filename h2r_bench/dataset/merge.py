@@ -31,6 +31,7 @@ from typing import Any
 
 from h2r_bench.dataset import layout
 from h2r_bench.errors import DatasetError
+from h2r_bench.logs import ffmpeg_kept_quiet
 
 _SHARD = re.compile(r"^(?P<name>.+)\.shard-(?P<rank>\d+)-of-(?P<world>\d+)$")
 
@@ -166,6 +167,7 @@ def merge_shards(root: str | Path, *, name: str | None = None, overwrite: bool =
     return report
 
 
+@ffmpeg_kept_quiet()  # lerobot's aggregate probes the videos and hands FFmpeg the terminal back
 def _aggregate(root: Path, shards: list[Shard], repo_id: str, split: str, extra: dict[str, Any]) -> int:
     from lerobot.datasets.aggregate import aggregate_datasets
 

@@ -1,7 +1,8 @@
 """``submission.json``: the evaluator's ``metrics.json`` wrapped with a description of the method.
 
     {"format": "h2r-bench.submission", "format_version": 3,
-     "method": {"name": str, "description": str, "url": str | null, "authors": [str] | null, "baseline": bool},
+     "method": {"name": str, "description": str, "url": str | null, "authors": [str] | null, "baseline": bool,
+                "paper": str | null, "params": str | null, "notes": str | null},   # the last three optional
      "metrics": <metrics.json object>,
      "features": <each clip's I3D features, see ``features``>,
      "study": null | <an expert study's scores file: the only source of SR, preference, human scores>,
@@ -29,12 +30,13 @@ FORMAT_VERSION = 3  # 2: each clip's I3D features, study attach point, verificat
 METRICS_FORMAT = "h2r-bench.metrics"
 MAX_PROBLEMS = 50
 
-_METHOD_DEFAULTS = {"description": "", "url": None, "authors": None, "baseline": False}
+_METHOD_DEFAULTS = {"description": "", "url": None, "authors": None, "baseline": False, "paper": None, "params": None,
+                    "notes": None}
 
 
 def make_submission(metrics: dict[str, Any], method: dict[str, Any], features=None) -> dict[str, Any]:
     """Wrap a ``metrics.json`` object; ``method`` needs ``name``, the other fields default
-    (description "", url None, authors None, baseline False). ``features``: the generated clips' I3D
+    (description "", baseline False, url / authors / paper / params / notes None). ``features``: the generated clips' I3D
     features (N, 400) in ``per_clip`` order; default: the evaluator's ``metrics["_features"]["generated"]``."""
     from h2r_bench.leaderboard.features import encode_features
     from h2r_bench.study.scores import submission_study

@@ -184,11 +184,12 @@ def reexecute(sub: dict[str, Any], pred_dir: Path, local) -> tuple[dict[str, Any
 def verify_submission(
     path: str | Path, pred_dir: str | Path, *, split: str | None = None, board_dir: str | Path | None = None,
     rerun: bool = False, execute: bool | None = None, device: str = "cpu", clip_weights: Path | None = None,
-    dreamsim_weights: Path | None = None,
+    dreamsim_weights: Path | None = None, name: str | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Recompute ``path`` from ``pred_dir``; return ``(submission, record)`` (``verified.write_record`` stores the
     record on the board's side), or raise ``SubmissionError`` listing every difference. ``execute``: re-execute
-    exec SR (default: when the submission has one); ``False`` records it as not re-executed."""
+    exec SR (default: when the submission has one); ``False`` records it as not re-executed. ``name``: the
+    method's name on the board, replacing the submission's (a second entry of one model needs its own)."""
     from h2r_bench import __version__
     from h2r_bench.evaluate import EvalConfig, evaluate
     from h2r_bench.leaderboard.validate import validate_entry
@@ -198,6 +199,10 @@ def verify_submission(
 
     sub, facts = validate_entry(path, board_dir=board_dir)  # cheap refusals and consistency first
     sub = dict(sub, verification=None)  # a submission's own block proves nothing; the record is the board's
+    if name is not None:
+        from h2r_bench.text import check_name
+
+        sub["method"] = {**sub["method"], "name": check_name(name, "--name")}
     m = sub["metrics"]
     local = resolve_split(split or m["split"])
     if local.manifest_hash != m["manifest_hash"]:

@@ -9,8 +9,6 @@ the metrics and is marked as such in every result.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-import difflib
-import json
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
@@ -18,6 +16,7 @@ import torch
 
 from h2r_bench.dataset.loader import ClipBatch
 from h2r_bench.errors import ModelError
+from h2r_bench.models.options import Option, check_options, output_tag, parse_model_args  # noqa: F401 (re-exported)
 from h2r_bench.protocol import PROTOCOL, ClipSpec
 
 Mode = Literal["h2r", "hi2r"]
@@ -66,15 +65,22 @@ class VideoModel(ABC):
     modes: ClassVar[frozenset[str]] = frozenset(MODES)
     uses_reference: ClassVar[bool] = False  # an oracle: sees the reference robot video
     uses_privileged: ClassVar[bool] = False  # sees the split's labels (masks, keypoints, poses)
-    # Options a user may set (``run --model-arg key=value``): name -> one line of help.
-    options: ClassVar[dict[str, str]] = {}
+    # Options a user may set (``run --model-arg key=value``): name -> `Option` (type, range, help line).
+    options: ClassVar[dict[str, Option]] = {}
 
     def __init__(self, device: str = "cpu", **config: Any):
-        unknown = [k for k in config if k not in self.options]
-        if unknown:
-            raise ModelError(unknown_options_message(self.name, unknown, self.options))
         self.device = device
-        self.config = config
+        self.config = self.check_options(config)
+
+    @classmethod
+    def check_options(cls, config: dict[str, Any]) -> dict[str, Any]:
+        """``config`` parsed and checked against :attr:`options` (``ModelError``, one line); loads nothing."""
+        return check_options(cls.name, cls.options, config)
+
+    @classmethod
+    def output_tag(cls, config: dict[str, Any]) -> str:
+        """A short hash of the options in ``config`` that change what the model makes ("" if none): run's --out."""
+        return output_tag(cls.options, cls.check_options(config))
 
     @abstractmethod
     def generate(self, inputs: ModelInput) -> torch.Tensor:
@@ -106,31 +112,3 @@ class VideoModel(ABC):
         if tuple(videos.shape) != expected or videos.dtype != torch.uint8:
             raise ModelError(f"model {self.name} returned {tuple(videos.shape)} {videos.dtype}, expected {expected} torch.uint8")
         return videos
-
-
-def unknown_options_message(model: str, unknown: list[str], options: dict[str, str]) -> str:
-    if not options:
-        return f"model {model} takes no --model-arg options; got {', '.join(unknown)}"
-    hints = []
-    for key in unknown:
-        near = difflib.get_close_matches(key, list(options), n=1)
-        hints.append(f"{key!r}" + (f" (did you mean {near[0]!r}?)" if near else ""))
-    return f"model {model}: unknown option {', '.join(hints)}; it takes {', '.join(sorted(options))} (`h2r-bench models` explains them)"
-
-
-def parse_model_args(pairs: list[str] | None) -> dict[str, Any]:
-    """``["steps=20", "weights=/w", "guidance=5.0"]`` -> options; values are JSON where they parse, else strings."""
-    options: dict[str, Any] = {}
-    for pair in pairs or []:
-        key, sep, raw = pair.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ModelError(f"--model-arg takes key=value, got {pair!r}")
-        if key in options:
-            raise ModelError(f"--model-arg {key} given twice")
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        options[key] = value
-    return options

@@ -1,0 +1,68 @@
+"""Where log lines go: above the progress bars; h2r-bench's from INFO, other packages' (lerobot, datasets, FFmpeg)
+only from WARNING unless ``-v``.
+
+FFmpeg writes to the terminal itself once its default log callback is back (lerobot restores it after each
+video it encodes or probes, from its encoder threads too), which lands its lines inside a progress bar.
+:func:`quiet_ffmpeg` routes them through Python's logging again, so they pass :class:`TqdmHandler` like every
+other line, and :func:`ffmpeg_kept_quiet` keeps them there while lerobot writes.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+_verbose = False
+_QUIET = ("OpenGL", "matplotlib", "PIL")  # their INFO/DEBUG lines are never about the benchmark, even at -v
+
+
+class TqdmHandler(logging.Handler):
+    """Writes each record with ``tqdm.write``: above an active progress bar, never inside it."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            from tqdm import tqdm
+
+            tqdm.write(self.format(record), file=sys.stderr)
+        except Exception:  # noqa: BLE001 - logging must never raise
+            self.handleError(record)
+
+
+def configure(verbose: bool = False) -> None:
+    """The CLI's logging: h2r-bench at INFO (DEBUG with ``-v``), everything else at WARNING (DEBUG with ``-v``)."""
+    global _verbose
+    _verbose = verbose
+    handler = TqdmHandler()
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s" if verbose else "%(levelname)s %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(logging.DEBUG if verbose else logging.WARNING)
+    logging.getLogger("h2r_bench").setLevel(logging.DEBUG if verbose else logging.INFO)
+    for name in _QUIET:
+        logging.getLogger(name).setLevel(logging.WARNING)
+    if "av" in sys.modules:
+        quiet_ffmpeg()
+
+
+def quiet_ffmpeg() -> None:
+    """FFmpeg's messages through Python's logging (errors only; from INFO with ``-v``), not straight to the terminal."""
+    import av.logging
+
+    av.logging.set_level(av.logging.INFO if _verbose else av.logging.ERROR)
+
+
+@contextmanager
+def ffmpeg_kept_quiet() -> Iterator[None]:
+    """``with ffmpeg_kept_quiet():`` lerobot's calls of ``av.logging.restore_default_callback`` keep PyAV's callback."""
+    import av.logging
+
+    original = av.logging.restore_default_callback
+    av.logging.restore_default_callback = quiet_ffmpeg
+    quiet_ffmpeg()
+    try:
+        yield
+    finally:
+        av.logging.restore_default_callback = original
+        quiet_ffmpeg()
