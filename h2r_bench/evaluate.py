@@ -34,6 +34,7 @@ from h2r_bench.splits import LocalSplit, cache_home
 log = logging.getLogger(__name__)
 
 FLOOR = "floor:"  # a scorer's column of the reference video itself (the trajectory metrics' floor)
+REASON_MAX = 500  # the submission schema's bound on an n/a reason (the full text stays in embodiment_status)
 
 
 def default_cache_dir() -> Path:
@@ -69,7 +70,11 @@ def _why_unavailable(status: dict[str, Any]) -> str:
         parts.append(f"looked in {status['path']}")
     if status.get("how_to_fix"):
         parts.append(status["how_to_fix"])
-    return "; ".join(parts)
+    return _short("; ".join(parts))
+
+
+def _short(reason: str) -> str:
+    return reason if len(reason) <= REASON_MAX else reason[: REASON_MAX - 3] + "..."
 
 
 def make_scorers(split: LocalSplit, config: EvalConfig) -> list:
@@ -213,7 +218,7 @@ def evaluate(
         elif name in status:  # an embodiment component: its own reason
             aggregates[name] = {"value": None, "reason": _why_unavailable(status[name])}
         elif info.group in unavailable:
-            aggregates[name] = {"value": None, "reason": unavailable[info.group]}
+            aggregates[name] = {"value": None, "reason": _short(str(unavailable[info.group]))}
     unavailable_components = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
     aggregates["embodiment"].update(components=components, unavailable=unavailable_components)
     if aggregates.get("preference") is None:

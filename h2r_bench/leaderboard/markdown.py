@@ -18,6 +18,10 @@ def _method_cell(e: Entry) -> str:
     name = md_escape(e.method)
     if e.url:  # the schema allows only http(s) URLs without spaces, quotes or angle brackets
         name = f"[{name}](<{e.url.replace(')', '%29')}>)"
+    if e.paper:
+        name += f" ([paper](<{e.paper.replace(')', '%29')}>))"
+    if e.params:
+        name += f" {md_escape(e.params)} params"
     return name + f" *({', '.join(e.tags)})*"
 
 

@@ -1,42 +1,58 @@
 """``leaderboard/index.html``: one self-contained page, a tab per split, columns sortable by click.
 
-No network: CSS and JS are inline and a Content-Security-Policy forbids every other source. The
-tables are rendered here (readable without JS); the script only reorders rows. A URL hash selects
-the tab and sort on load through the same ``sortTable`` the header buttons call:
+No network: CSS and JS are inline and a Content-Security-Policy forbids every other source. Each split
+gets its picture (``plot.split_plot``: FVD against the ranking score, inline SVG) and one table per mode,
+so that the rank column (the board's rank within the mode) stays a rank whatever the sort. The tables are
+rendered here (readable without JS); the script only reorders rows. A URL hash selects the tab and sort on
+load through the same ``sortTables`` the header buttons call:
 
     index.html#tab=sim-h2r/tiny&sort=psnr&dir=desc
 
 Numbers sort numerically, text by locale; n/a (an empty ``data-value``) sorts last in both directions.
+The page fits a 1280 px window: intervals wrap under their value, headers wrap, and a table still too
+wide for a smaller window scrolls inside its own box.
 """
 
 from __future__ import annotations
 
 from html import escape
 
-from h2r_bench.leaderboard.table import COLUMNS, NOTES, SplitBoard, fmt_cell, higher_is_better, ranking_rule
+from h2r_bench.leaderboard.plot import split_plot
+from h2r_bench.leaderboard.table import (COLUMNS, NOTES, Cell, Entry, SplitBoard, fmt_value, higher_is_better,
+                                         ranking_rule)
 
 _CSS = """
-body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",sans-serif;margin:2rem auto;max-width:72rem;padding:0 1rem;
+body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",sans-serif;margin:1.5rem auto;max-width:84rem;padding:0 1rem;
 color:#1b1f24;background:#fff}
 h1{font-size:1.5rem;margin:0 0 .5rem}
+h3{font-size:1rem;margin:1.2rem 0 0}
 header ul{padding-left:1.2rem;color:#444}
-code{background:#f3f4f6;padding:0 .25rem;border-radius:3px}
+code{background:#f3f4f6;padding:0 .25rem;border-radius:3px;overflow-wrap:anywhere}
 nav[role=tablist]{display:flex;flex-wrap:wrap;gap:.25rem;border-bottom:1px solid #ccd;margin-top:1.5rem}
 nav button{font:inherit;border:1px solid #ccd;border-bottom:none;background:#f6f7f9;padding:.35rem .8rem;
 cursor:pointer;border-radius:4px 4px 0 0}
 nav button[aria-selected=true]{background:#fff;font-weight:600;position:relative;top:1px}
-table{border-collapse:collapse;width:100%;margin-top:.75rem}
-th,td{padding:.35rem .6rem;border-bottom:1px solid #e3e5e8;text-align:right;white-space:nowrap}
-th:nth-child(2),td:nth-child(2),th:nth-child(3),td:nth-child(3){text-align:left}
-th button{font:inherit;font-weight:600;background:none;border:none;cursor:pointer;padding:0}
+table{border-collapse:collapse;width:100%;margin-top:.4rem;font-size:13px}
+th,td{padding:.3rem .35rem;border-bottom:1px solid #e3e5e8;text-align:right;vertical-align:top}
+td{white-space:nowrap}
+th{vertical-align:bottom}
+th:nth-child(2),td:nth-child(2){text-align:left;white-space:normal;overflow-wrap:anywhere;min-width:7rem}
+th button{font:inherit;font-weight:600;background:none;border:none;cursor:pointer;padding:0;text-align:inherit}
 th[aria-sort=ascending] button::after{content:" \\25B4"}
 th[aria-sort=descending] button::after{content:" \\25BE"}
-.ci{color:#667;font-size:.85em}
+.ci,.parts{display:block;white-space:normal;color:#667;font-size:11px}
 .na{color:#999}
-.tag{color:#667;font-size:.85em}
+.tag{color:#667;font-size:.85em;white-space:nowrap}
 .meta{color:#555}
 .note{color:#7a4b00;margin:.2rem 0}
 .scroll{overflow-x:auto;max-width:100%}
+figure.plot{margin:.8rem 0}
+figure.plot svg{max-width:100%;height:auto;font-size:11px}
+figure.plot .axis{stroke:#667}
+figure.plot .grid{stroke:#e3e5e8}
+figure.plot .lead{stroke:#ccd}
+figure.plot .title{font-weight:600}
+figcaption{color:#555;font-size:.9em}
 """
 
 _JS = r"""
@@ -66,11 +82,13 @@ function sortTable(table, key, dir) {
   table.dataset.sortDir = dir;
   return true;
 }
-function panels() { return Array.from(document.querySelectorAll("section[data-split]")); }
-function activeTable() {
-  const p = panels().find(s => !s.hidden);
-  return p ? p.querySelector("table") : null;
+function sortTables(panel, key, dir) {  // every mode's table of a split, by the same column
+  let any = false;
+  panel.querySelectorAll("table").forEach(t => { any = sortTable(t, key, dir) || any; });
+  return any;
 }
+function panels() { return Array.from(document.querySelectorAll("section[data-split]")); }
+function activePanel() { return panels().find(s => !s.hidden) || null; }
 function showTab(split) {
   const ps = panels();
   if (!ps.some(p => p.dataset.split === split)) split = ps.length ? ps[0].dataset.split : null;
@@ -81,9 +99,9 @@ function showTab(split) {
   return split;
 }
 function writeHash() {
-  const t = activeTable();
+  const p = activePanel();
+  const t = p ? p.querySelector("table") : null;
   const q = new URLSearchParams();
-  const p = panels().find(s => !s.hidden);
   if (p) q.set("tab", p.dataset.split);
   if (t && t.dataset.sortKey) { q.set("sort", t.dataset.sortKey); q.set("dir", t.dataset.sortDir); }
   history.replaceState(null, "", "#" + q.toString().replace(/%2F/g, "/"));
@@ -96,17 +114,15 @@ function onHeaderClick(ev) {
   const table = th.closest("table");
   const key = th.dataset.key;
   const dir = table.dataset.sortKey === key ? (table.dataset.sortDir === "asc" ? "desc" : "asc") : defaultDir(th);
-  sortTable(table, key, dir);
+  sortTables(th.closest("section"), key, dir);
   writeHash();
 }
 function applyHash() {
   const q = new URLSearchParams(location.hash.replace(/^#/, ""));
   showTab(q.get("tab"));
-  const t = activeTable(), key = q.get("sort");
-  if (t && key) {
-    const th = Array.from(t.tHead.rows[0].cells).find(h => h.dataset.key === key);
-    if (th) sortTable(t, key, q.get("dir") === "desc" || q.get("dir") === "asc" ? q.get("dir") : defaultDir(th));
-  }
+  const p = activePanel(), key = q.get("sort");
+  const th = p && key ? p.querySelector(`th[data-key="${CSS.escape(key)}"]`) : null;
+  if (th) sortTables(p, key, q.get("dir") === "desc" || q.get("dir") === "asc" ? q.get("dir") : defaultDir(th));
 }
 document.querySelectorAll("th button").forEach(b => b.addEventListener("click", onHeaderClick));
 document.querySelectorAll("nav button[data-tab]").forEach(b => b.addEventListener("click", () => {
@@ -129,42 +145,60 @@ def _num_td(cell, decimals: int) -> str:
     if cell.value is None:
         title = f' title="{escape(cell.reason)}"' if cell.reason else ""
         return f'<td data-value="" class="na"{title}>n/a</td>'
-    text = fmt_cell(cell, decimals)
-    value, _, interval = text.partition(" ")
-    ci = f' <span class="ci">{escape(interval)}</span>' if interval else ""
-    return f'<td data-value="{cell.value!r}">{escape(value)}{ci}</td>'
+    text = fmt_value(cell, decimals)
+    ci = ""
+    if cell.ci95 is not None:  # wraps after the comma where the column is narrow
+        ci = (f' <span class="ci">[{fmt_value(Cell(cell.ci95[0]), decimals)}, '
+              f'{fmt_value(Cell(cell.ci95[1]), decimals)}]</span>')
+    parts = f'<span class="parts">{escape(cell.label).replace("+", "+<wbr>")}</span>' if cell.label else ""
+    return f'<td data-value="{cell.value!r}">{escape(text)}{ci}{parts}</td>'
 
 
-def _panel(b: SplitBoard) -> str:
-    label = b.label or b.split
-    heads = [_th("rank", "#", "num", "lower"), _th("method", "Method", "text"), _th("mode", "Mode", "text")]
+def _method_td(e: Entry) -> str:
+    method = escape(e.method)
+    if e.url:
+        method = f'<a href="{escape(e.url, quote=True)}" rel="nofollow noopener">{method}</a>'
+    if e.paper:
+        method += f' <a class="tag" href="{escape(e.paper, quote=True)}" rel="nofollow noopener">paper</a>'
+    if e.params:
+        method += f' <span class="tag">{escape(e.params)} params</span>'
+    for tag in e.tags:
+        method += f' <span class="tag">{escape(tag)}</span>'
+    title = f' title="{escape(e.notes, quote=True)}"' if e.notes else ""
+    return f'<td data-value="{escape(e.method.lower(), quote=True)}"{title}>{method}</td>'
+
+
+def _table(entries: list[Entry]) -> str:
+    heads = [_th("rank", "#", "num", "lower"), _th("method", "Method", "text")]
     for name, title, _ in COLUMNS:
         better = "higher" if higher_is_better(name) else "lower"
         heads.append(_th(name, f"{title} {'↑' if better == 'higher' else '↓'}", "num", better))
     rows = []
-    for order, e in enumerate(b.entries):
-        method = escape(e.method)
-        if e.url:
-            method = f'<a href="{escape(e.url, quote=True)}" rel="nofollow noopener">{method}</a>'
-        for tag in e.tags:
-            method += f' <span class="tag">{escape(tag)}</span>'
+    for order, e in enumerate(entries):
         rank = "" if e.rank is None else str(e.rank)
-        cells = [
-            f'<td data-value="{rank}">{rank or "–"}</td>',
-            f'<td data-value="{escape(e.method.lower(), quote=True)}">{method}</td>',
-            f'<td data-value="{escape(e.mode)}">{escape(e.mode)}</td>',
-            *(_num_td(e.cells[name], decimals) for name, _, decimals in COLUMNS),
-        ]
+        cells = [f'<td data-value="{rank}">{rank or "–"}</td>', _method_td(e),
+                 *(_num_td(e.cells[name], decimals) for name, _, decimals in COLUMNS)]
         rows.append(f'<tr data-order="{order}" data-method="{escape(e.method, quote=True)}" '
                     f'data-mode="{escape(e.mode)}">{"".join(cells)}</tr>')
+    return (f'<div class="scroll"><table data-mode="{escape(entries[0].mode)}"><thead><tr>{"".join(heads)}</tr></thead>\n'
+            "<tbody>\n" + "\n".join(rows) + "\n</tbody></table></div>\n")
+
+
+MODE_TITLES = {"h2r": "h2r: human video + task text", "hi2r": "hi2r: also the first robot frame"}
+
+
+def _panel(b: SplitBoard) -> str:
+    label = b.label or b.split
+    modes = list(dict.fromkeys(e.mode for e in b.entries))  # the ranked order: h2r, then hi2r
+    tables = "".join(f'<h3>{escape(MODE_TITLES.get(mode, mode))}</h3>\n'
+                     + _table([e for e in b.entries if e.mode == mode]) for mode in modes)
     return (
         f'<section role="tabpanel" data-split="{escape(label, quote=True)}">\n'
         f'<h2>{escape(label)}</h2>\n'
         f'<p class="meta">{b.num_clips} clips, manifest <code>{escape(b.manifest_hash)}</code>. '
-        f'<strong>{escape(ranking_rule(b.rank_by))}</strong></p>\n'
-        + "".join(f'<p class="note">{_md_to_html(n)}</p>\n' for n in b.notes) +
-        f'<div class="scroll"><table><thead><tr>{"".join(heads)}</tr></thead>\n<tbody>\n' + "\n".join(rows)
-        + "\n</tbody></table></div>\n"
+        f'<strong>{escape(ranking_rule(b.rank_by))}</strong> # is the rank within the mode.</p>\n'
+        + "".join(f'<p class="note">{_md_to_html(n)}</p>\n' for n in b.notes)
+        + split_plot(b) + "\n" + tables +
         "</section>"
     )
 

@@ -60,6 +60,9 @@ class Entry:
     self_reported: tuple[str, ...] = ()  # columns of a verified entry that verify did not recompute (exec SR)
     rank: int | None = None  # None for an oracle: shown above the ranked entries, not ranked among them
     floors: dict[str, float] = field(default_factory=dict)  # the metric on the reference videos (estimator's error)
+    paper: str | None = None  # the method's optional paper URL, size as its authors state it, and notes
+    params: str | None = None
+    notes: str | None = None
 
     @property
     def tags(self) -> list[str]:
@@ -96,7 +99,7 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
     return Entry(meth["name"], meth["url"], meth["baseline"], m["mode"], m["split"], m["manifest_hash"],
                  m["num_clips"], cells, source, oracle=bool(facts and facts.oracle),
                  privileged=m["model"].get("privileged") is True, tier=facts.tier if facts else "self-reported",
-                 floors=floors)
+                 floors=floors, paper=meth.get("paper"), params=meth.get("params"), notes=meth.get("notes"))
 
 
 def rank_keys(entries: list[Entry]) -> tuple[str, ...]:

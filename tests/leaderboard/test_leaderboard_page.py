@@ -47,18 +47,23 @@ class _Dom(HTMLParser):
             self.current = None
 
 
-def render(page: Path, fragment: str, tmp_path: Path) -> _Dom:
+def _dump(page: Path, fragment: str, tmp_path: Path, window: tuple[int, int] | None = None) -> str:
     cmd = [
         _chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-extensions",
         f"--user-data-dir={tmp_path / 'chromium-profile'}", "--virtual-time-budget=2000", "--dump-dom",
-        page.resolve().as_uri() + fragment,
+        *([f"--window-size={window[0]},{window[1]}"] if window else []), page.resolve().as_uri() + fragment,
     ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=90)
     assert out.returncode == 0, f"chromium failed ({out.returncode}): {out.stderr[-2000:]}"
+    return out.stdout
+
+
+def render(page: Path, fragment: str, tmp_path: Path) -> _Dom:
+    html = _dump(page, fragment, tmp_path)
     dom = _Dom()
-    dom.feed(out.stdout)
-    assert dom.ready, f"the page script did not finish; DOM starts {out.stdout[:500]!r}"
+    dom.feed(html)
+    assert dom.ready, f"the page script did not finish; DOM starts {html[:500]!r}"
     return dom
 
 
@@ -66,9 +71,10 @@ def render(page: Path, fragment: str, tmp_path: Path) -> _Dom:
 def page(board, synth) -> Path:
     subs = {
         "gt.json": synth.submission("ground-truth", perfect=True, fvd=0.0),
-        "copy.json": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0),
-        "first.json": synth.submission("first-frame", seed=2, fvd=900.0, psnr=18.0),
-        "mystery.json": synth.submission("mystery", seed=3, fvd=950.0, psnr=21.0, baseline=False),
+        # sim splits rank by trajectory error (no exec SR here): 5 < 6 < 7 cm gives the FVD order too
+        "copy.json": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, trajectory_cm=5.0),
+        "first.json": synth.submission("first-frame", seed=2, fvd=900.0, psnr=18.0, trajectory_cm=6.0),
+        "mystery.json": synth.submission("mystery", seed=3, fvd=950.0, psnr=21.0, baseline=False, trajectory_cm=7.0),
         "epic.json": synth.submission("copy-human", split="sim-epic/tiny", seed=4),
         "epic-gt.json": synth.submission("ground-truth", split="sim-epic/tiny", perfect=True, fvd=0.0),
     }
@@ -141,3 +147,96 @@ def test_missing_chromium_fails_with_install_hint(monkeypatch):
     monkeypatch.setattr(Path, "exists", lambda self: False)
     with pytest.raises(pytest.fail.Exception, match="scripts/system-deps.sh"):
         _chromium()
+
+
+# Measures each tab at the window's size after the page script ran: the page's width against the viewport's,
+# every cell's right edge, the picture and its points, and per table the modes and ranks of its rows.
+_MEASURE = """<script>(function () {
+  const doc = document.documentElement, out = {viewport: doc.clientWidth, panels: {}};
+  for (const p of document.querySelectorAll("section[data-split]")) {
+    showTab(p.dataset.split);
+    const cells = Array.from(p.querySelectorAll("th, td"));
+    out.panels[p.dataset.split] = {
+      page_width: doc.scrollWidth,
+      outside: cells.filter(c => c.getBoundingClientRect().right > doc.clientWidth + 0.5).map(c => c.textContent),
+      pictures: p.querySelectorAll("figure.plot svg").length,
+      points: Array.from(p.querySelectorAll("svg [data-point]")).map(g => g.dataset.point + " " + g.dataset.mode),
+      tables: Array.from(p.querySelectorAll("table")).map(t => Array.from(t.tBodies[0].rows).map(
+        r => [r.dataset.mode, r.cells[0].dataset.value])),
+    };
+  }
+  document.body.dataset.layout = JSON.stringify(out);
+})();</script>"""
+
+
+class _Layout(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.layout = None
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "body" and dict(attrs).get("data-layout"):
+            import json
+
+            self.layout = json.loads(dict(attrs)["data-layout"])
+
+
+def measure(page: Path, fragment: str, tmp_path: Path, window=(1280, 800)) -> dict:
+    measured = page.with_name("measured.html")
+    measured.write_text(page.read_text(encoding="utf-8").replace("</body>", _MEASURE + "</body>"), encoding="utf-8")
+    parser = _Layout()
+    parser.feed(_dump(measured, fragment, tmp_path, window))
+    assert parser.layout, "the measuring script did not run"
+    return parser.layout
+
+
+@pytest.fixture
+def full_page(board, synth) -> Path:
+    """A board like the real one: both modes, exec SR, oracles, long names, a paper link."""
+    subs = {
+        "gt": synth.submission("ground-truth", perfect=True, fvd=0.0, exec_sr=[100, 100, 0, 100]),
+        "gt-hi2r": synth.submission("ground-truth", perfect=True, fvd=0.0, mode="hi2r", exec_sr=[100, 100, 0, 100]),
+        "copy": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, exec_sr=[0, 0, 0, 0]),
+        "first": synth.submission("first-frame", seed=2, fvd=900.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "long": synth.submission("a-method-with-a-rather-long-name-v2", seed=3, fvd=950.0, baseline=False,
+                                 exec_sr=[0, 100, 0, 0], url="https://example.org/x"),
+        "masq": synth.submission("masquerade-gt-pose", seed=5, fvd=1250.0, exec_sr=[0, 0, 0, 0]),
+        "masq-hi2r": synth.submission("masquerade-gt-pose", seed=6, fvd=1350.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "mitty": synth.submission("mitty", seed=7, fvd=1500.0, exec_sr=[0, 0, 0, 0]),
+        "mitty-hi2r": synth.submission("mitty", seed=8, fvd=1400.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "epic": synth.submission("copy-human", split="sim-epic/tiny", seed=4),
+        "epic-gt": synth.submission("ground-truth", split="sim-epic/tiny", perfect=True, fvd=0.0),
+    }
+    subs["long"]["method"]["paper"] = "https://arxiv.org/abs/0000.00000"
+    for name, sub in subs.items():
+        write_submission(sub, board / "submissions" / f"{name}.json")
+    out = board / "built"
+    build_board(board_dir=board, out_dir=out)
+    return out / "index.html"
+
+
+def test_page_fits_1280_by_800_and_each_split_has_its_picture(full_page, tmp_path):
+    """issue 22: no page-wide scrollbar and no cell past the window's right edge; one picture per split."""
+    layout = measure(full_page, "", tmp_path)
+    assert layout["viewport"] <= 1280
+    assert set(layout["panels"]) == {"sim-h2r/tiny", "sim-epic/tiny"}
+    for split, panel in layout["panels"].items():
+        assert panel["page_width"] <= layout["viewport"], (split, panel["page_width"])
+        assert panel["outside"] == [], (split, panel["outside"][:5])
+        assert panel["pictures"] == 1, split
+    assert sorted(layout["panels"]["sim-h2r/tiny"]["points"]) == sorted(
+        ["ground-truth h2r", "ground-truth hi2r", "copy-human h2r", "first-frame hi2r",
+         "a-method-with-a-rather-long-name-v2 h2r", "masquerade-gt-pose h2r", "masquerade-gt-pose hi2r", "mitty h2r",
+         "mitty hi2r"])
+    assert 'href="https://arxiv.org/abs/0000.00000"' in full_page.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("fragment", ["#tab=sim-h2r/tiny&sort=psnr&dir=desc", "#tab=sim-h2r/tiny&sort=method",
+                                      "#tab=sim-h2r/tiny&sort=fvd&dir=asc"])
+def test_rank_column_stays_the_rank_within_the_mode_after_any_sort(full_page, tmp_path, fragment):
+    """issue 22: one table per mode, so '#' never reads 1,1,2,3,2,3 after a sort: each table's ranks are 1..n."""
+    tables = measure(full_page, fragment, tmp_path)["panels"]["sim-h2r/tiny"]["tables"]
+    assert [sorted({mode for mode, _ in rows}) for rows in tables] == [["h2r"], ["hi2r"]]
+    for rows in tables:
+        ranks = sorted(int(rank) for _, rank in rows if rank)
+        assert ranks == list(range(1, len(ranks) + 1)), rows

@@ -56,14 +56,19 @@ def test_wrong_output_shape_is_an_error(batch):
     assert np.array_equal(model.check_output(inputs.human, inputs).numpy(), batch.human.numpy())
 
 
-def test_model_args_parse_as_json_where_they_can():
+def test_model_args_are_strings_that_the_options_parse():
     from h2r_bench.models import parse_model_args
 
     assert parse_model_args(["steps=20", "guidance=5.0", "weights=/w/dir", "full=true", "name="]) == {
-        "steps": 20, "guidance": 5.0, "weights": "/w/dir", "full": True, "name": ""}
+        "steps": "20", "guidance": "5.0", "weights": "/w/dir", "full": "true", "name": ""}
     for bad in (["steps"], ["=3"], ["a=1", "a=2"]):
         with pytest.raises(ModelError):
             parse_model_args(bad)
+
+    class Plugin(CopyHuman):  # a plugin's bare help strings: any JSON value, else the text
+        options = {"steps": "sampling steps", "label": "free text"}
+
+    assert Plugin(steps="20", label="x y").config == {"steps": 20, "label": "x y"}
 
 
 def test_unknown_model_option_is_refused_with_a_hint():

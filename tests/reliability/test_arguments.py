@@ -26,7 +26,8 @@ def _one_line_error(capsys, *needles: str) -> str:
     [
         (["--limit", "0"], "--limit"),
         (["--limit", "-1"], "--limit"),
-        (["--limit", "1"], "FVD needs at least 2 clips"),
+        (["--model-arg", "steps=3"], "takes no --model-arg options"),
+        (["--name", "a<b"], "--name"),
         (["--seed", "-1"], "--seed"),
         (["--batch-size", "0"], "--batch-size"),
     ],

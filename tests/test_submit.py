@@ -1,0 +1,88 @@
+"""The researcher's path (issue 22): own mp4 files -> `eval` -> submission.json -> `verify` -> a verified board row."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from h2r_bench.cli.main import main
+
+
+def _write_mp4(path: Path, frames: np.ndarray, fps: int = 8) -> None:
+    """What a researcher's own script writes: plain PyAV, lossy H.264 yuv420p (not h2r-bench's writer)."""
+    import av
+
+    with av.open(str(path), mode="w") as container:
+        stream = container.add_stream("libx264", rate=Fraction(fps))
+        stream.width, stream.height, stream.pix_fmt = frames.shape[2], frames.shape[1], "yuv420p"
+        for frame in frames:
+            container.mux(stream.encode(av.VideoFrame.from_ndarray(frame, format="rgb24")))
+        container.mux(stream.encode())
+
+
+def _read_mp4(path: Path) -> np.ndarray:
+    import av
+
+    with av.open(str(path)) as container:
+        return np.stack([f.to_ndarray(format="rgb24") for f in container.decode(video=0)])
+
+
+def _my_model(inputs: Path, pred: Path) -> list[str]:
+    """A 'model' run outside h2r-bench on the exported inputs: the human video, a little darker."""
+    pred.mkdir(parents=True)
+    listing = json.loads((inputs / "inputs.json").read_text())
+    for clip in listing["clips"]:
+        human = _read_mp4(inputs / clip["human"])
+        _write_mp4(pred / f"{clip['clip_id']}.mp4", (human * 0.9).astype(np.uint8))
+    return [c["clip_id"] for c in listing["clips"]]
+
+
+def test_data_clips_lists_the_files_to_generate(capsys):
+    assert main(["data", "clips", "sim-h2r/tiny"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == [f"sim-h2r-tiny-00000{i}" for i in range(4)]
+    assert lines[1].split(None, 1)[1] == "grab the cup"
+
+
+@pytest.mark.slow
+def test_own_videos_to_a_verified_board_row(tmp_path, capsys):
+    from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
+    from h2r_bench.leaderboard.verified import load_record
+
+    inputs, pred, out = tmp_path / "inputs", tmp_path / "mine" / "predictions", tmp_path / "mine"
+    assert main(["data", "clips", "sim-h2r/tiny", "--export", str(inputs)]) == 0
+    ids = _my_model(inputs, pred)
+    assert len(ids) == 4 and (inputs / "first_frame" / f"{ids[0]}.png").is_file()
+
+    assert main(["eval", "--pred", str(pred), "--split", "sim-h2r/tiny", "--name", "my-model", "--no-progress",
+                 "--url", "https://example.org/my-model", "--paper", "https://arxiv.org/abs/0000.00000",
+                 "--params", "1.2B", "--notes", "one GPU, 20 steps", "--authors", "Ana, Ben"]) == 0
+    printed = capsys.readouterr().out
+    assert "submission.json" in printed and "leaderboard validate" in printed
+    sub = json.loads((out / "submission.json").read_text())
+    assert sub["method"] == {"name": "my-model", "description": "my-model", "url": "https://example.org/my-model",
+                             "authors": ["Ana", "Ben"], "baseline": False, "paper": "https://arxiv.org/abs/0000.00000",
+                             "params": "1.2B", "notes": "one GPU, 20 steps"}
+    assert sub["metrics"]["mode"] == "h2r" and sub["metrics"]["run"]["tool"] == "h2r-bench eval"
+
+    board = tmp_path / "board"
+    (board / "submissions").mkdir(parents=True)
+    shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
+    register_split("sim-h2r/tiny", board)
+    assert main(["leaderboard", "validate", "--board", str(board), str(out / "submission.json")]) == 0
+    assert "self-reported" in capsys.readouterr().out
+    entry = board / "submissions" / "my-model__sim-h2r__tiny__h2r.json"
+    assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(pred), str(out / "submission.json"),
+                 "--out", str(entry)]) == 0
+    assert "verified (my-model on sim-h2r/tiny" in capsys.readouterr().out
+    assert set(load_record(board, entry)["predictions"]) == set(ids)
+    assert main(["leaderboard", "build", "--board", str(board)]) == 0
+    row = next(line for line in (board / "README.md").read_text().splitlines() if "my-model" in line)
+    assert row.startswith("| 1 |") and "verified" in row and "self-reported" not in row
+    page = (board / "index.html").read_text()
+    assert 'href="https://arxiv.org/abs/0000.00000"' in page and "1.2B" in page and "<svg" in page
