@@ -31,6 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--limit", type=int, help="only the first N clips of the split")
     p.add_argument("--seed", type=int, default=0, help="seed of the item order (default 0)")
     p.add_argument("--split", help="split name or root, if not where the runs' run.json says")
+    p.add_argument("--allow-oracle", action="store_true",
+                   help="accept a run of an oracle (ground-truth: the reference video) as a candidate, e.g. as a ceiling")
     p.set_defaults(func=run_make)
 
     p = actions.add_parser("score", help="score raters' answers; write/merge the human-scores file")
@@ -45,7 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_make(args: argparse.Namespace) -> int:
     from h2r_bench.study.make import make_study
 
-    public = make_study(args.runs, args.kind, args.out, limit=args.limit, seed=args.seed, split_override=args.split)
+    public = make_study(args.runs, args.kind, args.out, limit=args.limit, seed=args.seed, split_override=args.split,
+                        allow_oracle=args.allow_oracle)
     print(f"{public['study']}: {len(public['items'])} {args.kind} items")
     print(f"publish {args.out / 'page'}/ (open index.html); keep {args.out / 'key.json'} private")
     return 0

@@ -80,15 +80,26 @@ def _labels_of(clip: PairedClip) -> dict[str, Any]:
     return labels
 
 
+def split_root(split: str | Path) -> Path:
+    """The dataset root of ``split``: a split root as it is, or a split name (``sim-h2r/tiny``) as every command takes it."""
+    path = Path(split).expanduser()
+    if (path / layout.LEROBOT_INFO_PATH).is_file():
+        return path
+    from h2r_bench.splits import resolve_split
+
+    return resolve_split(split).root  # a registered name; else an error naming the folder or the near names
+
+
 class PairedClipDataset:
-    """Random access to the clips of one split root, decoding each clip in one pass per camera.
+    """Random access to the clips of one split (its name or root), decoding each clip in one pass per camera.
 
     ``with_labels`` also reads per-frame state, action, hand keypoints and the per-clip extras.
     """
 
     def __init__(self, root: str | Path, spec: ClipSpec = PROTOCOL, with_labels: bool = False,
                  decode_threads: int | None = None):
-        self.root = Path(root)
+        self._readers: dict[Path, RangeReader] = {}  # first: close() works however far __init__ got
+        self.root = split_root(root)
         self.spec = spec
         self.with_labels = with_labels
         self.decode_threads = decode_threads  # per decoder; None: FFmpeg's choice
@@ -97,8 +108,7 @@ class PairedClipDataset:
         self.info = layout.load_info(self.root)
         self.rows = layout.load_clips(self.root)
         self._index = {row["clip_id"]: i for i, row in enumerate(self.rows)}
-        self._table_cache: tuple[Path, Any] | None = None
-        self._readers: dict[Path, RangeReader] = {}  # one open file per camera at a time: memory stays flat
+        self._table_cache: tuple[Path, Any] | None = None  # one open file per camera at a time: memory stays flat
 
     def _reader(self, path: Path) -> RangeReader:
         if path not in self._readers:
@@ -113,7 +123,8 @@ class PairedClipDataset:
         self._readers.clear()
 
     def __del__(self):
-        self.close()
+        if hasattr(self, "_readers"):
+            self.close()
 
     @property
     def clip_ids(self) -> list[str]:
@@ -196,7 +207,7 @@ class PairedClipDataset:
 
 
 class PairedClipLoader:
-    """Iterate over a split (or a shard of it) in `ClipBatch`es of ``batch_size`` clips.
+    """Iterate over a split (its name or root, or a shard of it) in `ClipBatch`es of ``batch_size`` clips.
 
     ``rank`` / ``world_size`` take every ``world_size``-th clip starting at ``rank``, so that
     several processes share a split without overlap.

@@ -75,12 +75,30 @@ def _png(image, out_dir: Path) -> str:
     return f"{MEDIA_DIR}/{name}"
 
 
+def is_oracle(ref: RunRef) -> bool:
+    """The run's model reads the reference video: its registered class says so, or its metrics.json does."""
+    from h2r_bench.errors import ModelError
+    from h2r_bench.models import model_class
+
+    try:
+        if model_class(ref.model).uses_reference:
+            return True
+    except ModelError:  # a plugin that is not installed here: its metrics.json still says
+        pass
+    try:
+        return json.loads((ref.folder / "metrics.json").read_text()).get("model", {}).get("oracle") is True
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = None, seed: int = 0,
-               split_override: str | None = None, progress: bool = True) -> dict[str, Any]:
+               split_override: str | None = None, progress: bool = True, allow_oracle: bool = False) -> dict[str, Any]:
     """Write ``out/page/`` and ``out/key.json``; returns the public study (study.json's content).
 
     ``out`` must be new (or empty); it is written under a temporary name and appears only when complete.
     The key records the sha256 of every rated prediction file, which binds the scores to those videos.
+    A run of an oracle (the reference video itself) is refused unless ``allow_oracle``: raters would
+    score the reference, not a method.
     """
     from h2r_bench.predictions import finished_clips
     from h2r_bench.splits import resolve_split
@@ -96,6 +114,11 @@ def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = Non
     refs = [parse_run(r) for r in runs]
     if not refs or (kind == "preference" and len(refs) < 2):
         raise H2RError(f"--runs: a {kind} study needs {'at least two runs' if kind == 'preference' else 'a run'}")
+    oracles = [r for r in refs if is_oracle(r)]
+    if oracles and not allow_oracle:
+        raise H2RError(f"--runs {oracles[0].folder}: {oracles[0].model} is an oracle (it returns the reference video), "
+                       "so raters would judge the reference itself; leave it out, or pass --allow-oracle to rate it "
+                       "as a ceiling")
     labels = [r.label for r in refs]
     if len(set(labels)) != len(labels):
         dup = sorted({x for x in labels if labels.count(x) > 1})

@@ -140,3 +140,18 @@ def test_a_frame_the_encoder_wrote_wrong_is_refused(tmp_path):
         finally:
             check.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]
+
+
+def test_loader_takes_a_split_name_and_a_bad_one_leaves_no_del_noise(capfd):
+    """issue 22: PairedClipLoader("sim-h2r/tiny") as every command takes it; a typo is one error, nothing more."""
+    import gc
+
+    from h2r_bench.errors import SplitNotFoundError
+
+    batch = next(iter(PairedClipLoader("sim-h2r/tiny", batch_size=2)))
+    assert batch.clip_ids == resolve_split("sim-h2r/tiny").clip_ids[:2] and batch.human.shape[0] == 2
+    assert PairedClipDataset("sim-h2r/tiny").root == resolve_split("sim-h2r/tiny").root
+    with pytest.raises(SplitNotFoundError, match="Did you mean sim-h2r/tiny"):
+        PairedClipLoader("sim-h2r/tinny")
+    gc.collect()
+    assert "Exception ignored" not in capfd.readouterr().err

@@ -211,3 +211,50 @@ def test_a_failed_reset_then_step_is_the_envs_own_error():
     obs, *_ = env.step(np.zeros(7))  # the episode goes on after the refusals
     assert obs["image"].shape == (224, 416, 3)
     env.close()
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _doc_snippet() -> str:
+    """docs/env.md's block with make_vec(forkserver) and RecordVideo."""
+    import re
+
+    blocks = re.findall(r"```python\n(.*?)```", (REPO / "docs" / "env.md").read_text(), flags=re.S)
+    return next(b for b in blocks if "RecordVideo" in b)
+
+
+def test_docs_show_make_vec_with_forkserver_and_record_video_and_the_setup_installs_moviepy():
+    """issue 22: RecordVideo needs MoviePy (the env extra, which the Makefile installs); the docs show both calls."""
+    snippet = _doc_snippet()
+    assert 'vector_kwargs={"context": "forkserver"}' in snippet and "RecordVideo(" in snippet
+    import tomllib
+
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert any(dep.startswith("moviepy") for dep in extras["env"])
+    install = next(line for line in (REPO / "Makefile").read_text().splitlines() if "pip install -e" in line)
+    assert "env" in install.split("[", 1)[1].split("]", 1)[0].split(",")
+
+
+def test_record_video_writes_an_episode(tmp_path):
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gymnasium.make("H2R-Kitchen-v0", render_mode="rgb_array"), video_folder=str(tmp_path / "v"),
+                      episode_trigger=lambda episode: True)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(7, np.float32))
+    env.close()
+    (video,) = (tmp_path / "v").glob("*.mp4")
+    from h2r_bench.video import probe_video
+
+    assert probe_video(video).num_frames >= 3
+
+
+@pytest.mark.slow
+def test_env_doc_snippet_runs(tmp_path):
+    """The docs' make_vec(forkserver) + RecordVideo block as a user runs it: after this process has rendered."""
+    code = "import gymnasium, h2r_bench\ngymnasium.make('H2R-Kitchen-v0').reset(seed=0)\n" + _doc_snippet()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert list((tmp_path / "videos").glob("*.mp4"))

@@ -27,7 +27,8 @@ def write_answers(path: Path, study_id: str, rater: str, answers: dict[str, str]
 @pytest.fixture(scope="module")
 def success_study(runs, tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "sr"
-    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", out, limit=3, progress=False)
+    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", out, limit=3, progress=False,
+               allow_oracle=True)
     return out
 
 
@@ -152,7 +153,7 @@ def test_ties_need_a_consensus_file(success_study, tmp_path):
 def test_preference_and_embodiment_merge_into_one_scores_file(runs, tmp_path):
     pref = tmp_path / "pref"
     make_study([str(runs["ground-truth"]), str(runs["copy-human"]), str(runs["first-frame"])], "preference", pref,
-               limit=4, progress=False)
+               limit=4, progress=False, allow_oracle=True)
     public, key = load_study(pref)
     assert all(len(it["candidates"]) == 3 for it in public["items"])
     by_method = {it["item"]: {m: c for c, m in key["items"][it["item"]]["candidates"].items()} for it in public["items"]}
@@ -169,7 +170,7 @@ def test_preference_and_embodiment_merge_into_one_scores_file(runs, tmp_path):
     assert scored["study"]["agreement"]["categories"] == 3
 
     emb = tmp_path / "emb"
-    make_study([str(runs["ground-truth"])], "embodiment", emb, limit=2, progress=False)
+    make_study([str(runs["ground-truth"])], "embodiment", emb, limit=2, progress=False, allow_oracle=True)
     epub, ekey = load_study(emb)
     assert all("reference" in it for it in epub["items"])
     efiles = [write_answers(tmp_path / f"e{r}.json", epub["study"], r,

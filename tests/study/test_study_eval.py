@@ -19,7 +19,8 @@ from h2r_bench.study.score import load_study
 @pytest.mark.slow
 def test_eval_reads_sr_and_preference_from_the_scores_file(runs, tmp_path):
     study = tmp_path / "sr"
-    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", study, progress=False)
+    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", study, progress=False,
+               allow_oracle=True)
     public, key = load_study(study)
     files = []
     for rater in ("ana", "ben", "eve"):

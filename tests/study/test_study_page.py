@@ -15,7 +15,8 @@ pytestmark = pytest.mark.chromium
 
 def test_raters_answer_by_keyboard_export_and_score(runs, chromium, tmp_path, capsys):
     study_dir = tmp_path / "sr"
-    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", study_dir, limit=2, progress=False)
+    make_study([str(runs["ground-truth"]), str(runs["copy-human"])], "success", study_dir, limit=2, progress=False,
+               allow_oracle=True)
     public, key = load_study(study_dir)
     method = {i: next(iter(v["candidates"].values())) for i, v in key["items"].items()}
     page = (study_dir / "page" / "index.html").resolve().as_uri()
@@ -70,7 +71,7 @@ def test_raters_answer_by_keyboard_export_and_score(runs, chromium, tmp_path, ca
 def test_preference_page_picks_by_number_keys_and_moves_with_arrows(runs, chromium, tmp_path):
     study_dir = tmp_path / "pref"
     make_study([str(runs["ground-truth"]), str(runs["copy-human"]), str(runs["first-frame"])], "preference", study_dir,
-               limit=2, progress=False)
+               limit=2, progress=False, allow_oracle=True)
     public, key = load_study(study_dir)
     tab = chromium.open((study_dir / "page" / "index.html").resolve().as_uri() + "?rater=ana")
     tab.wait_for("document.body && document.body.dataset.ready === '1'")

@@ -134,3 +134,14 @@ def test_make_refuses_bad_limits_and_runs_and_leaves_nothing_when_it_fails(runs,
     monkeypatch.setattr(make, "_encode", original)
     make_study([str(runs["copy-human"])], "success", out, limit=2, progress=False)  # the rerun is not blocked
     assert (out / "key.json").is_file() and len(list((out / "page" / "v").glob("*.mp4"))) == 4
+
+
+def test_make_refuses_an_oracle_run_unless_allowed(runs, tmp_path, capsys):
+    """issue 22: the ground-truth oracle returns the reference; rating it rates the reference, so --allow-oracle."""
+    out = tmp_path / "pref"
+    argv = ["study", "make", "--runs", str(runs["ground-truth"]), str(runs["copy-human"]), "--kind", "preference",
+            "--out", str(out), "--limit", "1"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "oracle" in err and "--allow-oracle" in err and len(err.splitlines()) == 1 and not out.exists()
+    assert main([*argv, "--allow-oracle"]) == 0 and (out / "key.json").is_file()
