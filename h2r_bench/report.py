@@ -75,7 +75,7 @@ def plot_per_clip(result: dict[str, Any], path: Path) -> Path:
         ax.set_xticks([])
     fvd = result["aggregates"].get("fvd", {}).get("value")
     fig.suptitle(f"{result['model']['name']} on {result['split']} ({result['mode']}), {len(rows)} clips"
-                 + (f", FVD {fvd:.1f}" if fvd is not None else ""), fontsize=10)
+                 + (f", FVD {METRICS['fvd'].format(fvd)}" if fvd is not None else ""), fontsize=10)
     fig.tight_layout()
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=110)

@@ -60,10 +60,12 @@ class SplitSpec:
         return base / self.task / self.split
 
     def build_command(self) -> str:
-        return self.build.format(root=self.default_root())
+        """The command that builds this split; ``{root}`` is its expected folder, ``{parent}`` the folder above."""
+        root = self.default_root()
+        return self.build.format(root=root, parent=root.parent)
 
 
-_H2R_CONVERT = "h2r-bench data convert h2r --src /path/to/H2R/data/v1 --out {root}/.."
+_H2R_CONVERT = "h2r-bench data convert h2r --src /path/to/H2R/data/v1 --out {parent}"  # writes {parent}/train, /test
 _EPIC_CONVERT = (
     "h2r-bench data convert folders --human HUMAN_DIR --robot ROBOT_DIR --out {root} "
     "(the folder-pair output of the robot-synthesis pipeline, one folder per split)"

@@ -2,6 +2,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 
 from h2r_bench.cli.main import main
 from h2r_bench.predictions import write_prediction
@@ -54,3 +55,95 @@ def test_build_sim_writes_a_split(tmp_path, capsys):
     assert main(["data", "build-sim", "--split", "sim-epic/unseen", "--num-clips", "1", "--out", str(out)]) == 2
     assert "already exists" in capsys.readouterr().err
     assert main(["data", "build-sim", "--split", "h2r/test"]) == 2
+
+
+def _one_line(err: str) -> str:
+    lines = [line for line in err.strip().splitlines() if not line.startswith(("usage:", " "))]
+    assert "Traceback" not in err and len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.mark.parametrize(("argv", "typo", "meant"), [
+    (["run", "--model", "copy-human", "--limt", "1"], "--limt", "--limit"),
+    (["eval", "--pred", "p", "--split", "sim-h2r/tiny", "--no-porgress"], "--no-porgress", "--no-progress"),
+    (["data", "info", "sim-h2r/tiny", "--verfy"], "--verfy", "--verify"),
+    (["data", "clips", "sim-h2r/tiny", "--jsn"], "--jsn", "--json"),
+    (["leaderboard", "build", "--chek"], "--chek", "--check"),
+    (["leaderboard", "verify", "--pred", "p", "s.json", "--nmae", "x"], "--nmae", "--name"),
+    (["study", "make", "--runs", "r", "--kind", "success", "--out", "o", "--lmit", "2"], "--lmit", "--limit"),
+    (["execute", "--pred", "p", "--split", "sim-h2r/tiny", "--estimater", "e"], "--estimater", "--estimator"),
+    (["run", "--modle", "copy-human"], "--modle", "--model"),  # a required option mistyped
+])
+def test_mistyped_option_suggests_the_near_one_for_every_verb(capsys, argv, typo, meant):
+    """issue 22: the verb's own usage and the nearest option, not the top-level usage."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"usage: h2r-bench {argv[0]}" in err and f"h2r-bench {argv[0]}" in _one_line(err)
+    assert f"{typo}: did you mean {meant}?" in err, err
+
+
+def test_mistyped_verb_suggests_the_near_one(capsys):
+    with pytest.raises(SystemExit):
+        main(["leaderboard", "bild"])
+    assert "did you mean build?" in capsys.readouterr().err
+
+
+def _parsers(parser):
+    import argparse
+
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _parsers(sub)
+
+
+def test_help_texts_are_plain_text():
+    """issue 22: no reST double backticks or literal-block colons, and a continued example stays on its lines."""
+    from h2r_bench.cli.main import build_parser
+
+    parsers = list(_parsers(build_parser()))
+    assert len(parsers) > 20
+    for parser in parsers:
+        text = parser.format_help()
+        assert "``" not in text and "::\n" not in text, parser.prog
+    help_text = next(p for p in parsers if p.prog == "h2r-bench leaderboard").format_help()
+    verify_line = next(line for line in help_text.splitlines() if "leaderboard verify --pred" in line)
+    assert verify_line.rstrip().endswith("\\") and "submission.json --out" not in verify_line
+
+
+def test_models_lists_each_options_type_and_shared_options_once(capsys):
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("--model-arg concurrency=") == 1 and out.count("--model-arg hands=") == 1
+    assert "the options of edit-api" in out and "the options of masquerade" in out
+    assert "--model-arg steps=...  an integer >= 1:" in out and "--model-arg alter=...  one of none, reversed" in out
+
+
+def test_intervals_print_at_their_metrics_precision():
+    """issue 22: an FVD interval of [0, 2.554e-12] prints as [0.0, 0.0] everywhere a summary prints one."""
+    from h2r_bench.cli.execute import summary_line
+    from h2r_bench.cli.run import summary
+    from h2r_bench.cli.study import summary as study_summary
+
+    result = {"model": {"name": "m"}, "split": "s/t", "mode": "h2r", "num_clips": 2, "manifest_hash": "sha256:" + "0" * 64,
+              "aggregates": {"fvd": {"value": 1.2e-12, "ci95": [0.0, 2.554e-12], "n": 2, "note": "standard FVD"},
+                             "ssim": {"value": 0.99999, "ci95": [0.9999912, 1.0], "n": 2}}}
+    text = summary(result)
+    assert "[0.0, 0.0]" in text and "[1.000, 1.000]" in text and "e-12" not in text
+    line = summary_line({"split": "s/t", "exec_sr": {"value": 100 / 3, "ci95": [0.0, 66.66666], "n": 3},
+                         "per_task_sr": {"grab_cup": 100.0}, "tracking_error": 0.01})
+    assert "33.3  95% CI [0.0, 66.7]" in line
+    scored = {"study": {"study": "x", "kind": "success", "raters": ["a"], "num_items": 3,
+                        "agreement_reason": "one rater"},
+              "methods": {"m": {"sr": {"value": 100 / 3, "ci95": [1e-9, 66.666], "n": 3}}}}
+    assert "33.3  95% CI [0.0, 66.7]" in study_summary(scored)
+
+
+def test_build_hint_of_h2r_test_names_the_folder_above_the_split():
+    from h2r_bench.splits import SPLITS
+
+    command = SPLITS["h2r/test"].build_command()
+    assert "/.." not in command and command.endswith("--out " + str(SPLITS["h2r/test"].default_root().parent))

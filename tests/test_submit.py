@@ -76,13 +76,13 @@ def test_own_videos_to_a_verified_board_row(tmp_path, capsys):
     register_split("sim-h2r/tiny", board)
     assert main(["leaderboard", "validate", "--board", str(board), str(out / "submission.json")]) == 0
     assert "self-reported" in capsys.readouterr().out
-    entry = board / "submissions" / "my-model__sim-h2r__tiny__h2r.json"
+    entry = board / "submissions" / "my-model-20-steps__sim-h2r__tiny__h2r.json"
     assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(pred), str(out / "submission.json"),
-                 "--out", str(entry)]) == 0
-    assert "verified (my-model on sim-h2r/tiny" in capsys.readouterr().out
+                 "--out", str(entry), "--name", "my-model-20-steps"]) == 0  # the board's name for this entry
+    assert "verified (my-model-20-steps on sim-h2r/tiny" in capsys.readouterr().out
     assert set(load_record(board, entry)["predictions"]) == set(ids)
     assert main(["leaderboard", "build", "--board", str(board)]) == 0
-    row = next(line for line in (board / "README.md").read_text().splitlines() if "my-model" in line)
+    row = next(line for line in (board / "README.md").read_text().splitlines() if "my-model-20-steps" in line)
     assert row.startswith("| 1 |") and "verified" in row and "self-reported" not in row
     page = (board / "index.html").read_text()
     assert 'href="https://arxiv.org/abs/0000.00000"' in page and "1.2B" in page and "<svg" in page

@@ -51,7 +51,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summary_line(summary: dict) -> str:
+    """One line: exec SR with its interval at the metric's precision (the metrics registry), per task, tracking."""
+    from h2r_bench.metrics.registry import METRICS
+
+    info = METRICS["exec_sr"]
     agg = summary["exec_sr"]
     tasks = ", ".join(f"{t} {v:.0f}" for t, v in summary["per_task_sr"].items())
-    return (f"exec SR (automatic, sim-only) on {summary['split']}: {agg['value']:.1f}  95% CI [{agg['ci95'][0]:.1f}, "
-            f"{agg['ci95'][1]:.1f}]  n={agg['n']}  ({tasks}); tracking error {summary['tracking_error']:.4f}")
+    return (f"exec SR (automatic, sim-only) on {summary['split']}: {info.format(agg['value'])}  95% CI "
+            f"{info.format_interval(agg['ci95'])}  n={agg['n']}  ({tasks}); tracking error {summary['tracking_error']:.4f}")

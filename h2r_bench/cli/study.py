@@ -67,14 +67,17 @@ def run_score(args: argparse.Namespace) -> int:
 
 
 def summary(scored: dict) -> str:
+    """The study's numbers, each at its metric's precision (the metrics registry), and the raters' agreement."""
+    from h2r_bench.metrics.registry import METRICS
+
     s = scored["study"]
     lines = [f"{s['study']} ({s['kind']}): {len(s['raters'])} raters, {s['num_items']} items"]
     for label, m in scored["methods"].items():
-        for name in ("sr", "preference", "human_score_mean"):
+        for name, metric in (("sr", "sr"), ("preference", "preference"), ("human_score_mean", "human_score")):
             if name in m:
-                a = m[name]
-                lo, hi = a["ci95"]
-                lines.append(f"  {label:<20} {name:<16} {a['value']:.4g}  95% CI [{lo:.4g}, {hi:.4g}]  n={a['n']}")
+                a, info = m[name], METRICS[metric]
+                lines.append(f"  {label:<20} {name:<16} {info.format(a['value'])}  95% CI "
+                             f"{info.format_interval(a['ci95'])}  n={a['n']}")
     ag = s.get("agreement")
     if ag:
         fk = "n/a" if ag["fleiss_kappa"] is None else f"{ag['fleiss_kappa']:.3f}"
