@@ -17,7 +17,7 @@ system-deps:
 	bash scripts/system-deps.sh
 
 demo: $(STAMP) system-deps
-	$(BIN)/h2r-bench run --model copy-human
+	$(BIN)/h2r-bench run --model copy-human --resume   # again: continues (re-evaluates) the same run
 
 board: $(STAMP)  ## regenerate, verify and rebuild every committed leaderboard submission
 	scripts/board_runs.sh

@@ -37,7 +37,7 @@ def configure(verbose: bool = False) -> None:
     handler = TqdmHandler()
     handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s" if verbose else "%(levelname)s %(message)s"))
     root = logging.getLogger()
-    root.handlers[:] = [handler]
+    root.handlers[:] = [h for h in root.handlers if not isinstance(h, TqdmHandler)] + [handler]  # once, whatever runs it
     root.setLevel(logging.DEBUG if verbose else logging.WARNING)
     logging.getLogger("h2r_bench").setLevel(logging.DEBUG if verbose else logging.INFO)
     for name in _QUIET:

@@ -86,3 +86,38 @@ def test_own_videos_to_a_verified_board_row(tmp_path, capsys):
     assert row.startswith("| 1 |") and "verified" in row and "self-reported" not in row
     page = (board / "index.html").read_text()
     assert 'href="https://arxiv.org/abs/0000.00000"' in page and "1.2B" in page and "<svg" in page
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_limit_1_name_and_a_default_out_that_names_the_options(tmp_path, monkeypatch, capsys):
+    """issue 22: one clip evaluates (FVD n/a with its reason, every other number computed); --name is the board's
+    method name and names the default --out, which also carries a hash of the options that change the output."""
+    from h2r_bench.models import model_class
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--model", "ground-truth", "--model-arg", "alter=still", "--name", "still-probe",
+                 "--limit", "1", "--no-progress"]) == 0
+    assert "fvd" in capsys.readouterr().out
+    tag = model_class("ground-truth").output_tag({"alter": "still"})
+    out = tmp_path / "runs" / "sim-h2r_tiny" / f"still-probe-{tag}-h2r"
+    metrics = json.loads((out / "metrics.json").read_text())
+    fvd = metrics["aggregates"]["fvd"]
+    assert fvd["value"] is None and fvd["reason"].startswith("FVD needs at least 2 clips") and "fvd" not in metrics
+    for name in ("psnr", "ssim", "mse", "motion_similarity", "dynamic_degree", "trajectory_error_cm", "embodiment"):
+        assert metrics["aggregates"][name]["value"] is not None, name
+    sub = json.loads((out / "submission.json").read_text())
+    assert sub["method"]["name"] == "still-probe" and sub["metrics"]["model"]["name"] == "ground-truth"
+    assert json.loads((out / "run.json").read_text())["name"] == "still-probe"
+
+
+def test_make_demo_succeeds_twice(tmp_path, monkeypatch):
+    """issue 22: `make demo` again (same default --out) continues the finished run instead of refusing it."""
+    demo = next(line for line in (REPO / "Makefile").read_text().splitlines() if "h2r-bench run" in line)
+    argv = demo.split("#", 1)[0].split("h2r-bench", 1)[1].split()
+    assert argv[:3] == ["run", "--model", "copy-human"]
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert main([*argv, "--limit", "1", "--no-progress"]) == 0
+    assert (tmp_path / "runs" / "sim-h2r_tiny" / "copy-human-h2r" / "submission.json").is_file()
