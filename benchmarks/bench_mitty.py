@@ -37,10 +37,12 @@ def main() -> None:
     t0 = time.perf_counter()
     model = load_model("mitty", **options)
     load_s = time.perf_counter() - t0
-    sampler = model.info()["weights"]["sampler"]
-    print(f"mitty ({model.info()['weights']['source']}): loaded in {load_s:.1f} s; steps {sampler['steps']}, "
+    checkpoint = model.info()["checkpoint"]  # info()["weights"] is the one-line statement the board reads
+    sampler = checkpoint["sampler"]
+    print(f"mitty ({checkpoint['source']}): loaded in {load_s:.1f} s; steps {sampler['steps']}, "
           f"guidance {sampler['guidance']}, {args.threads} thread(s), {args.clips} clips of {args.split}")
-    batches = list(PairedClipLoader(resolve_split(args.split).root, batch_size=1, clip_ids=resolve_split(args.split).clip_ids[: args.clips]))
+    split = resolve_split(args.split)
+    batches = list(PairedClipLoader(split.root, batch_size=1, clip_ids=split.clip_ids[: args.clips]))
     for mode in ("h2r", "hi2r"):
         times = []
         for i, batch in enumerate(batches):
