@@ -25,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     p = actions.add_parser("make", help="anonymised study page (DIR/page/) and its private key (DIR/key.json)")
     p.add_argument("--runs", nargs="+", required=True, metavar="[LABEL=]RUN",
-                   help="run folders (written by `h2r-bench run`) on one split; LABEL defaults to the model name")
+                   help="run folders (written by `h2r-bench run`) on one split; LABEL defaults to the run's --name, else its model")
     p.add_argument("--kind", required=True, choices=("success", "preference", "embodiment"))
     p.add_argument("--out", type=Path, required=True, help="new study folder")
     p.add_argument("--limit", type=int, help="only the first N clips of the split")

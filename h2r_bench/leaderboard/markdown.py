@@ -38,10 +38,12 @@ def render_markdown(boards: list[SplitBoard]) -> str:
         *(f"- {note}" for note in NOTES),
         "- ↑ higher is better, ↓ lower is better.",
         "",
-        "To add an entry: copy a run's `submission.json` to "
-        "`leaderboard/submissions/<method>__<task>__<split>__<mode>.json`, check it with "
-        "`h2r-bench leaderboard validate FILE`, rebuild with `h2r-bench leaderboard build` and commit all three. "
-        "Only splits registered in `leaderboard/manifests/` are accepted (`h2r-bench leaderboard add-manifest`).",
+        "To add an entry: `h2r-bench eval --pred DIR --split S --name NAME` (or `h2r-bench run`) writes "
+        "`submission.json`; `h2r-bench leaderboard verify --pred DIR submission.json --out "
+        "leaderboard/submissions/<method>__<task>__<split>__<mode>.json` recomputes it from the videos; rebuild with "
+        "`h2r-bench leaderboard build` and commit the entry, its record in `leaderboard/verified/` and the board "
+        "(the repository's README: Submit your model). Only splits registered in `leaderboard/manifests/` are "
+        "accepted (`h2r-bench leaderboard add-manifest`).",
         "",
     ]
     if not boards:

@@ -34,7 +34,8 @@ class RunRef:
 
 
 def parse_run(spec: str) -> RunRef:
-    """``RUN`` or ``LABEL=RUN``: a run folder with run.json and predictions/ (label: the model's name)."""
+    """``RUN`` or ``LABEL=RUN``: a run folder with run.json and predictions/ (label: the run's --name, else its
+    model's name)."""
     label, sep, folder = spec.partition("=")
     if not sep:
         label, folder = "", spec
@@ -55,7 +56,8 @@ def parse_run(spec: str) -> RunRef:
         raise H2RError(f"{record_path}: the run record lacks {', '.join(missing)} (write it with `h2r-bench run`)")
     if not (folder_path / "predictions").is_dir():
         raise H2RError(f"--runs {spec}: {folder_path / 'predictions'} not found")
-    return RunRef(check_name(label or record["model"], "--runs LABEL"), folder_path, record["model"], record["mode"],
+    default = record.get("name") if isinstance(record.get("name"), str) and record.get("name") else record["model"]
+    return RunRef(check_name(label or default, "--runs LABEL"), folder_path, record["model"], record["mode"],
                   record["split"], record["manifest_hash"])
 
 
