@@ -34,6 +34,7 @@ from h2r_bench.splits import LocalSplit, cache_home
 log = logging.getLogger(__name__)
 
 FLOOR = "floor:"  # a scorer's column of the reference video itself (the trajectory metrics' floor)
+REASON_MAX = 500  # the submission schema's bound on an n/a reason (the full text stays in embodiment_status)
 
 
 def default_cache_dir() -> Path:
@@ -69,7 +70,11 @@ def _why_unavailable(status: dict[str, Any]) -> str:
         parts.append(f"looked in {status['path']}")
     if status.get("how_to_fix"):
         parts.append(status["how_to_fix"])
-    return "; ".join(parts)
+    return _short("; ".join(parts))
+
+
+def _short(reason: str) -> str:
+    return reason if len(reason) <= REASON_MAX else reason[: REASON_MAX - 3] + "..."
 
 
 def make_scorers(split: LocalSplit, config: EvalConfig) -> list:
@@ -123,7 +128,14 @@ def _per_clip_rows(clip_ids: list[str], columns: list[str], values: np.ndarray, 
 
 
 def _fvd_aggregate(real: np.ndarray, fake: np.ndarray, config: EvalConfig):
+    """(aggregates.fvd, the FVD report or None); n/a with the reason below two clips (a covariance needs two)."""
+    from h2r_bench.checks import MIN_FVD_CLIPS
     from h2r_bench.metrics.fvd import fvd_report
+
+    if len(fake) < MIN_FVD_CLIPS:
+        reason = (f"FVD needs at least {MIN_FVD_CLIPS} clips (a feature covariance); {len(fake)} evaluated")
+        log.warning("%s: FVD is n/a", reason)
+        return {"value": None, "reason": reason}, None
 
     with warnings.catch_warnings():  # one line below instead of one warning per feature set
         warnings.simplefilter("ignore", RankDeficientCovarianceWarning)
@@ -206,7 +218,7 @@ def evaluate(
         elif name in status:  # an embodiment component: its own reason
             aggregates[name] = {"value": None, "reason": _why_unavailable(status[name])}
         elif info.group in unavailable:
-            aggregates[name] = {"value": None, "reason": unavailable[info.group]}
+            aggregates[name] = {"value": None, "reason": _short(str(unavailable[info.group]))}
     unavailable_components = {c: _why_unavailable(status[c]) for c in EMBODIMENT_COMPONENTS if c not in components}
     aggregates["embodiment"].update(components=components, unavailable=unavailable_components)
     if aggregates.get("preference") is None:
@@ -228,7 +240,7 @@ def evaluate(
         "psnr_cap_db": PSNR_CAP_DB,
         "embodiment_status": status,
         **({"human_study": study.source} if study else {}),
-        "fvd": fvd.to_dict(),
+        **({"fvd": fvd.to_dict()} if fvd is not None else {}),
         "environment": environment(config.device, world_size),
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         # In memory only (write_metrics drops "_" keys): the I3D features, per_clip order, for submissions.

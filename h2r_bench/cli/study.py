@@ -25,12 +25,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     p = actions.add_parser("make", help="anonymised study page (DIR/page/) and its private key (DIR/key.json)")
     p.add_argument("--runs", nargs="+", required=True, metavar="[LABEL=]RUN",
-                   help="run folders (written by `h2r-bench run`) on one split; LABEL defaults to the model name")
+                   help="run folders (written by `h2r-bench run`) on one split; LABEL defaults to the run's --name, else its model")
     p.add_argument("--kind", required=True, choices=("success", "preference", "embodiment"))
     p.add_argument("--out", type=Path, required=True, help="new study folder")
     p.add_argument("--limit", type=int, help="only the first N clips of the split")
     p.add_argument("--seed", type=int, default=0, help="seed of the item order (default 0)")
     p.add_argument("--split", help="split name or root, if not where the runs' run.json says")
+    p.add_argument("--allow-oracle", action="store_true",
+                   help="accept a run of an oracle (ground-truth: the reference video) as a candidate, e.g. as a ceiling")
     p.set_defaults(func=run_make)
 
     p = actions.add_parser("score", help="score raters' answers; write/merge the human-scores file")
@@ -45,7 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_make(args: argparse.Namespace) -> int:
     from h2r_bench.study.make import make_study
 
-    public = make_study(args.runs, args.kind, args.out, limit=args.limit, seed=args.seed, split_override=args.split)
+    public = make_study(args.runs, args.kind, args.out, limit=args.limit, seed=args.seed, split_override=args.split,
+                        allow_oracle=args.allow_oracle)
     print(f"{public['study']}: {len(public['items'])} {args.kind} items")
     print(f"publish {args.out / 'page'}/ (open index.html); keep {args.out / 'key.json'} private")
     return 0
@@ -64,14 +67,17 @@ def run_score(args: argparse.Namespace) -> int:
 
 
 def summary(scored: dict) -> str:
+    """The study's numbers, each at its metric's precision (the metrics registry), and the raters' agreement."""
+    from h2r_bench.metrics.registry import METRICS
+
     s = scored["study"]
     lines = [f"{s['study']} ({s['kind']}): {len(s['raters'])} raters, {s['num_items']} items"]
     for label, m in scored["methods"].items():
-        for name in ("sr", "preference", "human_score_mean"):
+        for name, metric in (("sr", "sr"), ("preference", "preference"), ("human_score_mean", "human_score")):
             if name in m:
-                a = m[name]
-                lo, hi = a["ci95"]
-                lines.append(f"  {label:<20} {name:<16} {a['value']:.4g}  95% CI [{lo:.4g}, {hi:.4g}]  n={a['n']}")
+                a, info = m[name], METRICS[metric]
+                lines.append(f"  {label:<20} {name:<16} {info.format(a['value'])}  95% CI "
+                             f"{info.format_interval(a['ci95'])}  n={a['n']}")
     ag = s.get("agreement")
     if ag:
         fk = "n/a" if ag["fleiss_kappa"] is None else f"{ag['fleiss_kappa']:.3f}"
