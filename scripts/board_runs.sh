@@ -35,9 +35,15 @@ RUNS=(
   "ground-truth sim-h2r/test h2r --execute"
   "copy-human sim-h2r/test h2r --execute"
   "first-frame sim-h2r/test hi2r --execute"
+  "masquerade sim-h2r/test h2r --execute"
   "masquerade-gt-pose sim-h2r/test h2r --execute"
   "mitty sim-h2r/test h2r --execute"
   "mitty sim-h2r/test hi2r --execute"
+  "ground-truth sim-epic/seen h2r --execute"
+  "copy-human sim-epic/seen h2r --execute"
+  "first-frame sim-epic/seen hi2r --execute"
+  "masquerade sim-epic/seen h2r --execute"
+  "masquerade-gt-pose sim-epic/seen h2r --execute"
 )
 
 ONLY=${1:-}
