@@ -42,6 +42,7 @@ mapping for comparison.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -80,8 +81,8 @@ def _task(e: dict) -> TaskCalibration:
 class Calibration:
     """A loaded calibration file: ``for_task(text, source)`` -> :class:`TaskCalibration`; ``depth_scale(source, still)``."""
 
-    def __init__(self, data: dict, path: Path | str = "<calibration>"):
-        self.data, self.path = data, str(path)
+    def __init__(self, data: dict, path: Path | str = "<calibration>", sha256: str | None = None):
+        self.data, self.path, self.sha256 = data, str(path), sha256
         self.sources = {src: {name: _task(e) for name, e in entry["tasks"].items()} for src, entry in data["sources"].items()}
         self.texts = dict(data.get("texts", {}))
 
@@ -102,7 +103,10 @@ class Calibration:
         return float(scales.get("still" if still else "moving", scales.get(ALL_TASKS, 1.0)))
 
     def provenance(self) -> dict:
-        return {k: self.data[k] for k in ("format", "robot", "hand", "fitted_on", "command") if k in self.data}
+        """What the model records: the file (``shipped`` or its path), its sha256, and how it was fitted."""
+        shipped = Path(self.path) == SHIPPED
+        return {"file": "shipped" if shipped else self.path, "sha256": self.sha256,
+                **{k: self.data[k] for k in ("format", "robot", "hand", "fitted_on", "command") if k in self.data}}
 
 
 def _profile(raw: dict | None) -> dict[int, np.ndarray] | None:
@@ -116,7 +120,8 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
         raise ModelError(f"masquerade: calibration {path}: no such file (fit one with `python -m "
                          "h2r_bench.baselines.masquerade.calibrate`, or pass --model-arg retarget=rule)")
     try:
-        data = json.loads(path.read_text())
+        raw = path.read_bytes()
+        data = json.loads(raw)
     except (OSError, ValueError) as err:
         raise ModelError(f"masquerade: calibration {path}: not valid JSON ({err})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
@@ -126,7 +131,7 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
         raise ModelError(f"masquerade: calibration {path} is for robot {data.get('robot')!r} with hand keypoints "
                          f"{data.get('hand')!r}; this pipeline drives a {ROBOT!r} from {HAND!r} keypoints")
     try:
-        cal = Calibration(data, path)
+        cal = Calibration(data, path, "sha256:" + hashlib.sha256(raw).hexdigest())
         if "gt" not in cal.sources:
             raise ValueError("no 'gt' source")
         for name, entry in ((f"{src}:{n}", e) for src, tasks in cal.sources.items() for n, e in tasks.items()):

@@ -75,7 +75,7 @@ class Masquerade(VideoModel):
         info["config"] = {**self.defaults, **self.config}
         info["weights"] = "mediapipe 0.10.14 bundled hand models" if info["config"]["hands"] == "mediapipe" else None
         cal = self.pipeline.calibration
-        info["retarget"] = cal.provenance() | {"path": cal.path} if cal else {"rule": "uncalibrated (thumb-index midpoint)"}
+        info["retarget"] = cal.provenance() if cal else {"rule": "uncalibrated (thumb-index midpoint)"}
         return info
 
 

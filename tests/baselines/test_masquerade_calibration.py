@@ -3,6 +3,7 @@ loads and is used, a file for another rig or a corrupt one is a clear error, and
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import numpy as np
@@ -104,6 +105,8 @@ def test_the_model_records_its_retargeting_and_keeps_the_rule():
 
     calibrated = load_model("masquerade-gt-pose").info()["retarget"]
     assert calibrated["format"] == calibrate.FORMAT and calibrated["fitted_on"][0]["split"] == "sim-h2r/train"
+    digest = "sha256:" + hashlib.sha256(calibrate.SHIPPED.read_bytes()).hexdigest()
+    assert calibrated["file"] == "shipped" and calibrated["sha256"] == digest and "--split sim-h2r/train" in calibrated["command"]
     assert load_model("masquerade-gt-pose", retarget="rule").info()["retarget"] == {"rule": "uncalibrated (thumb-index midpoint)"}
-    with pytest.raises(ModelError, match="retarget must be calibrated or rule"):
+    with pytest.raises(ModelError, match="retarget must be one of calibrated, rule"):
         load_model("masquerade", retarget="magic")
