@@ -245,8 +245,10 @@ def _write_submission(result: dict[str, Any], model, out: Path, name: str | None
     from h2r_bench.leaderboard.submission import make_submission, write_submission
 
     baseline = type(model).__module__.startswith("h2r_bench.baselines")  # shipped with h2r-bench, not a submission
+    weights = result["model"].get("weights")  # the board shows a row's notes: which weights made it
     method = {"name": name or model.name, "description": model.description, "url": None, "authors": None,
-              "baseline": baseline}
+              "baseline": baseline, "notes": weights[:1000] if isinstance(weights, str) else None,
+              "params": result["model"].get("params")}
     write_submission(make_submission(result, method), out / "submission.json")
 
 

@@ -96,7 +96,9 @@ class Mitty(VideoModel):
         else:
             what = f"Mitty on Wan 2.2 ({cfg.base}), LoRA r={(cfg.lora or {}).get('r')}"
         # `weights` is the one-line statement the schema and the board read; `checkpoint` holds the details.
+        size = f"{self.parameters['transformer'] / 1e6:.2f}M" + (" (tiny, sim-trained)" if cfg.kind == "tiny" else "")
         return {**super().info(), "weights": f"{what} ({'shipped' if self.shipped else self.components.source})",
+                "params": size,
                 "checkpoint": {
             "source": "shipped tiny checkpoint" if self.shipped else str(self.components.source),
             "path": str(self.components.source), "kind": cfg.kind, "what": what, "parameters": self.parameters,

@@ -81,6 +81,8 @@ def summary(result: dict) -> str:
 
     lines = [f"{result['model']['name']} on {result['split']} ({result['mode']}), {result['num_clips']} clips, "
              f"manifest {result['manifest_hash'][:19]}..."]
+    if result["model"].get("weights"):
+        lines.append(f"  weights: {result['model']['weights']}")
     shown_reasons: set[str] = set()
     for name, info in METRICS.items():
         agg = result["aggregates"].get(name)
