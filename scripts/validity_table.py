@@ -8,6 +8,7 @@ shuffled | still``). The checks issue 18 asks of the table are printed under it,
 
     .venv/bin/python scripts/validity_table.py                       # sim-h2r/test, both modes
     .venv/bin/python scripts/validity_table.py --split sim-h2r/tiny --runs runs/validity-tiny
+    .venv/bin/python scripts/validity_table.py --split sim-epic/seen --board-only   # the board's rows only
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def make(folder: Path, split: str, model: str, mode: str, extra: list[str]) -> l
     return cmd
 
 
-def table(split: str, runs: Path, board: Path) -> tuple[str, dict]:
+def table(split: str, runs: Path, board: Path, board_only: bool = False) -> tuple[str, dict]:
     from h2r_bench.metrics import METRICS
 
     lines = ["| videos | mode | " + " | ".join(METRICS[c].header for c in COLUMNS) + " |",
@@ -60,6 +61,8 @@ def table(split: str, runs: Path, board: Path) -> tuple[str, dict]:
     values, commands = {}, []
     for label, model, mode, extra in ROWS:
         folder = run_folder(runs, board, split, model, mode, extra)
+        if board_only and not (folder / "metrics.json").is_file():
+            continue
         commands.append(" ".join(["h2r-bench", *make(folder, split, model, mode, extra)[3:]]))
         agg = json.loads((folder / "metrics.json").read_text())["aggregates"]
         values[(label, mode)] = {c: (agg.get(c) or {}).get("value") for c in COLUMNS}
@@ -73,6 +76,13 @@ def checks(values: dict) -> list[tuple[bool, str]]:
 
     gt = values[("ground-truth", "h2r")]
     out = []
+    emb = {k[0]: v["embodiment"] for k, v in values.items() if k[1] == "h2r"}
+    if {"masquerade-gt-pose (privileged)", "copy-human"} <= set(emb):
+        mgp_e, human_e = emb["masquerade-gt-pose (privileged)"], emb["copy-human"]
+        out.append((gt["embodiment"] >= mgp_e > human_e, f"embodiment: ground-truth {gt['embodiment']:.1f} >= "
+                    f"masquerade-gt-pose {mgp_e:.1f} > copy-human {human_e:.1f}"))
+    if ("masquerade-gt-pose (privileged)", "h2r") not in values or ("first-frame", "hi2r") not in values:
+        return out  # --board-only on a split without those rows: the embodiment check only
     for c in ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement", "no_robot_frames",
               "motion_similarity", "dynamic_degree"):
         better = METRICS[c].higher_is_better
@@ -97,8 +107,10 @@ def main() -> int:
     parser.add_argument("--split", default="sim-h2r/test")
     parser.add_argument("--runs", type=Path, default=Path("runs/validity"), help="where missing runs are made")
     parser.add_argument("--board", type=Path, default=Path("runs/board"), help="the board's runs, reused when present")
+    parser.add_argument("--board-only", action="store_true",
+                        help="only the rows the board's runs hold (no probes made): e.g. sim-epic/seen's embodiment check")
     args = parser.parse_args()
-    text, values = table(args.split, args.runs, args.board)
+    text, values = table(args.split, args.runs, args.board, args.board_only)
     print(text)
     results = checks(values)
     for ok, what in results:
