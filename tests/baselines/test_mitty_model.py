@@ -224,5 +224,6 @@ def test_weights_that_are_not_mittys_name_the_file_and_the_keys(tmp_path, capsys
     assert main(["run", "--model", "mitty", "--model-arg", f"weights={weights}", "--out", str(tmp_path / "run"),
                  "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert str(f) in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    errors = [line for line in err.strip().splitlines() if not line.startswith("INFO ")]  # the run folder's line
+    assert str(f) in err and "Traceback" not in err and len(errors) == 1, err
     assert __import__("re").search(why, err), err
