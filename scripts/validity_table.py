@@ -45,8 +45,9 @@ def run_folder(runs: Path, board: Path, split: str, model: str, mode: str, extra
 
 
 def make(folder: Path, split: str, model: str, mode: str, extra: list[str]) -> list[str]:
-    cmd = [*H2R, "run", "--model", model, "--split", split, "--mode", mode, "--out", str(folder), "--execute",
-           "--no-progress", *extra]
+    # the probes are not executed (exec SR "–"): their trajectory error already says where the robot is not
+    cmd = [*H2R, "run", "--model", model, "--split", split, "--mode", mode, "--out", str(folder),
+           *([] if extra else ["--execute"]), "--no-progress", *extra]
     if not (folder / "metrics.json").is_file():
         print("running:", " ".join(cmd[2:]), flush=True)
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
