@@ -47,13 +47,17 @@ def main() -> None:
     parser.add_argument("--guidance", type=float, nargs="+", default=[1.0])
     parser.add_argument("--modes", nargs="+", default=["h2r", "hi2r"])
     parser.add_argument("--out", type=Path, default=Path("runs/mitty-sampler"))
+    parser.add_argument("--split", help="another split's first clips instead of the held-out ones (a smoke test only: "
+                                        "a choice made there is not a held-out choice)")
+    parser.add_argument("--limit", type=int, help="only the first N clips")
     args = parser.parse_args()
     from h2r_bench.baselines.mitty.weights import resolve_weights
     from h2r_bench.metrics import METRICS
 
     ckpt = resolve_weights(args.weights)
-    split, n = held_out(ckpt)
-    print(f"{ckpt}: choosing on the {n} clips of {split} it held out\n")
+    split, n = (args.split, args.limit or 1) if args.split else held_out(ckpt)
+    n = min(n, args.limit or n)
+    print(f"{ckpt}: choosing on the {n} clips of {split}" + ("" if args.split else " it held out") + "\n")
     print("| videos | mode | " + " | ".join(METRICS[k].header for k in SHOWN) + " |")
     print("|---|---|" + "---:|" * len(SHOWN))
     tag = split.replace("/", "_")

@@ -5,9 +5,12 @@
 # board.  Usage:  scripts/board_runs.sh            (or: make board)
 #                             scripts/board_runs.sh REGEX      (only the entries whose name matches, e.g. 'mitty|sim-h2r__test')
 #
-# Each board entry is one line of RUNS below: "<model> <split> <mode> [--model-arg k=v ...] [--no-rerun]".
-# verify reruns the model to prove its mode unless the line says --no-rerun (the 50-clip entries of a model whose
-# tiny entries were rerun: the same code, and a second full run would double the board's hours on 2 cores).
+# Each board entry is one line of RUNS below: "<model> <split> <mode> [--model-arg k=v ...] [--no-rerun] [--no-reexecute]".
+# verify reruns the model to prove its mode unless the line says --no-rerun, and executes the videos again in the
+# simulator unless it says --no-reexecute (then the board shows exec SR "self-reported": the run's own --execute).
+# The 50-clip entries say both: their tiny entries are rerun and re-executed by the same code, and a second full
+# run and execution would double the board's hours on 2 cores.
+# STAGE=verify scripts/board_runs.sh [REGEX] verifies the runs already under $BOARD_RUNS without making them again.
 # Add yours there (the lead merges them); the submission lands in
 # leaderboard/submissions/<model>__<task>__<split>__<mode>.json.
 # Work happens under $BOARD_RUNS (default runs/board), a scratch folder this script owns and replaces.
@@ -34,13 +37,13 @@ RUNS=(
   "ground-truth sim-epic/tiny h2r --execute"
   "copy-human sim-epic/tiny h2r --execute"
   "first-frame sim-epic/tiny hi2r --execute"
-  "ground-truth sim-h2r/test h2r --execute"
-  "copy-human sim-h2r/test h2r --execute"
-  "first-frame sim-h2r/test hi2r --execute"
-  "masquerade sim-h2r/test h2r --execute --no-rerun"
-  "masquerade-gt-pose sim-h2r/test h2r --execute --no-rerun"
-  "mitty sim-h2r/test h2r --execute --no-rerun"
-  "mitty sim-h2r/test hi2r --execute --no-rerun"
+  "ground-truth sim-h2r/test h2r --execute --no-reexecute"
+  "copy-human sim-h2r/test h2r --execute --no-reexecute"
+  "first-frame sim-h2r/test hi2r --execute --no-reexecute"
+  "masquerade sim-h2r/test h2r --execute --no-rerun --no-reexecute"
+  "masquerade-gt-pose sim-h2r/test h2r --execute --no-rerun --no-reexecute"
+  "mitty sim-h2r/test h2r --execute --no-rerun --no-reexecute"
+  "mitty sim-h2r/test hi2r --execute --no-rerun --no-reexecute"
 )
 
 ONLY=${1:-}
@@ -53,7 +56,7 @@ if [[ -n "$ONLY" ]]; then
   done
   (( ${#selected[@]} )) || { echo "no entry of RUNS matches '$ONLY'" >&2; exit 2; }
   RUNS=("${selected[@]}")
-else
+elif [[ "${STAGE:-}" != verify ]]; then
   rm -rf "$OUT" leaderboard/verified   # every record is written again below; none may outlive its entry
 fi
 mkdir -p "$OUT"
@@ -61,12 +64,14 @@ splits=()
 for line in "${RUNS[@]}"; do
   read -r model split mode extra <<<"$line"
   name="${model}__${split/\//__}__${mode}"
+  [[ " ${splits[*]} " == *" $split "* ]] || splits+=("$split")
+  [[ "${STAGE:-}" == verify ]] && continue
   echo "== $name"
   rm -rf "${OUT:?}/$name"
+  args=${extra//--no-rerun/}
   # shellcheck disable=SC2086
-  "$H2R" run --model "$model" --split "$split" --mode "$mode" --out "$OUT/$name" --no-progress ${extra//--no-rerun/} \
+  "$H2R" run --model "$model" --split "$split" --mode "$mode" --out "$OUT/$name" --no-progress ${args//--no-reexecute/} \
     >"$OUT/$name.log"
-  [[ " ${splits[*]} " == *" $split "* ]] || splits+=("$split")
 done
 for split in "${splits[@]}"; do
   "$H2R" leaderboard add-manifest --split "$split"          # clip ids + reference I3D features
@@ -75,11 +80,14 @@ for line in "${RUNS[@]}"; do
   read -r model split mode extra <<<"$line"
   name="${model}__${split/\//__}__${mode}"
   rm -f "leaderboard/verified/$name.json"
-  # recomputes every number from the videos, reruns the model in its mode, executes exec SR again; writes the
+  # recomputes every number from the videos, reruns the model in its mode, executes exec SR again (unless the line
+  # says otherwise); writes the
   # submission and the board's record of it (leaderboard/verified/$name.json)
   rerun=--rerun; [[ " ${extra:-} " == *" --no-rerun "* ]] && rerun=
+  execute=--execute; [[ " ${extra:-} " == *" --no-reexecute "* ]] && execute=--no-execute
+  echo "== verify $name"
   # shellcheck disable=SC2086
-  "$H2R" leaderboard verify $rerun --execute --pred "$OUT/$name/predictions" "$OUT/$name/submission.json" \
+  "$H2R" leaderboard verify $rerun $execute --pred "$OUT/$name/predictions" "$OUT/$name/submission.json" \
     --out "leaderboard/submissions/$name.json"
 done
 "$H2R" leaderboard build

@@ -93,7 +93,9 @@ def checks(values: dict) -> list[tuple[bool, str]]:
     mgp = values[("masquerade-gt-pose (privileged)", "h2r")]
     for label in ("first-frame", "ground-truth still, frame 0 (probe)", "ground-truth reversed (probe)",
                   "ground-truth shuffled (probe)"):
-        row = next(v for (lab, _), v in values.items() if lab == label)
+        row = next((v for (lab, _), v in values.items() if lab == label), None)
+        if row is None:  # --board-only: a probe not made
+            continue
         out.append((row["motion_similarity"] < mgp["motion_similarity"], f"{label} below masquerade-gt-pose on motion_similarity"))
         out.append((row["trajectory_error_cm"] > mgp["trajectory_error_cm"], f"{label} worse than masquerade-gt-pose on trajectory_error_cm"))
     ff = values[("first-frame", "hi2r")]

@@ -58,8 +58,11 @@ def test_ffmpeg_stays_quiet_after_lerobot_gives_it_the_terminal(tmp_path, capfd)
     from h2r_bench.video import write_video
 
     av.logging.restore_default_callback()  # what lerobot leaves behind
+    capfd.readouterr()  # what earlier tests left in the worker's descriptors is not this test's
     write_paired_dataset(tmp_path / "s", synthetic_clips(2), "h2r-bench/s", split="s/test", progress=False)
     av.logging.restore_default_callback()
     write_video(tmp_path / "x.mp4", np.zeros((41, 224, 416, 3), np.uint8), fps=8)
     err = capfd.readouterr().err
-    assert "[mp4 @" not in err and "[libx264" not in err and "moov atom" not in err, err[:500]
+    # "moving the moov atom" is what the encoder printed; a decoder's "moov atom not found" from an earlier test's
+    # corrupt file can reach this test late (PyAV folds repeats and prints the count with the next line)
+    assert "[mp4 @" not in err and "[libx264" not in err and "moving the moov atom" not in err, err[:500]

@@ -32,6 +32,8 @@ SMOKE: dict[str, list[str]] = {
     "estimator_parts.py": [*TINY, "--clips", "1", "--tasks", "pick_place", "--variants", "NNN"],
     "masquerade_stages.py": [*TINY, "--limit", "1"],
     "mitty_denoiser.py": ["--steps", "1"],
+    "mitty_sampler.py": ["--weights", "baselines/mitty/weights", "--split", "sim-h2r/tiny", "--limit", "2", "--steps", "1",
+                         "--modes", "h2r", "--out", "{tmp}"],
 }
 
 

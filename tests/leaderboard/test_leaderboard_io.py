@@ -18,7 +18,7 @@ def test_make_write_load_round_trip(board, synth):
     metrics = synth.metrics()
     sub = make_submission(metrics, {"name": "My method"})
     assert sub["method"] == {"name": "My method", "description": "", "url": None, "authors": None,
-                             "baseline": False}
+                             "baseline": False, "paper": None, "params": None, "notes": None}
     path = write_submission(sub, board / "submissions" / "nested" / "mine.json")
     assert load_submission(path, board_dir=board) == sub
     assert validate_file(path, board_dir=board) == sub
