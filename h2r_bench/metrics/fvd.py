@@ -23,9 +23,10 @@
   (``X`` the centred features, ``||.||_*`` the nuclear norm): the same distance without a 400 x 400
   ``sqrtm`` per resample (a test checks both forms agree).
 
-:class:`FVD` (a ``torchmetrics.Metric`` whose state is the concatenated features, so it syncs across
-processes with ``dist_reduce_fx="cat"``; in :mod:`h2r_bench.metrics.metric_classes`, imported only
-when asked for) and :func:`fvd` share :func:`fvd_report` / :func:`frechet_distance`.
+:class:`~h2r_bench.metrics.metric_classes.FVD` (a ``torchmetrics.Metric`` whose state is the concatenated
+features, so it syncs across processes with ``dist_reduce_fx="cat"``) and :func:`fvd` share :func:`fvd_report` /
+:func:`frechet_distance`. This module is the functional layer: the ``Metric`` class imports it, never the
+other way (torchmetrics' seam; ``from h2r_bench.metrics import FVD`` loads the class).
 """
 
 from __future__ import annotations
@@ -182,11 +183,3 @@ def fvd(
     real = extract_features(real_videos, extractor)
     fake = extract_features(fake_videos, extractor)
     return fvd_report(real, fake, num_bootstrap=0).value
-
-
-def __getattr__(name: str):
-    if name == "FVD":  # the torchmetrics class: imported only by those who ask for it
-        from h2r_bench.metrics.metric_classes import FVD
-
-        return FVD
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -6,7 +6,8 @@ processes like any torchmetrics metric. They share their maths with the function
 :mod:`h2r_bench.metrics.pixel` and :mod:`h2r_bench.metrics.fvd`. The evaluator itself does not use
 them (it gathers through ``torch.distributed`` directly), so ``h2r-bench eval`` never imports
 torchmetrics, which pulls in torchvision, ``torch._dynamo``, transformers and matplotlib (~1 GB, ~5 s).
-``h2r_bench.metrics.pixel.PixelMetrics`` and ``h2r_bench.metrics.fvd.FVD`` resolve to these classes.
+This module sits above the functional ones (torchmetrics' seam): it imports them, they never import it.
+``from h2r_bench.metrics import FVD, PixelMetrics`` resolves to these classes.
 """
 
 from __future__ import annotations

@@ -22,10 +22,11 @@
   clip is the mean of its capped frame PSNRs, not the PSNR of its mean MSE).
 
 Everything here is numpy + OpenCV, and OpenCV releases the GIL, so the evaluator runs it in a
-prefetch thread beside the I3D forward. :func:`pixel_metrics` (one clip) and :class:`PixelMetrics`
-(a torchmetrics ``Metric`` whose state is sums and a clip count, ``dist_reduce_fx="sum"``, for use in
-training loops; defined in :mod:`h2r_bench.metrics.metric_classes` and imported only when asked for)
-share :func:`_pixel_update` / :func:`_pixel_compute`.
+prefetch thread beside the I3D forward. :func:`pixel_metrics` (one clip) and
+:class:`~h2r_bench.metrics.metric_classes.PixelMetrics` (a torchmetrics ``Metric`` whose state is sums and a
+clip count, ``dist_reduce_fx="sum"``, for use in training loops) share :func:`_pixel_update` /
+:func:`_pixel_compute`. This module is the functional layer: the ``Metric`` class imports it, never the
+other way (``from h2r_bench.metrics import PixelMetrics`` loads the class).
 """
 
 from __future__ import annotations
@@ -208,11 +209,3 @@ def pixel_metrics_torch(pred, ref, frames_per_chunk: int = 8) -> dict[str, float
         ssim.append(torch.where(identical, torch.ones_like(frame), frame))
     ssim_mean = float(torch.cat(ssim).mean())
     return {"psnr": float(psnr.mean()), "ssim": ssim_mean, "mse": float(mse.mean())}
-
-
-def __getattr__(name: str):
-    if name == "PixelMetrics":  # the torchmetrics class: imported only by those who ask for it
-        from h2r_bench.metrics.metric_classes import PixelMetrics
-
-        return PixelMetrics
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,9 +12,9 @@ from skimage.metrics import mean_squared_error as sk_mse
 from skimage.metrics import peak_signal_noise_ratio as sk_psnr
 from skimage.metrics import structural_similarity as sk_ssim
 
+from h2r_bench.metrics.metric_classes import PixelMetrics
 from h2r_bench.metrics.pixel import (
     PSNR_CAP_DB,
-    PixelMetrics,
     frame_metrics,
     pixel_metrics,
     pixel_metrics_torch,
