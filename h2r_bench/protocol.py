@@ -13,6 +13,7 @@ Everything that enters the benchmark is brought to this shape here:
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -60,6 +61,12 @@ PROTOCOL = ClipSpec()
 
 # A clip time may lie this many source frame periods past the last source frame and still be served.
 _END_TOLERANCE_FRAMES = 0.5
+
+
+def clip_seed(seed: int, clip_id: str) -> int:
+    """Per-clip seed of a run (``h2r-bench run --seed``) and of ``leaderboard verify --rerun``: independent of
+    batch size, sharding and resume."""
+    return int.from_bytes(hashlib.sha256(f"{seed}:{clip_id}".encode()).digest()[:4], "little")
 
 
 def as_rgb(frames: np.ndarray, channel_order: ChannelOrder) -> np.ndarray:

@@ -20,7 +20,6 @@ rank generates every ``world_size``-th clip and the metrics are gathered through
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
@@ -39,6 +38,7 @@ from h2r_bench.errors import ClipsFailedError, H2RError, ModelError, PredictionE
 from h2r_bench.evaluate import EvalConfig, evaluate
 from h2r_bench.models import MODES, ModelInput, model_class
 from h2r_bench.predictions import check_finished, finished_clips, prediction_path, write_prediction
+from h2r_bench.protocol import clip_seed
 from h2r_bench.results import write_metrics
 from h2r_bench.splits import DEFAULT_SPLIT, resolve_split
 from h2r_bench.text import redact_values
@@ -75,11 +75,6 @@ class RunConfig:
             self.name = check_name(self.name, "--name")
         if self.out is not None:
             writable_folder(self.out)
-
-
-def clip_seed(seed: int, clip_id: str) -> int:
-    """Per-clip seed: independent of batch size, sharding and resume."""
-    return int.from_bytes(hashlib.sha256(f"{seed}:{clip_id}".encode()).digest()[:4], "little")
 
 
 def default_out(split: str, model: str, mode: str, tag: str = "") -> Path:

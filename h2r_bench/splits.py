@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from h2r_bench.dataset import layout
+from h2r_bench.dataset.layout import is_split_root  # the dataset layer's predicate, also this module's API
 from h2r_bench.errors import DatasetError, SplitNotFoundError
 
 PACKAGE_DATA = Path(__file__).parent / "data"
@@ -102,10 +103,6 @@ def split_spec(name: str) -> SplitSpec:
     near = difflib.get_close_matches(name, list(SPLITS), n=3)
     hint = f" Did you mean {', '.join(near)}?" if near else ""
     raise SplitNotFoundError(f"unknown split {name!r}.{hint} `h2r-bench splits` lists them all.")
-
-
-def is_split_root(path: Path) -> bool:
-    return (Path(path) / layout.INFO_PATH).is_file()
 
 
 @dataclass

@@ -194,7 +194,7 @@ def _build_sim(args: argparse.Namespace) -> int:
 
 def _merge(args: argparse.Namespace) -> int:
     from h2r_bench.dataset.merge import find_shards, merge_shards
-    from h2r_bench.outputs import QC, check_out, staged
+    from h2r_bench.dataset.outputs import QC, check_out, staged
 
     shards = [s.root for s in find_shards(args.out)]
     qc_dirs = [args.qc.with_name(f"{args.qc.name}.{shard.name.rsplit('.', 1)[-1]}") if args.qc

@@ -43,11 +43,29 @@ def run(args: argparse.Namespace) -> int:
 
     summary = execute(args.pred, args.split, args.out, estimator_path=args.estimator, resample=args.exec_resample,
                       seed=getattr(args, "seed", 0))
-    print(summary_line(summary))
     out = args.out or args.pred.resolve().parent
+    update_submission(out, summary)
+    print(summary_line(summary))
     extra = " and exec_sr in metrics.json" if summary["merged_into_metrics"] else ""
     print(f"wrote {out}/execute.json, execute.jsonl{extra}")
     return 0
+
+
+def update_submission(out: Path, summary: dict) -> bool:
+    """After ``execute`` merged exec_sr into ``OUT/metrics.json``: the run's ``OUT/submission.json`` (its leaderboard
+    entry) carries the same numbers. The join lives here, in the verb, so that h2r_bench.policy never knows the
+    leaderboard's file format."""
+    sub_path = Path(out) / "submission.json"
+    if not summary.get("merged_into_metrics") or not sub_path.is_file():
+        return False
+    import json
+
+    from h2r_bench.leaderboard.submission import make_submission, write_submission
+    from h2r_bench.results import load_metrics
+
+    previous = json.loads(sub_path.read_text())  # written by this run: its method and I3D features stand
+    write_submission(make_submission(load_metrics(out), previous["method"], features=previous["features"]), sub_path)
+    return True
 
 
 def summary_line(summary: dict) -> str:

@@ -62,13 +62,14 @@ def run(args: argparse.Namespace) -> int:
     out = result["_out"]
     print(summary(result))
     if args.execute:
-        from h2r_bench.cli.execute import summary_line
+        from h2r_bench.cli.execute import summary_line, update_submission
         from h2r_bench.policy.execute import execute
 
         pred = out / "predictions"
         clip_ids = [row["clip_id"] for row in result["per_clip"]]
         done = execute(pred, args.split, out, estimator_path=args.estimator, resample=args.exec_resample,
                        limit=len(clip_ids) if args.limit else None, seed=args.seed, progress=not args.no_progress)
+        update_submission(out, done)
         print(summary_line(done))
     print(f"\nwrote {out}/metrics.json, submission.json, preview.mp4, metrics.png and predictions/"
           + (", execute.json" if args.execute else ""))

@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from h2r_bench.calibration import load_camera
     from h2r_bench.dataset.writer import write_paired_dataset
     from h2r_bench.errors import H2RError
-    from h2r_bench.outputs import check_out
+    from h2r_bench.dataset.outputs import check_out
 
     rank, world = int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1"))
     out = args.out if world == 1 else args.out.with_name(f"{args.out.name}.shard-{rank}-of-{world}")
@@ -91,9 +91,8 @@ def run(args: argparse.Namespace) -> int:
 def _first_run_of(out: Path, accept: set[str]) -> bool:
     """``out`` is the synth split a review was made of (so ``--accept`` may replace it without --overwrite)."""
     from h2r_bench.dataset import layout
-    from h2r_bench.splits import is_split_root
 
-    if not is_split_root(out):
+    if not layout.is_split_root(out):
         return False
     info = layout.load_info(out)
     return info.source == "synth" and accept <= {row["clip_id"] for row in layout.load_clips(out)}

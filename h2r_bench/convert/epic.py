@@ -251,7 +251,7 @@ def convert_epic(src: Path, annotations: Path, out: Path, *, test_clips: int = 1
     from h2r_bench.video import probe_video
 
     from h2r_bench.atomic import clean_stale
-    from h2r_bench.outputs import check_out, swap_into_place
+    from h2r_bench.dataset.outputs import check_out, swap_into_place
 
     src, out = Path(src), Path(out)
     if test_clips < 1:

@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from h2r_bench.outputs import Kind, check_out, staged
+from h2r_bench.dataset.outputs import Kind, check_out, staged
 
 INPUTS_FILE = "inputs.json"
 FORMAT = "h2r-bench.inputs"

@@ -60,6 +60,11 @@ class SplitInfo:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def is_split_root(path: str | Path) -> bool:
+    """Is ``path`` the root of a split written by h2r-bench (it holds ``h2r_bench/info.json``)?"""
+    return (Path(path) / INFO_PATH).is_file()
+
+
 def _read_json(path: Path) -> Any:
     if not path.is_file():
         raise DatasetError(f"{path}: missing; is {path.parents[1]} a dataset written by h2r-bench?")

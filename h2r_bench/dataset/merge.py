@@ -82,9 +82,7 @@ def find_shards(root: str | Path) -> list[Shard]:
                            f"(found {', '.join(p.name for _, p in sorted(ranks))})")
     shards = []
     for rank, path in sorted(ranks):
-        from h2r_bench.splits import is_split_root
-
-        if not is_split_root(path):
+        if not layout.is_split_root(path):
             raise DatasetError(f"{path}: not a complete split (no {layout.INFO_PATH}); did rank {rank} finish?")
         info, rows = layout.load_info(path), layout.load_clips(path)
         if info.num_clips != len(rows):
@@ -172,7 +170,7 @@ def _aggregate(root: Path, shards: list[Shard], repo_id: str, split: str, extra:
     from lerobot.datasets.aggregate import aggregate_datasets
 
     from h2r_bench.dataset.writer import _check_frame_counts, _video_locations
-    from h2r_bench.outputs import swap_into_place
+    from h2r_bench.dataset.outputs import swap_into_place
     from h2r_bench.protocol import ClipSpec
 
     first = shards[0].info

@@ -26,7 +26,7 @@ from h2r_bench.dataset.coded import CodedFrameCheck, rgb_encoder
 from h2r_bench.dataset.record import PairedClip
 from h2r_bench.errors import DatasetError
 from h2r_bench.logs import ffmpeg_kept_quiet
-from h2r_bench.outputs import check_out, swap_into_place  # noqa: F401  (check_out: this module's API too)
+from h2r_bench.dataset.outputs import check_out, swap_into_place  # noqa: F401  (check_out: this module's API too)
 from h2r_bench.protocol import PROTOCOL, ClipSpec
 
 

@@ -141,7 +141,7 @@ def rerun_matches(sub: dict[str, Any], pred_dir: Path, split, device: str = "cpu
     from h2r_bench.dataset.loader import PairedClipLoader
     from h2r_bench.models import ModelInput, load_model
     from h2r_bench.predictions import load_prediction
-    from h2r_bench.runner import clip_seed
+    from h2r_bench.protocol import clip_seed
 
     record_path = Path(pred_dir).resolve().parent / "run.json"
     if not record_path.is_file():

@@ -14,6 +14,9 @@ Output (``OUT``)::
     execute.jsonl    one row per clip: success, tracking_error (mean |rendered - plan| on [0, 1]),
                      pose_error_m (mean distance between the estimated and the reached grip site)
     metrics.json     if present (from `run` / `eval`): aggregates.exec_sr and per_clip[].exec_sr added
+
+The verbs (``h2r-bench execute``, ``run --execute``) then rewrite the run's ``submission.json`` from that
+``metrics.json`` (``h2r_bench.cli.execute.update_submission``): this package does not know the leaderboard.
 """
 
 from __future__ import annotations
@@ -108,13 +111,7 @@ def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str,
         row["exec_sr"] = 100.0 if by_id[row["clip_id"]]["success"] else 0.0
     result["aggregates"]["exec_sr"] = {**summary["exec_sr"], "note": LABEL}
     result["execution"] = {k: summary[k] for k in ("per_task_sr", "tracking_error", "pose_error_m", "automatic", "sim_only", "estimator")}
-    write_metrics(result, out)
-    sub_path = out / "submission.json"
-    if sub_path.is_file():  # the run's leaderboard entry carries the same numbers
-        from h2r_bench.leaderboard.submission import make_submission, write_submission
-
-        previous = json.loads(sub_path.read_text())  # written by this run: its method and I3D features stand
-        write_submission(make_submission(result, previous["method"], features=previous["features"]), sub_path)
+    write_metrics(result, out)  # the run's submission.json follows in the CLI verb (h2r_bench.cli.execute)
     return True
 
 

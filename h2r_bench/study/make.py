@@ -106,7 +106,7 @@ def make_study(runs: list[str], kind: str, out: Path, *, limit: int | None = Non
     from h2r_bench.splits import resolve_split
 
     from h2r_bench.checks import at_least
-    from h2r_bench.outputs import STUDY, check_out, staged
+    from h2r_bench.dataset.outputs import STUDY, check_out, staged
 
     if kind not in KINDS:
         raise H2RError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")

@@ -21,6 +21,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from h2r_bench.dataset.layout import INFO_PATH, is_split_root
 from h2r_bench.errors import DatasetError
 
 
@@ -33,8 +34,6 @@ class Kind:
 
 
 def _is_split(path: Path) -> bool:
-    from h2r_bench.splits import is_split_root
-
     return is_split_root(path)
 
 
@@ -47,7 +46,7 @@ def _is_qc(path: Path) -> bool:
         return False
 
 
-SPLIT = Kind("an h2r-bench split", _is_split, "no h2r_bench/info.json")
+SPLIT = Kind("an h2r-bench split", _is_split, f"no {INFO_PATH}")
 QC = Kind("a synth QC folder", _is_qc, "no review.json of `h2r-bench synth`")
 STUDY = Kind("a study folder", lambda p: (p / "key.json").is_file(), "key.json", replaceable=False)
 
