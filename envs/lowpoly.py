@@ -18,7 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-ASSET_DIR = Path(__file__).parent / "assets" / "panda_lowpoly"
+# Where the copies live and how the scene finds them: envs/scene.py (this builder sits above the scene it reads)
+from h2r_bench.envs.scene import LOWPOLY_DIR as ASSET_DIR
+from h2r_bench.envs.scene import lowpoly_path, panda_xml_root
+
 CELL = 0.008
 
 
@@ -64,14 +67,8 @@ def write_obj(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def lowpoly_path(mesh_name: str) -> Path:
-    return ASSET_DIR / f"{mesh_name}.obj"
-
-
 def visual_mesh_files() -> dict[str, Path]:
     """Mesh name -> source file of every Panda / gripper mesh used only by visual geoms."""
-    from h2r_bench.envs.scene import panda_xml_root
-
     root = panda_xml_root()
     visual = {
         g.get("mesh")

@@ -23,11 +23,15 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from h2r_bench.envs import hand as hand_mod  # noqa: E402
+from h2r_bench.calibration import SIM_ROBOT_BASE  # noqa: E402
 from h2r_bench.envs.catalog import KITCHENS, LAYOUTS, LIGHTINGS, TEXTURE_SETS, Surface  # noqa: E402
 
 COUNTER_TOP = 0.80
 COUNTER_HALF = (0.47, 0.77)
-ROBOT_BASE = (-0.56, 0.0, COUNTER_TOP)
+# (-0.56, 0, COUNTER_TOP): the Panda's pedestal on the counter's -x side. Its one home is the calibration
+# module, since every sim clip's calibration publishes it (tests/envs/test_sim_catalog.py ties it to COUNTER_TOP).
+ROBOT_BASE = SIM_ROBOT_BASE
+LOWPOLY_DIR = Path(__file__).parent / "assets" / "panda_lowpoly"  # written by `python -m h2r_bench.envs.lowpoly`
 TIMESTEP = 1.0 / 480.0  # 60 physics steps per protocol frame at 8 FPS
 
 OBJECTS = ("cube", "cup", "plate", "box")
@@ -186,10 +190,13 @@ def panda_xml_root() -> ET.Element:
     return robot.root
 
 
+def lowpoly_path(mesh_name: str) -> Path:
+    """The low-poly copy of one Panda visual mesh (see h2r_bench.envs.lowpoly)."""
+    return LOWPOLY_DIR / f"{mesh_name}.obj"
+
+
 def _panda_parts(lowpoly: bool = True) -> tuple[list[ET.Element], list[ET.Element], list[ET.Element]]:
     """(assets, actuators, worldbody children) of the Panda, on its pedestal; visual meshes low-poly."""
-    from h2r_bench.envs.lowpoly import lowpoly_path
-
     root = panda_xml_root()
     base = root.find("worldbody").find("body")
     base.set("pos", " ".join(map(str, ROBOT_BASE)))

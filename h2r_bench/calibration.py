@@ -45,6 +45,9 @@ DEFAULT_EYE = (0.0, 0.0, 1.45)
 DEFAULT_PITCH_DEG = 45.0
 DEFAULT_FOVY_DEG = 58.0  # EPIC's GoPro frames cropped to 456 x 256, when no EPIC-Fields camera is given
 DEFAULT_SHOULDERS = {"right": (0.05, -0.20, 1.15, 1.0, 0.0, 0.0, 0.0), "left": (0.05, 0.20, 1.15, 1.0, 0.0, 0.0, 0.0)}
+# The Panda's base in every sim clip (world frame, metres): on the counter top, the -x side of the sim world
+# (h2r_bench.envs.scene.ROBOT_BASE is this constant). Sim clips do not store it; their calibration publishes it.
+SIM_ROBOT_BASE = (-0.56, 0.0, 0.80)
 # MuJoCo camera axes (x right, y up, looking along -z) <-> OpenCV (x right, y down, looking along +z)
 MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])
 
@@ -216,8 +219,6 @@ def sim_calibration(meta: dict[str, Any], camera_poses: np.ndarray | None, spec:
     fovy = meta.get("camera_fovy")
     if fovy is None or camera_poses is None:
         return None
-    from h2r_bench.envs.scene import ROBOT_BASE  # a constant of the sim world (cheap: no MuJoCo import)
-
     poses = np.asarray(camera_poses, dtype=np.float64)
     c2w = np.tile(np.eye(4), (len(poses), 1, 1))
     c2w[:, :3, 3] = poses[:, :3]
@@ -225,7 +226,7 @@ def sim_calibration(meta: dict[str, Any], camera_poses: np.ndarray | None, spec:
     fy = 0.5 * spec.height / math.tan(math.radians(float(fovy)) / 2)
     hand = (meta.get("hands") or ["right"])[0]
     return Calibration(spec.width, spec.height, fy, fy, spec.width / 2, spec.height / 2, c2w,
-                       {hand: np.array([*ROBOT_BASE, 1.0, 0.0, 0.0, 0.0])}, None, [], "sim recipe")
+                       {hand: np.array([*SIM_ROBOT_BASE, 1.0, 0.0, 0.0, 0.0])}, None, [], "sim recipe")
 
 
 def clip_calibration(meta: dict[str, Any], extras: dict[str, np.ndarray]) -> Calibration | None:

@@ -74,11 +74,18 @@ _EPIC_CONVERT = (
 _SIM = "h2r-bench data build-sim --split {name} --out {{root}}"
 
 
+# The simulator declares its splits (sizes, descriptions, recipes); named by a string entry point, as the model
+# registry names its adapters, because envs/ sits above this registry (docs/architecture.md, "Entry points").
+SIM_SPLITS_ENTRY = "h2r_bench.envs.splits:SIM_SPLITS"
+
+
 def _sim_specs() -> list[SplitSpec]:
     """The simulated splits, as `h2r_bench.envs` defines them (sizes, descriptions)."""
-    from h2r_bench.envs import SIM_SPLITS
+    import importlib
 
-    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name)) for name, s in SIM_SPLITS.items()]
+    module, attr = SIM_SPLITS_ENTRY.split(":")
+    sims = getattr(importlib.import_module(module), attr)
+    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name)) for name, s in sims.items()]
 
 
 SPLITS: dict[str, SplitSpec] = {

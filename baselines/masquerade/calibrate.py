@@ -49,6 +49,13 @@ from pathlib import Path
 
 import numpy as np
 
+from h2r_bench.baselines.masquerade.retarget import (  # noqa: F401  (shared with the retargeting; also this module's API)
+    closed_from_aperture,
+    hand_frames,
+    hand_yaw,
+    midpoints_and_apertures,
+    transitions,
+)
 from h2r_bench.errors import ModelError
 
 FORMAT = "h2r-bench.masquerade-calibration/1"
@@ -147,34 +154,8 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
 
 
 # --------------------------------------------------------------------------------------------------
-# The hand's own measurements, shared by the fit and the retargeting
-
-
-def hand_frames(kp3d: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) the hand's frame per frame (see the module docstring); identity where not seen."""
-    from h2r_bench.baselines.masquerade.retarget import frame_from_hand
-
-    out = np.tile(np.eye(3), (len(kp3d), 1, 1))
-    for t in range(len(kp3d)):
-        if np.isfinite(kp3d[t]).all():
-            out[t] = frame_from_hand(kp3d[t], down=0.0)
-    return out
-
-
-def midpoints_and_apertures(kp3d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from h2r_bench.baselines.masquerade.retarget import INDEX_TIP, THUMB_TIP
-
-    return 0.5 * (kp3d[:, THUMB_TIP] + kp3d[:, INDEX_TIP]), np.linalg.norm(kp3d[:, THUMB_TIP] - kp3d[:, INDEX_TIP], axis=1)
-
-
-def hand_yaw(frames: np.ndarray) -> np.ndarray:
-    return np.arctan2(frames[:, 1, 0], frames[:, 0, 0])  # the closing axis (column x) in the horizontal plane
-
-
-def closed_from_aperture(aperture: np.ndarray, close_below: float, shift: int) -> np.ndarray:
-    """Closed where the aperture ``shift`` frames earlier (clamped to the clip) is below ``close_below``."""
-    idx = np.clip(np.arange(len(aperture)) - shift, 0, len(aperture) - 1)
-    return aperture[idx] < close_below
+# The hand's own measurements, shared by the fit and the retargeting: hand_frames, midpoints_and_apertures,
+# hand_yaw, closed_from_aperture and transitions live in retarget.py (the lower module), imported above
 
 
 def _wrap_half_turn(a: np.ndarray) -> np.ndarray:
@@ -192,16 +173,6 @@ def circular_mean_half_turn(angles: np.ndarray) -> float:
 
 
 CLOSE_BEFORE, CLOSE_AFTER, REOPEN_AFTER = 10, 8, 8
-
-
-def transitions(closed: np.ndarray) -> tuple[int | None, int | None]:
-    """(first closed frame after an open start, first open frame after it), None where there is none."""
-    idx = np.flatnonzero(closed)
-    if len(idx) == 0 or idx[0] < 2:
-        return None, None
-    close = int(idx[0])
-    after = np.flatnonzero(~closed[close:])
-    return close, (close + int(after[0]) if len(after) else None)
 
 
 def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:

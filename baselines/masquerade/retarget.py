@@ -59,6 +59,42 @@ def frame_from_hand(kp: np.ndarray, down: float) -> np.ndarray:
     return np.stack([x, y, approach], axis=1)
 
 
+# The hand's own measurements, shared by the retargeting and the calibration fit (calibrate.py)
+
+
+def hand_frames(kp3d: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) the hand's frame per frame (see calibrate.py's docstring); identity where not seen."""
+    out = np.tile(np.eye(3), (len(kp3d), 1, 1))
+    for t in range(len(kp3d)):
+        if np.isfinite(kp3d[t]).all():
+            out[t] = frame_from_hand(kp3d[t], down=0.0)
+    return out
+
+
+def midpoints_and_apertures(kp3d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return 0.5 * (kp3d[:, THUMB_TIP] + kp3d[:, INDEX_TIP]), np.linalg.norm(kp3d[:, THUMB_TIP] - kp3d[:, INDEX_TIP], axis=1)
+
+
+def hand_yaw(frames: np.ndarray) -> np.ndarray:
+    return np.arctan2(frames[:, 1, 0], frames[:, 0, 0])  # the closing axis (column x) in the horizontal plane
+
+
+def closed_from_aperture(aperture: np.ndarray, close_below: float, shift: int) -> np.ndarray:
+    """Closed where the aperture ``shift`` frames earlier (clamped to the clip) is below ``close_below``."""
+    idx = np.clip(np.arange(len(aperture)) - shift, 0, len(aperture) - 1)
+    return aperture[idx] < close_below
+
+
+def transitions(closed: np.ndarray) -> tuple[int | None, int | None]:
+    """(first closed frame after an open start, first open frame after it), None where there is none."""
+    idx = np.flatnonzero(closed)
+    if len(idx) == 0 or idx[0] < 2:
+        return None, None
+    close = int(idx[0])
+    after = np.flatnonzero(~closed[close:])
+    return close, (close + int(after[0]) if len(after) else None)
+
+
 def _smooth(values: np.ndarray, seen: np.ndarray, width: int) -> np.ndarray:
     if width <= 1:
         return values
@@ -83,8 +119,6 @@ def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 
     mats = np.tile(np.eye(3), (num, 1, 1))
     opening = np.zeros(num)
     if calibration is not None:
-        from h2r_bench.baselines.masquerade.calibrate import (closed_from_aperture, hand_frames, hand_yaw,
-                                                              midpoints_and_apertures, transitions)
         from h2r_bench.envs.geometry import rot_z
         from h2r_bench.envs.robot import DOWN
 

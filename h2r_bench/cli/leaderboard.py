@@ -146,7 +146,7 @@ def run_build(args) -> int:
 
 def run_add_manifest(args) -> int:
     from h2r_bench.errors import SubmissionError
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
     from h2r_bench.leaderboard.manifests import manifest_record, register_manifest, register_split
 
     if args.split:

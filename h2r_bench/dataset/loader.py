@@ -80,13 +80,20 @@ def _labels_of(clip: PairedClip) -> dict[str, Any]:
     return labels
 
 
+# Split names belong to the split registry, a layer above this one: it is named by a string entry point, as the
+# model registry names its adapters (docs/architecture.md, "Entry points").
+SPLIT_NAMES_ENTRY = "h2r_bench.splits:resolve_split"
+
+
 def split_root(split: str | Path) -> Path:
     """The dataset root of ``split``: a split root as it is, or a split name (``sim-h2r/tiny``) as every command takes it."""
     path = Path(split).expanduser()
     if (path / layout.LEROBOT_INFO_PATH).is_file():
         return path
-    from h2r_bench.splits import resolve_split
+    import importlib
 
+    module, name = SPLIT_NAMES_ENTRY.split(":")
+    resolve_split = getattr(importlib.import_module(module), name)
     return resolve_split(split).root  # a registered name; else an error naming the folder or the near names
 
 

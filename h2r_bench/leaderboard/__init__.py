@@ -2,7 +2,7 @@
 
     metrics.json --make_submission--> submission.json --validate_file--> build_board --> README.md, index.html
 
-Modules: ``safejson`` (bounded, strict JSON parsing), ``manifests`` (the splits the board knows),
+Modules (untrusted files are parsed by ``h2r_bench.safejson``, a layer below): ``manifests`` (the splits the board knows),
 ``submission`` (the file format and its schema), ``validate`` (recomputing the numbers),
 ``table`` (columns, entries, ranking), ``board`` (collecting and building), ``markdown`` and ``page``
 (rendering the table).

@@ -22,9 +22,9 @@ import re
 from pathlib import Path
 
 import h2r_bench
+from h2r_bench import safejson
 from h2r_bench.atomic import write_json_atomic
 from h2r_bench.errors import SubmissionError
-from h2r_bench.leaderboard import safejson
 
 MANIFESTS_DIR = "manifests"
 SUBMISSIONS_DIR = "submissions"

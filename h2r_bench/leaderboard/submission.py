@@ -20,9 +20,9 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from h2r_bench.errors import SubmissionError
-from h2r_bench.leaderboard import safejson
+from h2r_bench import safejson
 from h2r_bench.atomic import write_json_atomic
+from h2r_bench.errors import SubmissionError
 from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
 
 FORMAT = "h2r-bench.submission"

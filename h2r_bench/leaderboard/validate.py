@@ -39,8 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from h2r_bench import safejson
 from h2r_bench.errors import H2RError, SubmissionError
-from h2r_bench.leaderboard import safejson
 from h2r_bench.leaderboard.features import ORACLE_ATOL, decode_features
 from h2r_bench.leaderboard.manifests import known_manifests
 from h2r_bench.leaderboard.submission import FORMAT_VERSION, load_schema, schema_problems

@@ -50,7 +50,7 @@ def write_record(board_dir: str | Path, entry: str | Path, record: dict[str, Any
 
 def load_record(board_dir: str | Path | None, entry: str | Path) -> dict[str, Any] | None:
     """The record of ``entry``, or None when there is none or it is not a well-formed record."""
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
     from h2r_bench.leaderboard.manifests import default_board_dir
 
     path = record_path(board_dir or default_board_dir(), entry)

@@ -34,7 +34,7 @@ class RaterAnswers:
 
 def load_answers(path: str | Path, study: dict[str, Any]) -> RaterAnswers:
     """One rater's answers, checked against the public study (``study.json``'s content)."""
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
 
     path = Path(path)
     if not path.is_file():

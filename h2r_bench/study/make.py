@@ -39,7 +39,7 @@ def parse_run(spec: str) -> RunRef:
     label, sep, folder = spec.partition("=")
     if not sep:
         label, folder = "", spec
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
     from h2r_bench.text import check_name
 
     folder_path = Path(folder)

@@ -31,7 +31,7 @@ BOOTSTRAP = {"num_samples": 1000, "seed": 0, "level": 0.95}
 
 def _read_json(path: Path, what: str) -> Any:
     """A JSON file under the size, depth, NaN and duplicate-key limits of ``safejson``; one line on failure."""
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
 
     try:
         return safejson.load_path(path)

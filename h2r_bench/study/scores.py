@@ -46,7 +46,7 @@ _KIND_FIELDS = {"success": ("sr", "per_clip_success"), "preference": ("preferenc
 
 def is_scores_file(path: str | Path) -> bool:
     """True for a JSON file of this format (a CSV / ``{clip_id: score}`` file of human scores is not)."""
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
 
     path = Path(path)
     if path.suffix.lower() != ".json" or not path.is_file():
@@ -59,7 +59,7 @@ def is_scores_file(path: str | Path) -> bool:
 
 
 def load_scores(path: str | Path) -> dict[str, Any]:
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
 
     path = Path(path)
     try:

@@ -86,3 +86,11 @@ def test_keypoint_order_is_mediapipe():
     for i, finger in zip(FINGERTIPS, ("thumb", "index", "middle", "ring", "pinky"), strict=True):
         assert KEYPOINT_NAMES[i] == f"{finger}_tip"
         assert all(KEYPOINT_NAMES[j].startswith(finger) for j in range(i - 3, i + 1))
+
+
+def test_the_robot_base_stands_on_the_counter_and_has_one_home():
+    """envs.scene.ROBOT_BASE is the calibration module's SIM_ROBOT_BASE (what every sim clip's calibration publishes)."""
+    from h2r_bench.calibration import SIM_ROBOT_BASE
+    from h2r_bench.envs.scene import COUNTER_TOP, ROBOT_BASE
+
+    assert ROBOT_BASE is SIM_ROBOT_BASE and ROBOT_BASE[2] == COUNTER_TOP and ROBOT_BASE[0] < 0

@@ -371,7 +371,7 @@ def test_duplicate_json_keys_are_rejected(board, submission):
 
 
 def test_oversized_file_is_rejected_before_reading(board, monkeypatch):
-    from h2r_bench.leaderboard import safejson
+    from h2r_bench import safejson
 
     path = board / "submissions" / "huge.json"
     with open(path, "wb") as f:  # sparse: 33 MiB without writing them

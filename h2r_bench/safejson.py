@@ -1,4 +1,6 @@
-"""Parse untrusted submission files: JSON only, bounded in size and depth, strict about numbers and keys.
+"""Parse untrusted JSON files (submissions, study answers and scores, manifests): JSON only, bounded in size and
+depth, strict about numbers and keys. An IO helper below every reader of such files (the leaderboard and the
+expert study both use it).
 
 Every check that the standard ``json`` module would let through is made here, before or while
 parsing, so that a hostile file costs at most ``MAX_BYTES`` of memory and never reaches Python's

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from h2r_bench.leaderboard import safejson
+from h2r_bench import safejson
 
 
 def test_plain_json_parses_to_plain_types():
