@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from h2r_bench.calibration import camera_to_row
 from h2r_bench.envs.geometry import look_at, rot_z
 from h2r_bench.envs.scene import COUNTER_TOP
 
@@ -32,7 +33,7 @@ class CameraTrack:
 
     def as_array(self) -> np.ndarray:
         """(T, 12): position then the row-major 3x3 orientation, for storing beside a clip."""
-        return np.concatenate([self.pos, self.mat.reshape(len(self.pos), 9)], axis=1).astype(np.float32)
+        return camera_to_row(self.pos, self.mat).astype(np.float32)
 
 
 def fixed_track(rng: np.random.Generator, num_frames: int) -> CameraTrack:

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from h2r_bench.calibration import camera_from_row
 from h2r_bench.errors import EnvOptionError
 from h2r_bench.protocol import PROTOCOL
 
@@ -332,7 +333,7 @@ class H2RKitchenEnv(gym.Env):
         world, renderer = self._sim()
         mj = world.mj
         cam = self._clip["cameras"][k]
-        renderer.set_camera(world, cam[:3], cam[3:].reshape(3, 3), self._clip["fovy"])
+        renderer.set_camera(world, *camera_from_row(cam), self._clip["fovy"])
         mj.mj_kinematics(world.model, world.data)
         mj.mj_camlight(world.model, world.data)
         return renderer.render(world, "robot", with_mask=False)[0]

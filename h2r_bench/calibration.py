@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from h2r_bench.errors import SourceError
+from h2r_bench.errors import DatasetError, SourceError
 from h2r_bench.protocol import PROTOCOL, ClipSpec
 
 FORMAT = "h2r-bench.camera"
@@ -50,6 +50,32 @@ DEFAULT_SHOULDERS = {"right": (0.05, -0.20, 1.15, 1.0, 0.0, 0.0, 0.0), "left": (
 SIM_ROBOT_BASE = (-0.56, 0.0, 0.80)
 # MuJoCo camera axes (x right, y up, looking along -z) <-> OpenCV (x right, y down, looking along +z)
 MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])
+
+
+# ---- the stored camera row ---------------------------------------------------------------------------------
+# A sim clip stores its camera per frame as one row of 12 values (the ``camera_poses`` extra, (T, 12)): the MuJoCo
+# camera's position (x, y, z, world frame, metres), then its orientation as the row-major 3x3 matrix whose columns
+# are the camera's x (right), y (up) and z (backward: it looks along -z) axes. This pair is its one codec.
+CAMERA_ROW_SIZE = 12
+
+
+def camera_from_row(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A camera row (12,) or rows (T, 12) -> (pos (..., 3), mat (..., 3, 3)) of the MuJoCo camera, float64."""
+    row = np.asarray(row, dtype=np.float64)
+    if row.ndim == 0 or row.shape[-1] != CAMERA_ROW_SIZE:
+        raise DatasetError(f"camera row: expected {CAMERA_ROW_SIZE} values per frame (position x, y, z, then the "
+                           f"row-major 3x3 MuJoCo camera frame), got shape {row.shape}; rebuild the split's "
+                           "camera_poses extra with `h2r-bench data build-sim`")
+    return row[..., :3], row[..., 3:].reshape(*row.shape[:-1], 3, 3)
+
+
+def camera_to_row(pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """(pos (..., 3), mat (..., 3, 3)) of a MuJoCo camera -> its row(s) (..., 12); the inverse of `camera_from_row`."""
+    pos, mat = np.asarray(pos), np.asarray(mat)
+    if pos.shape[-1:] != (3,) or mat.shape[-2:] != (3, 3) or pos.shape[:-1] != mat.shape[:-2]:
+        raise DatasetError(f"camera row: expected pos (..., 3) and mat (..., 3, 3) of one shape, got {pos.shape} "
+                           f"and {mat.shape}")
+    return np.concatenate([pos, mat.reshape(*mat.shape[:-2], 9)], axis=-1)
 
 
 def default_camera_to_world() -> np.ndarray:
@@ -104,6 +130,22 @@ class Calibration:
         """(pos (T, 3), mat (T, 3, 3)) of a MuJoCo camera (x right, y up, looking along -z)."""
         poses = self.poses(num_frames)
         return poses[:, :3, 3].copy(), poses[:, :3, :3] @ MJ_FROM_CV
+
+    def to_rows(self, num_frames: int) -> np.ndarray:
+        """(T, 12) stored camera rows of the MuJoCo camera for every frame (see `camera_to_row`)."""
+        return camera_to_row(*self.mujoco_poses(num_frames))
+
+    @classmethod
+    def from_rows(cls, rows: np.ndarray, fovy_deg: float, robot_bases: dict[str, np.ndarray] | None = None,
+                  spec: ClipSpec = PROTOCOL, source: str = "camera rows") -> Calibration:
+        """The calibration of stored camera rows (T, 12) with a vertical field of view, at the protocol's frame size."""
+        pos, mat = camera_from_row(np.atleast_2d(rows))
+        c2w = np.tile(np.eye(4), (len(pos), 1, 1))
+        c2w[:, :3, 3] = pos
+        c2w[:, :3, :3] = mat @ MJ_FROM_CV  # MJ_FROM_CV is its own inverse
+        fy = 0.5 * spec.height / math.tan(math.radians(float(fovy_deg)) / 2)
+        return cls(spec.width, spec.height, fy, fy, spec.width / 2, spec.height / 2, c2w, dict(robot_bases or {}), None,
+                   [], source)
 
     def is_still(self) -> bool | None:
         """True when every frame has the same pose, None when the poses are not known."""
@@ -219,14 +261,9 @@ def sim_calibration(meta: dict[str, Any], camera_poses: np.ndarray | None, spec:
     fovy = meta.get("camera_fovy")
     if fovy is None or camera_poses is None:
         return None
-    poses = np.asarray(camera_poses, dtype=np.float64)
-    c2w = np.tile(np.eye(4), (len(poses), 1, 1))
-    c2w[:, :3, 3] = poses[:, :3]
-    c2w[:, :3, :3] = poses[:, 3:12].reshape(-1, 3, 3) @ MJ_FROM_CV  # MJ_FROM_CV is its own inverse
-    fy = 0.5 * spec.height / math.tan(math.radians(float(fovy)) / 2)
     hand = (meta.get("hands") or ["right"])[0]
-    return Calibration(spec.width, spec.height, fy, fy, spec.width / 2, spec.height / 2, c2w,
-                       {hand: np.array([*SIM_ROBOT_BASE, 1.0, 0.0, 0.0, 0.0])}, None, [], "sim recipe")
+    return Calibration.from_rows(camera_poses, float(fovy), {hand: np.array([*SIM_ROBOT_BASE, 1.0, 0.0, 0.0, 0.0])},
+                                 spec, "sim recipe")
 
 
 def clip_calibration(meta: dict[str, Any], extras: dict[str, np.ndarray]) -> Calibration | None:

@@ -65,7 +65,7 @@ class CropGeometry:
 
 def crop_geometry(kin, q: np.ndarray, camera_poses: np.ndarray, config: GripNetConfig) -> CropGeometry:
     """Where the gripper of joint angles ``q`` (T, 7) lies in each frame of ``camera_poses`` (T, 12)."""
-    from h2r_bench.policy.kinematics import camera_of
+    from h2r_bench.calibration import camera_from_row
 
     focal = 0.5 * kin.height / np.tan(np.deg2rad(kin.fovy) / 2)
     center, half, angle, view = [], [], [], []
@@ -75,7 +75,7 @@ def crop_geometry(kin, q: np.ndarray, camera_poses: np.ndarray, config: GripNetC
         c = pos + mat[:, 2] * config.center_z
         uv = kin.project(np.stack([c, c + 0.01 * mat[:, 0], c + 0.01 * mat[:, 2]]), cam)
         ex, ez = uv[1] - uv[0], uv[2] - uv[0]
-        cam_pos, cam_mat = camera_of(cam)
+        cam_pos, cam_mat = camera_from_row(cam)
         depth = max(-float((c - cam_pos) @ cam_mat[:, 2]), 1e-3)
         ppm = focal / depth  # pixels per metre at the crop centre
         a = np.arctan2(ex[1], ex[0])

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from h2r_bench.calibration import camera_from_row  # a clip's stored camera row (12) -> (pos, mat)
+
 # Bodies (and one site) whose origins are distinct points on the arm and gripper, base to fingertips.
 KEYPOINTS = ("robot0_link2", "robot0_link3", "robot0_link4", "robot0_link5", "robot0_link7", "robot0_right_hand",
              "gripper0_grip_site", "gripper0_finger_joint1_tip", "gripper0_finger_joint2_tip",
@@ -24,12 +26,6 @@ KEYPOINTS = ("robot0_link2", "robot0_link3", "robot0_link4", "robot0_link5", "ro
 OPENING_MAX = 0.08  # m between the fingers (each finger joint 0 .. 0.04)
 # The two fingertips look alike: the fit matches the observed pair to the model's either way round.
 FINGERTIPS = (KEYPOINTS.index("gripper0_finger_joint1_tip"), KEYPOINTS.index("gripper0_finger_joint2_tip"))
-
-
-def camera_of(camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A clip's stored camera row (12: position, row-major 3x3 MuJoCo camera frame) -> (pos, mat)."""
-    row = np.asarray(camera_pose, dtype=np.float64)
-    return row[:3], row[3:12].reshape(3, 3)
 
 
 def _match_fingertips(projected: np.ndarray, uv: np.ndarray, w: np.ndarray) -> bool:
@@ -113,7 +109,7 @@ class PandaKinematics:
         """Pixel coordinates (K, 2) of world ``points`` (K, 3) in the camera of one stored camera row."""
         from h2r_bench.envs.camera import project
 
-        pos, mat = camera_of(camera_pose)
+        pos, mat = camera_from_row(camera_pose)
         return project(points, pos, mat, self.fovy, self.width, self.height)
 
     def keypoints_2d(self, q: np.ndarray, opening: float, camera_pose: np.ndarray) -> np.ndarray:
@@ -125,7 +121,7 @@ class PandaKinematics:
         mj, m, d = self.mj, self.model, self.data
         pts = self.points(x[:7], x[7] / 10)
         mj.mj_comPos(m, d)
-        pos, mat = camera_of(camera_pose)
+        pos, mat = camera_from_row(camera_pose)
         cam = (pts - pos) @ mat  # camera frame: x right, y up, looking along -z
         focal = 0.5 * self.height / np.tan(np.deg2rad(self.fovy) / 2)
         depth = np.maximum(-cam[:, 2], 1e-6)
