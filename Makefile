@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all system-deps bench clean board
+.PHONY: demo test test-all test-random system-deps bench clean board
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,11 +22,16 @@ demo: $(STAMP) system-deps
 board: $(STAMP)  ## regenerate, verify and rebuild every committed leaderboard submission
 	scripts/board_runs.sh
 
+# File order: pytest-randomly (in the test extra) is switched off here; `make test-random` turns it on.
 test: $(STAMP) system-deps
-	$(BIN)/python -m pytest -n 2 -m "not slow"
+	$(BIN)/python -m pytest -p no:randomly -n 2 -m "not slow"
 
 test-all: $(STAMP) system-deps
-	$(BIN)/python -m pytest -n 2
+	$(BIN)/python -m pytest -p no:randomly -n 2
+
+SEED ?=
+test-random: $(STAMP) system-deps  ## the fast suite in a random order: make test-random [SEED=12345] (the seed is printed)
+	$(BIN)/python -m pytest -p randomly -n 2 -m "not slow" $(if $(SEED),--randomly-seed=$(SEED))
 
 clean:
 	rm -rf $(VENV) .pytest_cache runs

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import barcode_frame, read_barcode
+from synthetic_sources import barcode_frame, read_barcode
 
 from h2r_bench.convert.epic import convert_epic, parse_timestamp
 from h2r_bench.errors import SourceError
@@ -249,7 +249,7 @@ def test_a_killed_conversion_leaves_nothing_after_the_next_run(epic_root, tmp_pa
 def test_many_segments_per_video_keep_every_frame_index(tmp_path):
     """8 kitchens, one 50 fps video each, 5 overlapping segments per video: every written frame is the source frame
     the protocol picks. lerobot's default AV1 preset wrote 2 of these 2,050 frames with blocks of other frames."""
-    from conftest import BITS
+    from synthetic_sources import BITS
 
     from h2r_bench.dataset.loader import PairedClipDataset
 

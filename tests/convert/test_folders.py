@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import barcode_frame, read_barcode
+from synthetic_sources import barcode_frame, read_barcode
 
 from h2r_bench.convert.folders import folder_clips, pair_files
 from h2r_bench.dataset.writer import write_paired_dataset

@@ -5,7 +5,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from conftest import read_barcode, write_h2r_episode
+from synthetic_sources import read_barcode, write_h2r_episode
 
 from h2r_bench.convert.h2r import convert_h2r, count_clips, episode_clips, find_episodes
 from h2r_bench.dataset import layout
