@@ -5,7 +5,7 @@ r"""``h2r-bench leaderboard``: validate submissions, register split manifests, b
         runs/sim-h2r_tiny/copy-human-h2r/submission.json --out leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json
     h2r-bench leaderboard add-manifest --split sim-h2r/tiny     # with the reference videos' I3D features
     h2r-bench leaderboard build                # writes leaderboard/README.md and leaderboard/index.html
-    h2r-bench leaderboard build --check        # exit 1 if the committed board is out of date
+    h2r-bench leaderboard build --check        # rebuild in memory, write nothing; exit 1 naming each board file that differs
     h2r-bench leaderboard build --human-scores studies/scores.json   # SR / preference from expert studies
 
 ``--board DIR`` points at another leaderboard folder (schema, manifests/, submissions/); the
@@ -138,8 +138,9 @@ def run_build(args) -> int:
             print(f"{path}: {'out of date' if did_change else 'up to date'}")
         else:
             print(f"{path}: {'written' if did_change else 'unchanged'}")
-    if args.check and any(changed.values()):
-        print("run `h2r-bench leaderboard build` and commit the result")
+    stale = [str(path) for path, did_change in changed.items() if did_change]
+    if args.check and stale:  # nothing was written: the board was rebuilt in memory and compared
+        print(f"out of date: {', '.join(stale)}; run `h2r-bench leaderboard build` and commit the result")
         return 1
     return 0
 

@@ -34,10 +34,18 @@ def test_build_and_check(board, put, synth, tmp_path, capsys):
     args = ["leaderboard", "build", "--board", str(board), "--out", str(out)]
     assert main(args) == 0
     assert (out / "README.md").is_file() and (out / "index.html").is_file()
-    assert main(args + ["--check"]) == 0
+    capsys.readouterr()
+    assert main(args + ["--check"]) == 0  # an up-to-date board passes
+    assert "out of date" not in capsys.readouterr().out
     (out / "index.html").write_text("old")
-    assert main(args + ["--check"]) == 1
-    assert "out of date" in capsys.readouterr().out
+    assert main(args + ["--check"]) == 1  # a modified board file fails, named; nothing is written
+    text = capsys.readouterr().out
+    assert f"{out / 'index.html'}: out of date" in text and f"{out / 'README.md'}: up to date" in text
+    assert f"out of date: {out / 'index.html'};" in text
+    assert (out / "index.html").read_text() == "old"
+    (out / "README.md").unlink()  # a missing board file is out of date too
+    assert main(args + ["--check"]) == 1 and not (out / "README.md").exists()
+    assert f"out of date: {out / 'README.md'}, {out / 'index.html'};" in capsys.readouterr().out
 
 
 def test_add_manifest(board, synth, tmp_path, capsys):
