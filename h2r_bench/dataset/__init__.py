@@ -1,4 +1,5 @@
-"""The LeRobot dataset layer: `PairedClip` in memory, a writer, a loader and the on-disk layout.
+"""The LeRobot dataset layer: `PairedClip` in memory, a writer, a loader, the on-disk layout and the output guard
+(``outputs``: how every writer refuses or replaces an output folder).
 
 Importing it sets ``HF_HUB_OFFLINE=1`` unless set (splits are always local) and quiets the
 encoder's and HF datasets' console chatter.

@@ -76,3 +76,25 @@ def test_dataset_manifest_form_is_accepted_and_its_hash_checked():
     manifest["clips"][0]["clip_id"] = "b"
     with pytest.raises(SubmissionError, match="manifest_hash: recorded"):
         manifest_record(manifest)
+
+
+def test_execute_verb_rewrites_the_runs_submission_from_its_metrics(tmp_path, synth):
+    """`execute` / `run --execute` (h2r_bench.cli.execute.update_submission), not h2r_bench.policy, keep a run's
+    submission.json equal to its metrics.json once exec_sr was merged; method and features stand."""
+    from h2r_bench.cli.execute import update_submission
+    from h2r_bench.results import load_metrics, write_metrics
+
+    metrics = synth.metrics()
+    write_metrics(metrics, tmp_path)
+    before = make_submission(metrics, {"name": "My method"})
+    write_submission(before, tmp_path / "submission.json")
+    merged = load_metrics(tmp_path)
+    merged["aggregates"]["exec_sr"] = {"value": 50.0, "ci95": [0.0, 100.0], "n": 4}
+    write_metrics(merged, tmp_path)
+    assert not update_submission(tmp_path, {"merged_into_metrics": False})
+    assert "exec_sr" not in json.loads((tmp_path / "submission.json").read_text())["metrics"]["aggregates"]
+    assert update_submission(tmp_path, {"merged_into_metrics": True})
+    after = json.loads((tmp_path / "submission.json").read_text())
+    assert after["metrics"]["aggregates"]["exec_sr"]["value"] == 50.0
+    assert after["method"] == before["method"] and after["features"] == before["features"]
+    assert not update_submission(tmp_path / "elsewhere", {"merged_into_metrics": True})  # no submission there
