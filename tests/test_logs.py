@@ -12,12 +12,20 @@ from h2r_bench import logs
 
 @pytest.fixture
 def root_logging():
-    root = logging.getLogger()
+    """The root and h2r_bench loggers restored afterwards; the ``datasets`` logger as it is before HF ``datasets`` is
+    imported (importing it sets that logger to WARNING with a handler of its own, so this test's result depended on
+    whether an earlier test in the same worker had imported lerobot)."""
+    root, hf = logging.getLogger(), logging.getLogger("datasets")
     saved = root.handlers[:], root.level, logging.getLogger("h2r_bench").level
+    saved_hf = hf.handlers[:], hf.level
+    hf.handlers[:] = []
+    hf.setLevel(logging.NOTSET)
     yield
     root.handlers[:] = saved[0]
     root.setLevel(saved[1])
     logging.getLogger("h2r_bench").setLevel(saved[2])
+    hf.handlers[:] = saved_hf[0]
+    hf.setLevel(saved_hf[1])
 
 
 def test_other_packages_info_lines_show_only_at_verbose(root_logging, capsys):
