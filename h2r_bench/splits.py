@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from h2r_bench.dataset import layout
+from h2r_bench.dataset.layout import is_split_root  # the dataset layer's predicate, also this module's API
 from h2r_bench.errors import DatasetError, SplitNotFoundError
 
 PACKAGE_DATA = Path(__file__).parent / "data"
@@ -73,11 +74,18 @@ _EPIC_CONVERT = (
 _SIM = "h2r-bench data build-sim --split {name} --out {{root}}"
 
 
+# The simulator declares its splits (sizes, descriptions, recipes); named by a string entry point, as the model
+# registry names its adapters, because envs/ sits above this registry (docs/architecture.md, "Entry points").
+SIM_SPLITS_ENTRY = "h2r_bench.envs.splits:SIM_SPLITS"
+
+
 def _sim_specs() -> list[SplitSpec]:
     """The simulated splits, as `h2r_bench.envs` defines them (sizes, descriptions)."""
-    from h2r_bench.envs import SIM_SPLITS
+    import importlib
 
-    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name)) for name, s in SIM_SPLITS.items()]
+    module, attr = SIM_SPLITS_ENTRY.split(":")
+    sims = getattr(importlib.import_module(module), attr)
+    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name)) for name, s in sims.items()]
 
 
 SPLITS: dict[str, SplitSpec] = {
@@ -102,10 +110,6 @@ def split_spec(name: str) -> SplitSpec:
     near = difflib.get_close_matches(name, list(SPLITS), n=3)
     hint = f" Did you mean {', '.join(near)}?" if near else ""
     raise SplitNotFoundError(f"unknown split {name!r}.{hint} `h2r-bench splits` lists them all.")
-
-
-def is_split_root(path: Path) -> bool:
-    return (Path(path) / layout.INFO_PATH).is_file()
 
 
 @dataclass
