@@ -50,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from h2r_bench.baselines.masquerade.depth import SMOOTH_FRAMES, DepthPrior, place_hand
 from h2r_bench.baselines.masquerade.retarget import (  # noqa: F401  (shared with the retargeting; also this module's API)
     closed_from_aperture,
     hand_frames,
@@ -65,7 +66,7 @@ HAND = "mediapipe-21"  # the hand keypoint convention (21 MediaPipe-ordered poin
 SHIPPED = Path(__file__).parent / "calibration.json"
 ALL_TASKS = "*"  # the entry fitted on every task together, for task texts the file does not know
 SHIFTS = range(-6, 7)
-THRESHOLDS = np.round(np.arange(0.030, 0.121, 0.0025), 4)
+THRESHOLDS = np.round(np.arange(0.030, 0.301, 0.0025), 4)  # up to "always closed" for an estimated hand (its aperture runs large)
 
 
 @dataclass(frozen=True)
@@ -77,12 +78,14 @@ class TaskCalibration:
     yaw_mode: str = "hand"
     close_offsets: dict[int, np.ndarray] | None = None  # frame relative to the close -> (3,) m in the hand's frame
     reopen_offsets: dict[int, np.ndarray] | None = None  # frame relative to the re-open -> (3,) m
+    depth_prior: DepthPrior | None = None  # estimated hands only: where along the line of sight (``depth``)
 
 
 def _task(e: dict) -> TaskCalibration:
     return TaskCalibration(np.asarray(e["offset_m"], float), float(e["yaw_offset_rad"]), float(e["close_below_m"]),
                            int(e["shift_frames"]), str(e["yaw_mode"]), _profile(e.get("close_offsets_m")),
-                           _profile(e.get("reopen_offsets_m")))
+                           _profile(e.get("reopen_offsets_m")),
+                           DepthPrior.from_json(e["depth_prior"]) if e.get("depth_prior") else None)
 
 
 class Calibration:
@@ -116,6 +119,11 @@ class Calibration:
                 **{k: self.data[k] for k in ("format", "robot", "hand", "fitted_on", "command") if k in self.data}}
 
 
+def _prior_ok(p: DepthPrior) -> bool:
+    heights = [p.floor_m] + ([p.grasp_height_m] if p.grasp_height_m is not None else [])
+    return all(math.isfinite(h) and abs(h) < 1 for h in heights) and 0 < p.close_below_m < 1 and abs(p.shift_frames) <= 20
+
+
 def _profile(raw: dict | None) -> dict[int, np.ndarray] | None:
     return None if raw is None else {int(k): np.asarray(v, float) for k, v in raw.items()}
 
@@ -145,7 +153,8 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
             if entry.offset.shape != (3,) or not np.all(np.isfinite(entry.offset)) or not math.isfinite(entry.yaw_offset) \
                     or not 0 < entry.close_below < 1 or abs(entry.shift) > 20 or entry.yaw_mode not in ("hand", "world") \
                     or any(v.shape != (3,) or not np.all(np.isfinite(v)) for prof in (entry.close_offsets, entry.reopen_offsets)
-                           if prof for v in prof.values()):
+                           if prof for v in prof.values()) \
+                    or (entry.depth_prior is not None and not _prior_ok(entry.depth_prior)):
                 raise ValueError(f"task {name!r} has out-of-range values")
         for src, tasks in cal.sources.items():
             if ALL_TASKS not in tasks:
@@ -254,9 +263,62 @@ def _fit_tasks(by_task: dict[str, list[dict]]) -> tuple[dict, dict]:
     return tasks, quality
 
 
-def rescale_depth(kp3d: np.ndarray, cam_pos: np.ndarray, scale: float) -> np.ndarray:
-    """Points moved along their line of sight: ``cam + scale (p - cam)`` per frame (their projection is unchanged)."""
-    return cam_pos[:, None] + scale * (kp3d - cam_pos[:, None])
+FLOOR_PERCENTILE = 10  # the floor prior: this percentile of the train clips' lowest keypoint heights
+
+
+def _collect_heights(into: dict[str, list[float]], kp: np.ndarray, gripper: np.ndarray) -> None:
+    """A ground-truth clip's grip height at the recorded close and its lowest keypoint, above the counter top."""
+    from h2r_bench.envs.scene import COUNTER_TOP
+
+    seen = np.isfinite(kp).all(axis=(1, 2))
+    if not seen.any():
+        return
+    into["floor"].append(float(kp[seen][..., 2].min() - COUNTER_TOP))
+    close, _ = transitions(np.asarray(gripper) < 0.07)
+    if close is not None and seen[close]:
+        mid, _ = midpoints_and_apertures(kp[close:close + 1])
+        into["grasp"].append(float(mid[0, 2] - COUNTER_TOP))
+
+
+def _fit_estimated(estimated: list, heights: dict[str, dict[str, list[float]]]) -> dict:
+    """The ``mediapipe`` source: depth scales, then (``depth``) each task's prior, then the retargeting fit on the
+    hands placed by it. The prior's closing rule (which finds the anchor frame) is fitted on the smoothed, floored
+    hands before the anchor; the retargeting's on the placed ones."""
+    from h2r_bench.envs.scene import COUNTER_TOP
+    from h2r_bench.protocol import PROTOCOL
+
+    scales = {}
+    for kind, still in (("still", True), ("moving", False)):
+        ratios = [np.linalg.norm(g.mean(1) - c, axis=1) / np.linalg.norm(e.mean(1) - c, axis=1)
+                  for task, st, e, c, _, g in estimated if st == still]
+        ratios = np.concatenate(ratios) if ratios else np.array([])
+        ratios = ratios[np.isfinite(ratios)]
+        if len(ratios):
+            scales[kind] = round(float(np.median(ratios)), 4)
+    floors = {t: float(np.percentile(h["floor"], FLOOR_PERCENTILE)) for t, h in heights.items() if h["floor"]}
+    floors[ALL_TASKS] = min(floors.values()) if floors else -1.0
+    grasps = {t: float(np.median(h["grasp"])) for t, h in heights.items() if h["grasp"]}
+
+    def placed(anchor_rules: dict | None) -> dict[str, list[dict]]:
+        by_task: dict[str, list[dict]] = {}
+        for task, still, est, cams, inputs, _ in estimated:
+            scale = scales.get("still" if still else "moving", 1.0)
+            rule = anchor_rules.get(task, anchor_rules[ALL_TASKS]) if anchor_rules else None
+            prior = DepthPrior(grasps.get(task) if rule else None, floors.get(task, floors[ALL_TASKS]),
+                               *(rule or (0.05, 0)))
+            kp, _ = place_hand(est, cams, scale, prior, COUNTER_TOP)
+            by_task.setdefault(task, []).append(clip_samples(kp, *inputs, PROTOCOL.fps))
+        return by_task
+
+    first, _ = _fit_tasks(placed(None))  # smoothed and floored: the closing rule that finds the anchor
+    rules = {t: (e["close_below_m"], e["shift_frames"]) for t, e in first.items()}
+    tasks, quality = _fit_tasks(placed(rules))
+    for task, entry in tasks.items():
+        entry["depth_prior"] = DepthPrior(grasps.get(task) if task != ALL_TASKS else None,
+                                          floors.get(task, floors[ALL_TASKS]), *rules[task]).to_json()
+    return {"depth_scale": scales, "depth": {"smooth_frames": SMOOTH_FRAMES, "surface": "the sim kitchen's counter top "
+                                             f"(z = {COUNTER_TOP} m); none on other scenes (scale and smoothing only)"},
+            "tasks": tasks, "quality": quality}
 
 
 def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True) -> dict:
@@ -271,7 +333,8 @@ def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True)
     from h2r_bench.splits import resolve_split
 
     gt: dict[str, list[dict]] = {}
-    estimated: list[tuple[str, bool, np.ndarray, np.ndarray, dict]] = []  # task, still, kp3d, camera, clip inputs
+    heights: dict[str, dict[str, list[float]]] = {}  # task -> grip height at the recorded close, lowest keypoint
+    estimated: list[tuple[str, bool, np.ndarray, np.ndarray, tuple, np.ndarray]] = []  # task, still, kp3d, camera, inputs, gt
     fitted_on = []
     hands = None
     for name in split_names:
@@ -288,6 +351,7 @@ def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True)
             kp = np.asarray(batch.labels[0]["hand_keypoints"][:, 0], float)  # slot 0: the right hand, the sim's only one
             kp[np.all(kp == 0, axis=(1, 2))] = np.nan
             gt.setdefault(meta["task_name"], []).append(clip_samples(kp, *inputs, PROTOCOL.fps))
+            _collect_heights(heights.setdefault(meta["task_name"], {"grasp": [], "floor": []}), kp, labels["gripper"])
             if i < mediapipe_clips:
                 from h2r_bench.baselines.masquerade.hands import MediaPipeHands
 
@@ -299,26 +363,13 @@ def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True)
                     estimated.append((meta["task_name"], bool(calib.is_still()), track.kp3d, cams, inputs, kp))
     sources = {"gt": dict(zip(("tasks", "quality"), _fit_tasks(gt)))}
     if estimated:
-        scales = {}
-        for kind, still in (("still", True), ("moving", False)):
-            ratios = [np.linalg.norm(g.mean(1) - c, axis=1) / np.linalg.norm(e.mean(1) - c, axis=1)
-                      for task, st, e, c, _, g in estimated if st == still]
-            ratios = np.concatenate(ratios) if ratios else np.array([])
-            ratios = ratios[np.isfinite(ratios)]
-            if len(ratios):
-                scales[kind] = round(float(np.median(ratios)), 4)
-        by_task: dict[str, list[dict]] = {}
-        for task, still, est, cams, inputs, _ in estimated:
-            scaled = rescale_depth(est, cams, scales.get("still" if still else "moving", 1.0))
-            by_task.setdefault(task, []).append(clip_samples(scaled, *inputs, PROTOCOL.fps))
-        tasks, quality = _fit_tasks(by_task)
-        sources["mediapipe"] = {"depth_scale": scales, "tasks": tasks, "quality": quality}
+        sources["mediapipe"] = _fit_estimated(estimated, heights)
     texts = {TASKS[t].text.strip().lower(): t for t in gt if t in TASKS}
     command = ("python -m h2r_bench.baselines.masquerade.calibrate " + " ".join(f"--split {n}" for n in split_names)
                + (f" --mediapipe-clips {mediapipe_clips}" if mediapipe_clips else ""))
     return {"format": FORMAT, "robot": ROBOT, "hand": HAND, "fitted_on": fitted_on, "command": command,
             "keypoints": {"gt": "ground-truth 3-D hand keypoints (observation.hand_keypoints)",
-                          "mediapipe": "MediaPipe Hands 0.10.14 landmarks lifted by PnP, depth rescaled"},
+                          "mediapipe": "MediaPipe Hands 0.10.14 landmarks lifted by PnP, placed by the depth stage (depth.py)"},
             "sources": sources, "texts": texts}
 
 

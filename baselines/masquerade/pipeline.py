@@ -126,14 +126,19 @@ class Pipeline:
         erased = self.inpainter(video, hand_mask, still=calib.is_still())
         lap("inpaint")
         task_fit = self.calibration.for_task(task, self.config.hands) if self.calibration else (None, None)
-        depth_scale = 1.0
+        depth = None
         if self.calibration and self.config.hands in self.calibration.sources and self.config.hands != "gt":
-            from h2r_bench.baselines.masquerade.calibrate import rescale_depth
+            from h2r_bench.baselines.masquerade.depth import describe, place_hand
+            from h2r_bench.envs.scene import COUNTER_TOP
 
-            depth_scale = self.calibration.depth_scale(self.config.hands, calib.is_still())
+            scale = self.calibration.depth_scale(self.config.hands, calib.is_still())
+            surface = COUNTER_TOP if calib.source == "sim recipe" else None  # the sim kitchen's counter, as for occlusion
             cams = calib.poses(num)[:, :3, 3]
-            for tr in tracks.values():
-                tr.kp3d = rescale_depth(tr.kp3d, cams, depth_scale)
+            depth = {}
+            for side, tr in tracks.items():
+                if tr.present.any():
+                    tr.kp3d, record = place_hand(tr.kp3d, cams, scale, task_fit[1].depth_prior, surface)
+                    depth[side] = describe(record)
         targets = {side: retarget(tr.kp3d, self.config.down, self.config.smooth, self.config.carry, task_fit[1])
                    for side, tr in tracks.items()}
         targets = {s: t for s, t in targets.items() if t is not None}
@@ -184,7 +189,7 @@ class Pipeline:
             "no_hand_in_clip": not arms,
             "calibration_defaults": list(calib.defaults),
             "retarget": self.config.retarget + (f" ({task_fit[0]})" if task_fit[0] else ""),
-            "hand_depth_scale": depth_scale,
+            "hand_depth": depth if depth is not None else "as estimated (ground-truth hands or no calibration)",
             "lighting": lighting,
         }
         return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states, targets)

@@ -77,6 +77,11 @@ def test_the_shipped_calibration_loads_with_its_provenance():
     assert name == "grab_cup, gt fit" and entry.offset.shape == (3,)
     assert cal.for_task("juggle three oranges", "mediapipe")[0] == "*, mediapipe fit"  # an unknown text: the pooled fit
     assert 0.5 < cal.depth_scale("mediapipe", True) < 2
+    # estimated hands carry a depth prior per task (floor, anchor height, the closing rule that finds the anchor)
+    priors = {t: e.depth_prior for t, e in cal.sources["mediapipe"].items()}
+    assert all(p is not None and -0.2 < p.floor_m < 0.1 for p in priors.values())
+    assert priors["pick_place"].grasp_height_m is not None and priors["*"].grasp_height_m is None
+    assert all(e.depth_prior is None for e in cal.sources["gt"].values())  # ground-truth hands are placed already
 
 
 @pytest.mark.parametrize("change, match", [
@@ -85,6 +90,8 @@ def test_the_shipped_calibration_loads_with_its_provenance():
     (lambda d: d["sources"]["gt"]["tasks"].pop("*"), "no '\\*' entry"),
     (lambda d: d["sources"]["gt"]["tasks"]["grab_cup"].update(offset_m=[1, 2]), "out-of-range"),
     (lambda d: d["sources"]["mediapipe"].update(depth_scale={"still": 40.0}), "depth scale"),
+    (lambda d: d["sources"]["mediapipe"]["tasks"]["pick_place"]["depth_prior"].update(floor_m=float("nan")), "out-of-range"),
+    (lambda d: d["sources"]["mediapipe"]["tasks"]["pick_place"]["depth_prior"].pop("close_below_m"), "malformed"),
 ])
 def test_a_file_for_another_rig_or_a_corrupt_one_is_a_clear_error(tmp_path, change, match):
     data = json.loads(calibrate.SHIPPED.read_text())

@@ -30,6 +30,7 @@ SMOKE: dict[str, list[str]] = {
     "controller_tolerance.py": [*TINY, "--tasks", "pick_place", "--clips", "1", "--offsets", "0,0,0"],
     "env_consistency.py": ["--clips", "1"],
     "estimator_parts.py": [*TINY, "--clips", "1", "--tasks", "pick_place", "--variants", "NNN"],
+    "masquerade_depth.py": [*TINY, "--limit", "1"],
     "masquerade_stages.py": [*TINY, "--limit", "1"],
     "mitty_denoiser.py": ["--steps", "1"],
     "mitty_sampler.py": ["--weights", "baselines/mitty/weights", "--split", "sim-h2r/tiny", "--limit", "2", "--steps", "1",
