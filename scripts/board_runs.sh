@@ -8,8 +8,9 @@
 # Each board entry is one line of RUNS below: "<model> <split> <mode> [--model-arg k=v ...] [--no-rerun] [--no-reexecute]".
 # verify reruns the model to prove its mode unless the line says --no-rerun, and executes the videos again in the
 # simulator unless it says --no-reexecute (then the board shows exec SR "self-reported": the run's own --execute).
-# The 50-clip entries say both: their tiny entries are rerun and re-executed by the same code, and a second full
-# run and execution would double the board's hours on 2 cores.
+# The 50-clip entries say --no-rerun: their tiny entries are rerun by the same code, and a second full run would
+# double the board's hours on 2 cores; Masquerade's 50-clip entries are executed again (issue 19 asks exec SR
+# verified for them), the others say --no-reexecute.
 # STAGE=verify scripts/board_runs.sh [REGEX] verifies the runs already under $BOARD_RUNS without making them again.
 # Add yours there (the lead merges them); the submission lands in
 # leaderboard/submissions/<model>__<task>__<split>__<mode>.json.
@@ -40,8 +41,12 @@ RUNS=(
   "ground-truth sim-h2r/test h2r --execute --no-reexecute"
   "copy-human sim-h2r/test h2r --execute --no-reexecute"
   "first-frame sim-h2r/test hi2r --execute --no-reexecute"
-  "masquerade sim-h2r/test h2r --execute --no-rerun --no-reexecute"
-  "masquerade-gt-pose sim-h2r/test h2r --execute --no-rerun --no-reexecute"
+  "masquerade sim-h2r/test h2r --execute --no-rerun"
+  "masquerade-gt-pose sim-h2r/test h2r --execute --no-rerun"
+  "ground-truth sim-epic/seen h2r --execute --no-reexecute"
+  "copy-human sim-epic/seen h2r --execute --no-reexecute"
+  "masquerade sim-epic/seen h2r --execute --no-rerun"
+  "masquerade-gt-pose sim-epic/seen h2r --execute --no-rerun"
   "mitty sim-h2r/test h2r --execute --no-rerun --no-reexecute"
   "mitty sim-h2r/test hi2r --execute --no-rerun --no-reexecute"
 )

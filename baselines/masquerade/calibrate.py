@@ -71,11 +71,12 @@ THRESHOLDS = np.round(np.arange(0.030, 0.301, 0.0025), 4)  # up to "always close
 
 @dataclass(frozen=True)
 class TaskCalibration:
-    offset: np.ndarray  # (3,) m, in the hand's frame
+    offset: np.ndarray  # (3,) m, in the hand's frame (or the world's: ``offset_mode``)
     yaw_offset: float  # rad: added to the hand's yaw (yaw_mode "hand"), or the world yaw itself ("world")
     close_below: float  # m of thumb-index aperture
     shift: int  # frames: the aperture `shift` frames earlier decides (positive: the gripper closes later)
     yaw_mode: str = "hand"
+    offset_mode: str = "hand"  # the offset (and its profiles) in the hand's frame, or the world's
     close_offsets: dict[int, np.ndarray] | None = None  # frame relative to the close -> (3,) m in the hand's frame
     reopen_offsets: dict[int, np.ndarray] | None = None  # frame relative to the re-open -> (3,) m
     depth_prior: DepthPrior | None = None  # estimated hands only: where along the line of sight (``depth``)
@@ -83,7 +84,8 @@ class TaskCalibration:
 
 def _task(e: dict) -> TaskCalibration:
     return TaskCalibration(np.asarray(e["offset_m"], float), float(e["yaw_offset_rad"]), float(e["close_below_m"]),
-                           int(e["shift_frames"]), str(e["yaw_mode"]), _profile(e.get("close_offsets_m")),
+                           int(e["shift_frames"]), str(e["yaw_mode"]), str(e.get("offset_mode", "hand")),
+                           _profile(e.get("close_offsets_m")),
                            _profile(e.get("reopen_offsets_m")),
                            DepthPrior.from_json(e["depth_prior"]) if e.get("depth_prior") else None)
 
@@ -151,7 +153,8 @@ def load_calibration(path: str | Path | None = None) -> Calibration:
             raise ValueError("no 'gt' source")
         for name, entry in ((f"{src}:{n}", e) for src, tasks in cal.sources.items() for n, e in tasks.items()):
             if entry.offset.shape != (3,) or not np.all(np.isfinite(entry.offset)) or not math.isfinite(entry.yaw_offset) \
-                    or not 0 < entry.close_below < 1 or abs(entry.shift) > 20 or entry.yaw_mode not in ("hand", "world") \
+                    or not 0 < entry.close_below < 1 or abs(entry.shift) > 20 \
+                    or entry.yaw_mode not in ("hand", "world") or entry.offset_mode not in ("hand", "world") \
                     or any(v.shape != (3,) or not np.all(np.isfinite(v)) for prof in (entry.close_offsets, entry.reopen_offsets)
                            if prof for v in prof.values()) \
                     or (entry.depth_prior is not None and not _prior_ok(entry.depth_prior)):
@@ -187,6 +190,7 @@ def circular_mean_half_turn(angles: np.ndarray) -> float:
 
 
 CLOSE_BEFORE, CLOSE_AFTER, REOPEN_AFTER = 10, 8, 8
+CLOSE_TOLERANCE = 2  # frames: a closing rule "closes on time" within this of the recorded close
 
 
 def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
@@ -199,20 +203,23 @@ def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
     t = np.arange(len(kp3d)) / fps
     holding = (t >= phases["contact"]) & (t <= phases["release"]) & np.isfinite(kp3d).all(axis=(1, 2))
     offsets = np.einsum("tji,tj->ti", frames, eef_pose[:, :3] - mid)[holding]  # H^T (q - p)
+    world = eef_pose[:, :3] - mid  # q - p, in the world frame
     rec_yaw = np.array([grip_yaw(mat_from_quat(q)) for q in eef_pose[:, 3:7]])
     closed = np.asarray(gripper) < 0.07
     every = np.einsum("tji,tj->ti", frames, eef_pose[:, :3] - mid)  # H^T (q - p) in every frame
     close, reopen = transitions(closed)
-    around = {}
+    around: dict[str, dict] = {"hand": {}, "world": {}}
     finite = np.isfinite(every).all(axis=1)  # frames where the hand was seen
-    if close is not None:
-        around["close"] = {k: every[close + k] for k in range(-CLOSE_BEFORE, CLOSE_AFTER + 1)
-                           if 0 <= close + k < len(every) and finite[close + k]}
-    if reopen is not None:
-        around["reopen"] = {k: every[reopen + k] for k in range(0, REOPEN_AFTER + 1)
-                            if reopen + k < len(every) and finite[reopen + k]}
-    return {"offsets": offsets, "yaw": _wrap_half_turn(rec_yaw - hand_yaw(frames))[holding], "world_yaw": rec_yaw[holding],
-            "aperture": aperture, "closed": closed, "around": around}
+    for mode, values in (("hand", every), ("world", world)):
+        if close is not None:
+            around[mode]["close"] = {k: values[close + k] for k in range(-CLOSE_BEFORE, CLOSE_AFTER + 1)
+                                     if 0 <= close + k < len(values) and finite[close + k]}
+        if reopen is not None:
+            around[mode]["reopen"] = {k: values[reopen + k] for k in range(0, REOPEN_AFTER + 1)
+                                      if reopen + k < len(values) and finite[reopen + k]}
+    return {"offsets": offsets, "offsets_world": world[holding], "yaw": _wrap_half_turn(rec_yaw - hand_yaw(frames))[holding],
+            "world_yaw": rec_yaw[holding], "aperture": aperture, "closed": closed, "around": around,
+            "recorded_close": close if close is not None and not closed[0] else None}
 
 
 def fit_task(samples: list[dict]) -> tuple[dict, dict]:
@@ -220,6 +227,12 @@ def fit_task(samples: list[dict]) -> tuple[dict, dict]:
     offsets = np.concatenate([s["offsets"] for s in samples])
     if len(offsets) == 0:
         raise ModelError("calibration: no frame where the hand holds the object was seen in this task's clips")
+    # the offset in the hand's own frame, or in the world's where the hand's frame is too noisy to carry it
+    # (an estimated hand's orientation): whichever leaves the smaller residual over the holding frames
+    by_mode = {"hand": offsets, "world": np.concatenate([s["offsets_world"] for s in samples])}
+    residual = {m: float(np.linalg.norm(v - v.mean(0), axis=1).mean()) for m, v in by_mode.items()}
+    offset_mode = min(residual, key=residual.get)
+    offsets = by_mode[offset_mode]
     offset = offsets.mean(0)
     fits = {}
     for mode, key in (("hand", "yaw"), ("world", "world_yaw")):
@@ -230,28 +243,39 @@ def fit_task(samples: list[dict]) -> tuple[dict, dict]:
     yaw = fits[yaw_mode][1]
     profiles = {}
     for event in ("close", "reopen"):
-        having = [s["around"][event] for s in samples if event in s["around"]]
+        having = [s["around"][offset_mode][event] for s in samples if event in s["around"][offset_mode]]
         if len(having) < len(samples) / 2:  # not this task's way (push, pull: closed from the start)
             profiles[event] = None
             continue
         ks = sorted({k for h in having for k in h})
         profiles[event] = {str(k): [round(float(v), 5) for v in np.mean([h[k] for h in having if k in h], axis=0)]
                            for k in ks if sum(k in h for h in having) >= len(having) / 2}
-    best = (-1.0, 0.0, 0)
+    # the closing rule: where most clips' robot closes during the clip (a grasp), the rule that closes within
+    # CLOSE_TOLERANCE frames of it in the most clips (the grasp is decided there), frame agreement breaking ties;
+    # elsewhere (closed from the start: push, pull) the frame agreement
+    grasping = [s for s in samples if s["recorded_close"] is not None]
+    timed = len(grasping) >= len(samples) / 2
+    best, best_score = (-1.0, 0.0, 0), -1.0
     for shift in SHIFTS:
         for th in THRESHOLDS:  # an unseen frame (NaN aperture) reads as open
-            agree = np.mean(np.concatenate([closed_from_aperture(np.nan_to_num(s["aperture"], nan=np.inf), th, shift)
-                                            == s["closed"] for s in samples]))
-            if agree > best[0] + 1e-12:
-                best = (float(agree), float(th), int(shift))
-    entry = {"offset_m": [round(float(v), 5) for v in offset], "yaw_mode": yaw_mode, "yaw_offset_rad": round(yaw, 5),
+            rules = [closed_from_aperture(np.nan_to_num(s["aperture"], nan=np.inf), th, shift) for s in samples]
+            agree = float(np.mean(np.concatenate([r == s["closed"] for r, s in zip(rules, samples)])))
+            score = agree
+            if timed:
+                hits = [transitions(r)[0] for r, s in zip(rules, samples) if s["recorded_close"] is not None]
+                score = np.mean([h is not None and abs(h - s["recorded_close"]) <= CLOSE_TOLERANCE
+                                 for h, s in zip(hits, grasping)]) + 1e-3 * agree
+            if score > best_score + 1e-12:
+                best, best_score = (agree, float(th), int(shift)), score
+    entry = {"offset_m": [round(float(v), 5) for v in offset], "offset_mode": offset_mode, "yaw_mode": yaw_mode, "yaw_offset_rad": round(yaw, 5),
              "close_below_m": best[1], "shift_frames": best[2], "close_offsets_m": profiles["close"],
              "reopen_offsets_m": profiles["reopen"]}
     quality = {"clips": len(samples), "holding_frames": int(len(offsets)),
                "offset_residual_cm": round(100 * float(np.linalg.norm(offsets - offset, axis=1).mean()), 2),
                "uncalibrated_offset_cm": round(100 * float(np.linalg.norm(offsets, axis=1).mean()), 2),
                "yaw_residual_deg": {m: round(r, 1) for m, (r, _) in fits.items()},
-               "gripper_agreement": round(100 * best[0], 1)}
+               "gripper_agreement": round(100 * best[0], 1),
+               **({"close_within_tolerance": round(100 * float(best_score - 1e-3 * best[0]), 1)} if timed else {})}
     return entry, quality
 
 
@@ -353,11 +377,11 @@ def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True)
             gt.setdefault(meta["task_name"], []).append(clip_samples(kp, *inputs, PROTOCOL.fps))
             _collect_heights(heights.setdefault(meta["task_name"], {"grasp": [], "floor": []}), kp, labels["gripper"])
             if i < mediapipe_clips:
-                from h2r_bench.baselines.masquerade.hands import MediaPipeHands
+                from h2r_bench.baselines.masquerade.hands import MediaPipeHands, for_known_arms
 
                 hands = hands or MediaPipeHands()
                 calib = batch.calibration[0]
-                track = hands(batch.human[0].numpy(), calib, None).get("right")
+                track = for_known_arms(hands(batch.human[0].numpy(), calib, None), calib)[0].get("right")
                 if track is not None and track.present.any():
                     cams = calib.poses(len(kp))[:, :3, 3]
                     estimated.append((meta["task_name"], bool(calib.is_still()), track.kp3d, cams, inputs, kp))

@@ -1,7 +1,12 @@
 """Stage 1, hands: 21 MediaPipe-ordered keypoints per hand and frame, in pixels and in metres (world frame).
 
 Default: MediaPipe Hands (mediapipe 0.10.14 ships its palm detector and landmark model inside the
-wheel; nothing is downloaded), in video mode. Its 3-D "world landmarks" are metric but centred on
+wheel; nothing is downloaded), in video mode. Its palm detector sees the whole frame at 192 px, where a
+sim hand is about 15 px tall and often missed, so a frame without a hand is searched again in 160 px crops
+(``search``; around where the hand was last seen, and over the whole frame on the first missed frame and
+every ``SEARCH_GRID_EVERY``-th after): on the first 12 clips of sim-h2r/test the hand is found in 385 frames
+instead of 308 (of 492), for about twice the stage's time (docs/masquerade/README.md, "The hand stage").
+Its 3-D "world landmarks" are metric but centred on
 the hand; the hand's place in the scene comes from PnP of those landmarks against the image
 landmarks with the clip's intrinsics, then the camera pose. ``GroundTruthHands`` reads a sim
 split's labels instead (the ``masquerade-gt-pose`` ceiling). A heavier estimator (HaMeR, WiLoR,
@@ -18,6 +23,8 @@ from h2r_bench.calibration import Calibration, MJ_FROM_CV
 from h2r_bench.errors import ModelError
 
 SIDES = ("right", "left")
+SEARCH_CROP = 160  # px: the square crops a missed hand is looked for in
+SEARCH_GRID_EVERY = 4  # while the hand stays lost, the whole frame is searched every this many frames (else near it)
 
 
 @dataclass
@@ -58,13 +65,14 @@ class MediaPipeHands:
 
     name = "mediapipe"
 
-    def __init__(self, min_detection_confidence: float = 0.3, min_tracking_confidence: float = 0.3, mirrored: bool = False):
+    def __init__(self, min_detection_confidence: float = 0.3, min_tracking_confidence: float = 0.3, mirrored: bool = False,
+                 search: bool = True):
         try:
             import mediapipe  # noqa: F401
         except ImportError as err:
             raise ModelError("masquerade: the hand stage needs mediapipe 0.10.14 (`pip install mediapipe==0.10.14`; "
                              "1.x no longer ships the hand models); or pass --model-arg hands=module:Class") from err
-        self.det, self.track, self.mirrored = min_detection_confidence, min_tracking_confidence, mirrored
+        self.det, self.track, self.mirrored, self.search = min_detection_confidence, min_tracking_confidence, mirrored, search
 
     def __call__(self, video: np.ndarray, calib: Calibration, privileged: dict | None = None) -> dict[str, HandTrack]:
         import mediapipe as mp
@@ -72,28 +80,63 @@ class MediaPipeHands:
         num, height, width = video.shape[:3]
         tracks = {s: HandTrack.empty(s, num) for s in SIDES}
         poses = calib.poses(num)
-        with mp.solutions.hands.Hands(static_image_mode=False, max_num_hands=2, model_complexity=1,
-                                      min_detection_confidence=self.det, min_tracking_confidence=self.track) as hands:
+        solution = mp.solutions.hands.Hands
+        with solution(static_image_mode=False, max_num_hands=2, model_complexity=1, min_detection_confidence=self.det,
+                      min_tracking_confidence=self.track) as hands, \
+                solution(static_image_mode=True, max_num_hands=1, model_complexity=1,
+                         min_detection_confidence=self.det) as crops:
+            last, missed = None, 0  # the centre (x, y) of the hand last seen, in pixels; frames missed since
             for t, frame in enumerate(video):
-                result = hands.process(np.ascontiguousarray(frame))
-                if not result.multi_hand_landmarks:
-                    continue
-                for lms, world, handed in zip(result.multi_hand_landmarks, result.multi_hand_world_landmarks,
-                                              result.multi_handedness, strict=True):
-                    label = handed.classification[0].label.lower()
-                    score = handed.classification[0].score
-                    # MediaPipe labels hands as if the image were mirrored (a selfie camera)
-                    side = label if self.mirrored else ("left" if label == "right" else "right")
-                    tr = tracks[side]
-                    if score <= tr.score[t]:
-                        continue
-                    px = np.array([[p.x * width, p.y * height] for p in lms.landmark])
-                    metric = np.array([[p.x, p.y, p.z] for p in world.landmark])
-                    kp3d = lift_to_world(metric, px, calib, poses[t])
-                    if kp3d is None:
-                        continue
-                    tr.kp2d[t], tr.kp3d[t], tr.score[t] = px, kp3d, score
+                found = self._add(hands.process(np.ascontiguousarray(frame)), (0, 0, width, height), tracks, t, calib,
+                                  poses[t])
+                if found is None and self.search:
+                    found = self._search(crops, frame, last, missed % SEARCH_GRID_EVERY == 0, tracks, t, calib, poses[t])
+                last, missed = (found, 0) if found is not None else (last, missed + 1)
         return merge_single_hand(tracks)
+
+    def _search(self, crops, frame: np.ndarray, last, grid: bool, tracks, t: int, calib: Calibration, pose: np.ndarray):
+        """A hand the full frame missed, looked for in square crops (the palm detector sees the whole input at 192 px,
+        where a sim hand is 15 px tall): first around where it was last seen, then (``grid``) over the frame."""
+        height, width = frame.shape[:2]
+        size = min(SEARCH_CROP, height, width)
+        starts = []
+        if last is not None:
+            starts.append((int(np.clip(last[0] - size / 2, 0, width - size)), int(np.clip(last[1] - size / 2, 0, height - size))))
+        rows = max(1, int(np.ceil(height / (0.75 * size)))) if height > size else 1
+        cols = max(1, int(np.ceil(width / (0.75 * size)))) if width > size else 1
+        if grid or last is None:
+            starts += [(int(x), int(y)) for y in np.linspace(0, height - size, rows) for x in np.linspace(0, width - size, cols)]
+        for x, y in starts:
+            found = self._add(crops.process(np.ascontiguousarray(frame[y:y + size, x:x + size])), (x, y, size, size),
+                              tracks, t, calib, pose)
+            if found is not None:
+                return found
+        return None
+
+    def _add(self, result, box, tracks, t: int, calib: Calibration, pose: np.ndarray):
+        """Store the hands of one MediaPipe result (its landmarks normalised to ``box`` = x, y, w, h of the frame);
+        returns the centre of the last one stored, or None."""
+        if not result.multi_hand_landmarks:
+            return None
+        x0, y0, bw, bh = box
+        found = None
+        for lms, world, handed in zip(result.multi_hand_landmarks, result.multi_hand_world_landmarks,
+                                      result.multi_handedness, strict=True):
+            label = handed.classification[0].label.lower()
+            score = handed.classification[0].score
+            # MediaPipe labels hands as if the image were mirrored (a selfie camera)
+            side = label if self.mirrored else ("left" if label == "right" else "right")
+            tr = tracks[side]
+            if score <= tr.score[t]:
+                continue
+            px = np.array([[x0 + p.x * bw, y0 + p.y * bh] for p in lms.landmark])
+            metric = np.array([[p.x, p.y, p.z] for p in world.landmark])
+            kp3d = lift_to_world(metric, px, calib, pose)
+            if kp3d is None:
+                continue
+            tr.kp2d[t], tr.kp3d[t], tr.score[t] = px, kp3d, score
+            found = px.mean(0)
+        return found
 
 
 def merge_single_hand(tracks: dict[str, HandTrack]) -> dict[str, HandTrack]:
@@ -159,3 +202,10 @@ def keep_known_arms(tracks: dict[str, HandTrack], sides: set[str]) -> tuple[dict
         dropped += int(extra.present.sum())
         tracks[side] = HandTrack.empty(side, len(extra.score))
     return tracks, dropped
+
+
+def for_known_arms(tracks: dict[str, HandTrack], calib: Calibration) -> tuple[dict[str, HandTrack], int]:
+    """``keep_known_arms`` with the sides the calibration says have a robot (all tracks kept when it does not say)."""
+    if "robot_bases" not in calib.defaults and calib.robot_bases:
+        return keep_known_arms(tracks, set(calib.robot_bases))
+    return tracks, 0

@@ -117,9 +117,7 @@ class Pipeline:
             clock = now
 
         tracks = self.hands(video, calib, privileged)
-        extra_hand = 0
-        if "robot_bases" not in calib.defaults and calib.robot_bases:  # the robots present are known
-            tracks, extra_hand = hands_mod.keep_known_arms(tracks, set(calib.robot_bases))
+        tracks, extra_hand = hands_mod.for_known_arms(tracks, calib)  # the robots present, when known
         lap("hands")
         hand_mask = self.segmenter(video, tracks, privileged)
         lap("segment")

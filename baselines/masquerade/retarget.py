@@ -127,8 +127,9 @@ def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 
         closed = closed_from_aperture(np.where(seen, aperture, np.inf), calibration.close_below, calibration.shift)
         yaw = hand_yaw(frames) + calibration.yaw_offset if calibration.yaw_mode == "hand" else \
             np.full(num, calibration.yaw_offset)
+        in_hand = calibration.offset_mode == "hand"
         for t in np.flatnonzero(seen):
-            pos[t] = mid[t] + frames[t] @ calibration.offset
+            pos[t] = mid[t] + (frames[t] @ calibration.offset if in_hand else calibration.offset)
             mats[t] = rot_z(yaw[t]) @ DOWN
             opening[t] = 0.0 if closed[t] else MAX_OPENING
         close, reopen = transitions(closed & seen)
@@ -138,7 +139,7 @@ def retarget(kp3d: np.ndarray, down: float = 1.0, smooth: int = 3, carry: int = 
             for k, offset in profile.items():  # the approach onto the grasp, the lift away after the release
                 t = event + k
                 if 0 <= t < num and seen[t] and (event == reopen or reopen is None or t < reopen):
-                    pos[t] = mid[t] + frames[t] @ offset
+                    pos[t] = mid[t] + (frames[t] @ offset if in_hand else offset)
     for t in np.flatnonzero(seen) if calibration is None else ():
         kp = kp3d[t]
         pos[t] = 0.5 * (kp[THUMB_TIP] + kp[INDEX_TIP])

@@ -77,3 +77,20 @@ def test_run_records_diagnostics_and_the_privileged_mark(tmp_path):
     assert changed[labels["human_mask"]].mean() > 0.9
     assert (changed & labels["robot_mask"]).sum() / labels["robot_mask"].sum() > 0.6
     assert layout.ROBOT_KEY in layout.load_info(split.root).features
+
+
+def test_the_crop_search_finds_missed_hands_where_they_are(first_clip):
+    """Crops where the full frame missed the hand: more frames found, their pixels mapped back onto the true hand."""
+    from h2r_bench.baselines.masquerade.hands import MediaPipeHands, for_known_arms
+    from h2r_bench.envs.camera import project
+
+    video, calib = first_clip.human[0].numpy(), first_clip.calibration[0]
+    plain = for_known_arms(MediaPipeHands(search=False)(video, calib), calib)[0]["right"]
+    searched = for_known_arms(MediaPipeHands()(video, calib), calib)[0]["right"]
+    assert searched.present.sum() > plain.present.sum()
+    truth = np.asarray(first_clip.labels[0]["hand_keypoints"][:, 0], float)
+    pos, mat = calib.mujoco_poses(len(truth))
+    px = project(truth, pos[:, None], mat[:, None], calib.fovy_deg, calib.width, calib.height)
+    new = searched.present & ~plain.present & (np.abs(truth).sum(axis=(1, 2)) > 0)
+    assert new.any()
+    assert np.median(np.linalg.norm(searched.kp2d[new] - px[new], axis=-1)) < 12  # px, on a 416 x 224 frame
