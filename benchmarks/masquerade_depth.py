@@ -38,7 +38,7 @@ def measure(split_name: str, limit: int | None) -> list[dict]:
     from tqdm import tqdm
 
     from h2r_bench.baselines.masquerade.calibrate import load_calibration
-    from h2r_bench.baselines.masquerade.hands import MediaPipeHands
+    from h2r_bench.baselines.masquerade.hands import MediaPipeHands, for_known_arms
     from h2r_bench.baselines.masquerade.retarget import midpoints_and_apertures, transitions
     from h2r_bench.dataset.layout import load_extras
     from h2r_bench.dataset.loader import PairedClipLoader
@@ -55,7 +55,7 @@ def measure(split_name: str, limit: int | None) -> list[dict]:
         cid, meta, calib = batch.clip_ids[0], batch.meta[0], batch.calibration[0]
         gt = np.asarray(batch.labels[0]["hand_keypoints"][:, 0], float)
         gt[np.all(gt == 0, axis=(1, 2))] = np.nan
-        track = hands(batch.human[0].numpy(), calib, None).get("right")
+        track = for_known_arms(hands(batch.human[0].numpy(), calib, None), calib)[0].get("right")
         row = {"clip_id": cid, "task": meta["task_name"], "frames_seen": 0}
         if track is None or not track.present.any():
             rows.append(row)
