@@ -222,14 +222,15 @@ def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
             "recorded_close": close if close is not None and not closed[0] else None}
 
 
-def fit_task(samples: list[dict]) -> tuple[dict, dict]:
-    """One task's entry and its fit quality from its clips' samples."""
+def fit_task(samples: list[dict], offset_modes: tuple[str, ...] = ("hand", "world")) -> tuple[dict, dict]:
+    """One task's entry and its fit quality from its clips' samples; the offset's frame chosen among ``offset_modes``."""
     offsets = np.concatenate([s["offsets"] for s in samples])
     if len(offsets) == 0:
         raise ModelError("calibration: no frame where the hand holds the object was seen in this task's clips")
     # the offset in the hand's own frame, or in the world's where the hand's frame is too noisy to carry it
     # (an estimated hand's orientation): whichever leaves the smaller residual over the holding frames
     by_mode = {"hand": offsets, "world": np.concatenate([s["offsets_world"] for s in samples])}
+    by_mode = {m: v for m, v in by_mode.items() if m in offset_modes}
     residual = {m: float(np.linalg.norm(v - v.mean(0), axis=1).mean()) for m, v in by_mode.items()}
     offset_mode = min(residual, key=residual.get)
     offsets = by_mode[offset_mode]
@@ -279,11 +280,11 @@ def fit_task(samples: list[dict]) -> tuple[dict, dict]:
     return entry, quality
 
 
-def _fit_tasks(by_task: dict[str, list[dict]]) -> tuple[dict, dict]:
+def _fit_tasks(by_task: dict[str, list[dict]], offset_modes: tuple[str, ...] = ("hand", "world")) -> tuple[dict, dict]:
     tasks, quality = {}, {}
     for task in sorted(by_task):
-        tasks[task], quality[task] = fit_task(by_task[task])
-    tasks[ALL_TASKS], quality[ALL_TASKS] = fit_task([s for v in by_task.values() for s in v])
+        tasks[task], quality[task] = fit_task(by_task[task], offset_modes)
+    tasks[ALL_TASKS], quality[ALL_TASKS] = fit_task([s for v in by_task.values() for s in v], offset_modes)
     return tasks, quality
 
 
@@ -385,7 +386,9 @@ def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True)
                 if track is not None and track.present.any():
                     cams = calib.poses(len(kp))[:, :3, 3]
                     estimated.append((meta["task_name"], bool(calib.is_still()), track.kp3d, cams, inputs, kp))
-    sources = {"gt": dict(zip(("tasks", "quality"), _fit_tasks(gt)))}
+    # ground-truth keypoints: the offset stays in the hand's own frame (exact for them; the frame masquerade-gt-pose's
+    # 66% exec SR was measured with); estimated hands choose (``fit_task``)
+    sources = {"gt": dict(zip(("tasks", "quality"), _fit_tasks(gt, offset_modes=("hand",))))}
     if estimated:
         sources["mediapipe"] = _fit_estimated(estimated, heights)
     texts = {TASKS[t].text.strip().lower(): t for t in gt if t in TASKS}
