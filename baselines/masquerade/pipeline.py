@@ -187,7 +187,8 @@ class Pipeline:
             "no_hand_in_clip": not arms,
             "calibration_defaults": list(calib.defaults),
             "retarget": self.config.retarget + (f" ({task_fit[0]})" if task_fit[0] else ""),
-            "hand_depth": depth if depth is not None else "as estimated (ground-truth hands or no calibration)",
+            "hand_depth": "; ".join(f"{side}: {text}" for side, text in depth.items()) if depth is not None
+            else "as estimated (ground-truth hands or no calibration)",
             "lighting": lighting,
         }
         return PipelineOutput(frames, diag, hand_mask, robot_mask, timings, states, targets)
