@@ -94,3 +94,13 @@ def test_the_crop_search_finds_missed_hands_where_they_are(first_clip):
     new = searched.present & ~plain.present & (np.abs(truth).sum(axis=(1, 2)) > 0)
     assert new.any()
     assert np.median(np.linalg.norm(searched.kp2d[new] - px[new], axis=-1)) < 12  # px, on a 416 x 224 frame
+
+
+def test_default_masquerade_records_how_it_placed_the_hand(tmp_path):
+    """The run of the default model: its depth stage's record is a diagnostic like the others (a JSON scalar)."""
+    from h2r_bench.runner import RunConfig, run
+
+    result = run(RunConfig(model="masquerade", limit=1, out=tmp_path / "run", progress=False,
+                           model_args={"physics": False}))
+    depth = result["per_clip"][0]["diagnostics"]["hand_depth"]
+    assert isinstance(depth, str) and depth.startswith("right: scale ") and "smoothed over 9 frames" in depth
