@@ -24,8 +24,10 @@ def sheet(split: str, clip_index: int, out: Path) -> Path:
     ids = resolve_split(split).clip_ids[clip_index : clip_index + 1]
     batch = next(iter(PairedClipLoader(root, clip_ids=ids, with_labels=True)))
     human, robot = batch.human[0].numpy(), batch.robot[0].numpy()
-    est = Pipeline(PipelineConfig())(human, batch.calibration[0])
-    gt = Pipeline(PipelineConfig(hands="gt", segment="gt", light="hand"))(human, batch.calibration[0], batch.labels[0])
+    task = batch.task[0]  # the calibration's entry for the clip's task, as the models use it
+    est = Pipeline(PipelineConfig())(human, batch.calibration[0], task=task)
+    gt = Pipeline(PipelineConfig(hands="gt", segment="gt", light="hand"))(human, batch.calibration[0], batch.labels[0],
+                                                                          task=task)
     rows = []
     for label, video in (("human", human), ("masquerade", est.video), ("masquerade-gt-pose", gt.video), ("reference", robot)):
         row = np.concatenate([video[t] for t in FRAMES], axis=1).copy()
