@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-STEPS = ("PnP", "+scale", "+smooth", "+anchor", "+floor")
+STEPS = ("PnP", "+scale", "+smooth", "+anchor", "+floor", "smooth+floor (no anchor)")
 
 
 def placements(est, cams, scale, prior, surface):
-    """The hand after each prefix of the depth steps (the last is what the pipeline uses)."""
+    """The hand after each prefix of the depth steps (``+floor`` is what the pipeline uses), and without the anchor."""
     from h2r_bench.baselines.masquerade import depth
 
     out = {"PnP": est, "+scale": depth.along_sight(est, cams, scale)}
@@ -31,6 +31,8 @@ def placements(est, cams, scale, prior, surface):
     out["+anchor"] = depth.anchor(out["+smooth"], cams, frame, surface + prior.grasp_height_m)[0] if frame is not None \
         else out["+smooth"]
     out["+floor"] = depth.floor(out["+anchor"], cams, surface + prior.floor_m)[0] if prior else out["+anchor"]
+    out["smooth+floor (no anchor)"] = depth.floor(out["+smooth"], cams, surface + prior.floor_m)[0] if prior \
+        else out["+smooth"]  # what the anchor adds, measured
     return out, frame
 
 

@@ -15,7 +15,9 @@ use the entry fitted on every task together), in the spirit of Phantom's hand-to
   (``yaw_mode: hand``) or a fixed world yaw (``world``), whichever fits the recorded yaw better over the same frames
   (circular means, period pi: a parallel gripper);
 * **closing**: closed where the thumb-index aperture, ``shift`` frames earlier, is below ``close_below``; both
-  chosen to agree best with the recorded open/closed state over all frames of the task's clips;
+  chosen, where most of the task's clips have the robot close during the clip (a grasp), to close within
+  ``CLOSE_TOLERANCE`` frames of the recorded close in the most clips (frame agreement breaking ties), elsewhere
+  (closed throughout: push, pull) to agree best with the recorded open/closed state over all frames;
 * **approach and retreat**: where the robot closes on the object after reaching it (pick, grab), the hand slides
   into its grasp from the side while the robot comes down from above, so around the closing frame ``c`` the
   offset is a function of the frame: ``close_offsets_m[k]`` for ``t = c + k`` (k from ``-CLOSE_BEFORE`` to
@@ -29,7 +31,12 @@ One fit per hand source, as the pipeline's hand stage sees hands: ``gt`` (the sp
 MediaPipe's metric landmarks puts the sim hand too near the camera, so the ``mediapipe`` source first fits a
 **depth scale** per camera kind (still or moving): the median ratio of the true to the estimated distance from
 the camera, applied about the camera centre (the projection is unchanged); its offsets are then fitted on the
-rescaled estimates, so they absorb what bias is left. Fitted on the train splits only (never a test split) by::
+rescaled estimates, so they absorb what bias is left. An estimated hand is also placed by the depth stage
+(:mod:`~h2r_bench.baselines.masquerade.depth`: smoothing, and on the sim counter an anchor and a floor, whose
+per-task priors, ``depth_prior``, come from the ground-truth hands of the same clips), and its offset may be held
+in the world frame instead of the hand's (``offset_mode``, whichever leaves the smaller residual: an estimated
+hand's orientation is noisy); the ``gt`` source keeps the hand's frame. Fitted on the train splits only (never a
+test split) by::
 
     python -m h2r_bench.baselines.masquerade.calibrate --split sim-h2r/train --split sim-epic/train \\
         --mediapipe-clips 48 --out baselines/masquerade/calibration.json
