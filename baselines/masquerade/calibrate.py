@@ -226,7 +226,7 @@ def clip_samples(kp3d, eef_pose, gripper, phases, fps: float) -> dict:
                                       if reopen + k < len(values) and finite[reopen + k]}
     return {"offsets": offsets, "offsets_world": world[holding], "yaw": _wrap_half_turn(rec_yaw - hand_yaw(frames))[holding],
             "world_yaw": rec_yaw[holding], "aperture": aperture, "closed": closed, "around": around,
-            "recorded_close": close if close is not None and not closed[0] else None}
+            "recorded_close": close}  # None where the robot is closed from the start (``transitions``)
 
 
 def fit_task(samples: list[dict], offset_modes: tuple[str, ...] = ("hand", "world")) -> tuple[dict, dict]:
@@ -298,15 +298,15 @@ def _fit_tasks(by_task: dict[str, list[dict]], offset_modes: tuple[str, ...] = (
 FLOOR_PERCENTILE = 10  # the floor prior: this percentile of the train clips' lowest keypoint heights
 
 
-def _collect_heights(into: dict[str, list[float]], kp: np.ndarray, gripper: np.ndarray) -> None:
-    """A ground-truth clip's grip height at the recorded close and its lowest keypoint, above the counter top."""
+def _collect_heights(into: dict[str, list[float]], kp: np.ndarray, close: int | None) -> None:
+    """A ground-truth clip's grip height at the recorded close (its sample's ``recorded_close``) and its lowest
+    keypoint, above the counter top."""
     from h2r_bench.envs.scene import COUNTER_TOP
 
     seen = np.isfinite(kp).all(axis=(1, 2))
     if not seen.any():
         return
     into["floor"].append(float(kp[seen][..., 2].min() - COUNTER_TOP))
-    close, _ = transitions(np.asarray(gripper) < 0.07)
     if close is not None and seen[close]:
         mid, _ = midpoints_and_apertures(kp[close:close + 1])
         into["grasp"].append(float(mid[0, 2] - COUNTER_TOP))
@@ -382,8 +382,9 @@ def fit(split_names: list[str], mediapipe_clips: int = 0, progress: bool = True)
             inputs = (labels["eef_pose"].astype(float), labels["gripper"], meta["phases"])
             kp = np.asarray(batch.labels[0]["hand_keypoints"][:, 0], float)  # slot 0: the right hand, the sim's only one
             kp[np.all(kp == 0, axis=(1, 2))] = np.nan
-            gt.setdefault(meta["task_name"], []).append(clip_samples(kp, *inputs, PROTOCOL.fps))
-            _collect_heights(heights.setdefault(meta["task_name"], {"grasp": [], "floor": []}), kp, labels["gripper"])
+            sample = clip_samples(kp, *inputs, PROTOCOL.fps)
+            gt.setdefault(meta["task_name"], []).append(sample)
+            _collect_heights(heights.setdefault(meta["task_name"], {"grasp": [], "floor": []}), kp, sample["recorded_close"])
             if i < mediapipe_clips:
                 from h2r_bench.baselines.masquerade.hands import MediaPipeHands, for_known_arms
 

@@ -5,7 +5,7 @@ wheel; nothing is downloaded), in video mode. Its palm detector sees the whole f
 sim hand is about 15 px tall and often missed, so a frame without a hand is searched again in 160 px crops
 (``search``; around where the hand was last seen, and over the whole frame on the first missed frame and
 every ``SEARCH_GRID_EVERY``-th after): on the first 12 clips of sim-h2r/test the hand is found in 385 frames
-instead of 308 (of 492), for about twice the stage's time (docs/masquerade/README.md, "The hand stage").
+instead of 308 (of 492), for about twice the stage's time (docs/masquerade/README.md, "The default model's hand").
 Its 3-D "world landmarks" are metric but centred on
 the hand; the hand's place in the scene comes from PnP of those landmarks against the image
 landmarks with the clip's intrinsics, then the camera pose. ``GroundTruthHands`` reads a sim
