@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from h2r_bench.models.base import ModelInput, VideoModel
 from h2r_bench.models.options import Option
+from h2r_bench.probes import PROBES, alter
 
 
 class CopyHuman(VideoModel):
@@ -29,14 +31,15 @@ class FirstFrame(VideoModel):
 class GroundTruth(VideoModel):
     """The reference robot video: the ceiling of every metric; ``alter`` breaks it on purpose, to test the metrics.
 
-    ``alter=reversed`` plays it backwards, ``shuffled`` in a random order of frames (seeded per clip), ``still``
-    repeats its frame 0. A metric that scores one of these above a real method is broken (docs/metrics.md).
+    ``alter`` takes a probe of :mod:`h2r_bench.probes` (``reversed``, ``shuffled``, ``still``, ``frozen``, ``blur``,
+    ``noise``, ``black``, ``grey``, ``flashing``), seeded per clip. A metric that scores one of these above a real
+    method is broken (docs/metrics.md).
     """
 
     name = "ground-truth"
     description = "oracle: returns the reference robot video (upper bound; checks the metrics)"
     uses_reference = True
-    ALTERATIONS = ("none", "reversed", "shuffled", "still")
+    ALTERATIONS = ("none", *PROBES)
     options = {"alter": Option("break the reference on purpose to probe the metrics (default none)", str,
                                choices=ALTERATIONS)}
 
@@ -46,17 +49,13 @@ class GroundTruth(VideoModel):
 
     def generate(self, inputs: ModelInput) -> torch.Tensor:
         video = inputs.reference_robot.clone()
-        if self.alter == "reversed":
-            return video.flip(1)
-        if self.alter == "still":
-            return video[:, :1].expand_as(video).contiguous()
-        if self.alter == "shuffled":
-            orders = [torch.randperm(video.shape[1], generator=torch.Generator().manual_seed(int(s))) for s in inputs.seeds]
-            return torch.stack([v[order] for v, order in zip(video, orders)])
-        return video
+        if self.alter == "none":
+            return video
+        return torch.from_numpy(np.stack([alter(v.numpy(), self.alter, int(s)) for v, s in zip(video, inputs.seeds)]))
 
     def info(self):
         info = super().info()
         if self.alter != "none":
-            info["description"] = f"the reference robot video, {self.alter} (a probe of the metrics, not a method)"
+            info["description"] = f"the reference robot video, {PROBES[self.alter]} (a probe of the metrics, not a method)"
+            info["probe"] = self.alter
         return info

@@ -83,7 +83,10 @@ class H2RKitchenEnv(gym.Env):
     Per step: `-tracking_error`, the mean absolute difference (RGB on [0, 1]) between the rendered
     frame the step reached and the plan's frame for that time (0 when the rendered robot is exactly
     where the plan shows it). At the last step `success_bonus` (default 1) is added when the
-    simulator's success test holds. `info["tracking_error"]` and `info["is_success"]` carry both.
+    simulator's success test holds. `info["tracking_error"]` and `info["is_success"]` carry both;
+    `info["progress"]` (0-100) is the task's graded form of the same test (`h2r_bench.envs.tasks`:
+    100 exactly when the test passes, 0 when nothing the task moves has moved), the `exec_progress`
+    of `h2r-bench execute`.
 
     ## Starting State
 
@@ -227,9 +230,9 @@ class H2RKitchenEnv(gym.Env):
         plan_frame = self._clip["plan"][self._k]
         tracking = float(np.abs(self._image.astype(np.float32) - plan_frame.astype(np.float32)).mean() / 255.0)
         truncated = self._k >= self.num_steps
-        success = self._success()
-        reward = -tracking + (self.success_bonus if truncated and success else 0.0)
-        return self._obs(), float(reward), False, truncated, self._info(tracking_error=tracking, success=success)
+        info = self._info(tracking_error=tracking)
+        reward = -tracking + (self.success_bonus if truncated and info["is_success"] else 0.0)
+        return self._obs(), float(reward), False, truncated, info
 
     @property
     def camera(self) -> tuple[np.ndarray, float]:
@@ -346,24 +349,29 @@ class H2RKitchenEnv(gym.Env):
         state = np.concatenate([pos, _quat(mat), [opening]]).astype(np.float32)
         return np.clip(state, STATE_LOW, STATE_HIGH)
 
-    def _success(self) -> bool:
+    def _outcome(self) -> tuple[bool, float]:
+        """(the task's success test, its graded progress on [0, 100]) on the start and the current object poses;
+        a simulation that blew up (non-finite state) neither succeeds nor progresses."""
         from h2r_bench.envs.scene import OBJECTS
         from h2r_bench.envs.tasks import TASKS
 
         world, _ = self._sim()
+        if not np.all(np.isfinite(world.data.qpos)):
+            return False, 0.0
         now = {n: world.object_pose(n) for n in OBJECTS}
-        ok = TASKS[self._clip["recipe"].task].success(self._clip["start"], now)
-        return bool(ok) and bool(np.all(np.isfinite(world.data.qpos)))
+        task, start = TASKS[self._clip["recipe"].task], self._clip["start"]
+        progress = task.graded(start, now)
+        return progress == 100.0, progress
 
     def _obs(self) -> dict[str, Any]:
         plan = self._clip["plan"]
         return {"image": self._image.copy(), "plan": plan[min(self._k + 1, len(plan) - 1)].copy(),
                 "state": self._state(), "step": int(self._k)}
 
-    def _info(self, tracking_error: float, success: bool | None = None) -> dict[str, Any]:
+    def _info(self, tracking_error: float) -> dict[str, Any]:
+        success, progress = self._outcome()
         return {"clip_id": self._clip["clip_id"], "split": self._clip["split"], "task": self._clip["recipe"].task,
-                "tracking_error": float(tracking_error),
-                "is_success": self._success() if success is None else bool(success)}
+                "tracking_error": float(tracking_error), "is_success": success, "progress": progress}
 
 
 def _quat(mat: np.ndarray) -> np.ndarray:

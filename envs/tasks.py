@@ -77,6 +77,28 @@ class Task:
     place: Callable[[np.random.Generator, Layout], dict[str, tuple[float, float, float]]]
     plan: Callable[[dict[str, np.ndarray], np.ndarray], list[Keyframe]]
     success: Callable[[dict[str, np.ndarray], dict[str, np.ndarray]], bool]
+    progress: Callable[[dict[str, np.ndarray], dict[str, np.ndarray]], float]
+
+    def graded(self, start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> float:
+        """Task progress on [0, 100]: exactly 100 when the success test passes, else the continuous form of the test
+        (``progress``) kept below 100, so that progress and success never disagree."""
+        if self.success(start, end):
+            return 100.0
+        return 100.0 * min(float(np.clip(self.progress(start, end), 0.0, 1.0)), PARTIAL_CAP)
+
+
+# The most a rollout that fails its success test can score on progress (so 100 means success, and only success).
+PARTIAL_CAP = 0.99
+
+
+# Objects settle on the counter by up to a fraction of a millimetre when the simulation starts: travel below this
+# is no travel, so a robot that touches nothing scores exactly 0.
+SETTLE = 0.002
+
+
+def _share(value: float, required: float) -> float:
+    """How much of ``required`` a signed travel ``value`` (m) covers, on [0, 1], counted from ``SETTLE``."""
+    return float(np.clip((value - SETTLE) / (required - SETTLE), 0.0, 1.0))
 
 
 def _xy(rng: np.random.Generator, base: tuple[float, float], layout: Layout, jitter: float) -> tuple[float, float]:
@@ -172,11 +194,29 @@ def _plan_pick_place(poses: dict[str, np.ndarray], home: np.ndarray) -> list[Key
     ]
 
 
-def _success_pick_place(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
+ON_PLATE = PLATE_RADIUS - 0.03  # the cube's centre this close (horizontally) to the plate's: on it
+
+
+def _on_plate_and_resting(end: dict[str, np.ndarray]) -> tuple[float, bool]:
     cube, plate = end["cube"], end["plate"]
-    on_plate = np.hypot(*(cube[:2] - plate[:2])) < PLATE_RADIUS - 0.03
     resting = abs(cube[2] - (plate[2] + PLATE_HALF_HEIGHT + CUBE_HALF)) < 0.01
-    return bool(on_plate and resting and _others_still(start, end, ("cube", "plate")))
+    return float(np.hypot(*(cube[:2] - plate[:2]))), bool(resting)
+
+
+def _success_pick_place(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
+    distance, resting = _on_plate_and_resting(end)
+    return bool(distance < ON_PLATE and resting and _others_still(start, end, ("cube", "plate")))
+
+
+def _progress_pick_place(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> float:
+    """The share of the way from the cube's start to within ``ON_PLATE`` of the plate's centre (horizontally), halved
+    unless the cube rests on the plate's surface height; 0 when another object was knocked."""
+    if not _others_still(start, end, ("cube", "plate")):
+        return 0.0
+    before = float(np.hypot(*(start["cube"][:2] - start["plate"][:2])))
+    distance, resting = _on_plate_and_resting(end)
+    approach = _share(before - distance, before - ON_PLATE)
+    return approach * (1.0 if resting else 0.5)
 
 
 # --- grab cup -------------------------------------------------------------------------------------
@@ -198,10 +238,21 @@ def _plan_grab_cup(poses: dict[str, np.ndarray], home: np.ndarray) -> list[Keyfr
     ]
 
 
+CUP_LIFT = 0.08
+CUP_TILT = np.deg2rad(20)
+
+
 def _success_grab_cup(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
-    lifted = end["cup"][2] - start["cup"][2] > 0.08
-    upright = _tilt(end["cup"]) < np.deg2rad(20)
+    lifted = end["cup"][2] - start["cup"][2] > CUP_LIFT
+    upright = _tilt(end["cup"]) < CUP_TILT
     return bool(lifted and upright and _others_still(start, end, ("cup",)))
+
+
+def _progress_grab_cup(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> float:
+    """The cup's lift as a share of the required 8 cm; 0 when it tipped over or another object was knocked."""
+    if _tilt(end["cup"]) >= CUP_TILT or not _others_still(start, end, ("cup",)):
+        return 0.0
+    return _share(end["cup"][2] - start["cup"][2], CUP_LIFT)
 
 
 # --- push box -------------------------------------------------------------------------------------
@@ -227,10 +278,25 @@ def _plan_push_box(poses: dict[str, np.ndarray], home: np.ndarray) -> list[Keyfr
     ]
 
 
-def _success_push_box(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
+SLIDE = 0.09  # push and pull: the travel along world x the success test requires (m)
+SLIDE_SIDEWAYS = 0.04  # ... and the most it may drift sideways
+
+
+def _push_box_sides(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
+    """The push test's side conditions: little sideways drift, turn and tilt; nothing else knocked."""
     d = end["box"][:3] - start["box"][:3]
     turned = abs(_wrap_half_turn(yaw_of(end["box"][3:]) - yaw_of(start["box"][3:]), 2 * np.pi))
-    return bool(d[0] > 0.09 and abs(d[1]) < 0.04 and turned < np.deg2rad(25) and _tilt(end["box"]) < 0.1 and _others_still(start, end, ("box",)))
+    return bool(abs(d[1]) < SLIDE_SIDEWAYS and turned < np.deg2rad(25) and _tilt(end["box"]) < 0.1
+                and _others_still(start, end, ("box",)))
+
+
+def _success_push_box(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
+    return bool(end["box"][0] - start["box"][0] > SLIDE and _push_box_sides(start, end))
+
+
+def _progress_push_box(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> float:
+    """The box's forward travel as a share of the required 9 cm; 0 when a side condition of the test fails."""
+    return _share(end["box"][0] - start["box"][0], SLIDE) if _push_box_sides(start, end) else 0.0
 
 
 # --- pull plate -----------------------------------------------------------------------------------
@@ -255,9 +321,19 @@ def _plan_pull_plate(poses: dict[str, np.ndarray], home: np.ndarray) -> list[Key
     ]
 
 
+def _pull_plate_sides(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
+    """The pull test's side conditions: little sideways drift and tilt; nothing else knocked."""
+    return bool(abs(end["plate"][1] - start["plate"][1]) < SLIDE_SIDEWAYS and _tilt(end["plate"]) < 0.1
+                and _others_still(start, end, ("plate",)))
+
+
 def _success_pull_plate(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> bool:
-    d = end["plate"][:3] - start["plate"][:3]
-    return bool(d[0] < -0.09 and abs(d[1]) < 0.04 and _tilt(end["plate"]) < 0.1 and _others_still(start, end, ("plate",)))
+    return bool(start["plate"][0] - end["plate"][0] > SLIDE and _pull_plate_sides(start, end))
+
+
+def _progress_pull_plate(start: dict[str, np.ndarray], end: dict[str, np.ndarray]) -> float:
+    """The plate's travel toward the person as a share of the required 9 cm; 0 when a side condition fails."""
+    return _share(start["plate"][0] - end["plate"][0], SLIDE) if _pull_plate_sides(start, end) else 0.0
 
 
 # --- shared ---------------------------------------------------------------------------------------
@@ -290,6 +366,7 @@ TASKS: dict[str, Task] = {
             place=_placer(_PICK_BASES, {}, {frozenset(("cube", "plate")): 0.08}),
             plan=_plan_pick_place,
             success=_success_pick_place,
+            progress=_progress_pick_place,
         ),
         Task(
             name="grab_cup",
@@ -303,6 +380,7 @@ TASKS: dict[str, Task] = {
             place=_placer({"cup": (-0.07, 0.05)}, {"cup": (np.pi / 2 - 0.4, np.pi / 2 + 0.4)}, {}),
             plan=_plan_grab_cup,
             success=_success_grab_cup,
+            progress=_progress_grab_cup,
         ),
         Task(
             name="push_box",
@@ -316,6 +394,7 @@ TASKS: dict[str, Task] = {
             place=_placer({"box": (-0.14, 0.05)}, {"box": (-0.15, 0.15)}, {}, sweep=("box", PUSH + 0.03)),
             plan=_plan_push_box,
             success=_success_push_box,
+            progress=_progress_push_box,
         ),
         Task(
             name="pull_plate",
@@ -329,6 +408,7 @@ TASKS: dict[str, Task] = {
             place=_placer({"plate": (0.0, 0.04)}, {}, {}, sweep=("plate", -PULL - 0.03)),
             plan=_plan_pull_plate,
             success=_success_pull_plate,
+            progress=_progress_pull_plate,
         ),
     )
 }

@@ -8,8 +8,8 @@
 
 Each video's gripper trajectory is read by the pose estimator (h2r_bench.policy), the Panda follows it
 in the clip's own sim kitchen, and the simulator's success test decides. Writes execute.json (exec_sr
-with its 95% bootstrap interval, per-task SR), execute.jsonl (per clip: success, tracking error) and,
-when OUT holds a metrics.json / submission.json, adds exec_sr to them.
+and exec progress with their 95% bootstrap intervals, per-task SR), execute.jsonl (per clip: success,
+progress, tracking error) and, when OUT holds a metrics.json / submission.json, adds both to them.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--pred", type=Path, required=True, help="folder of <clip_id>.mp4 predictions")
     parser.add_argument("--split", required=True, help="sim split name (e.g. sim-h2r/test) or path of a sim split root")
     parser.add_argument("--out", type=Path, help="where execute.json goes (default: the --pred folder's parent)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_options(parser)
     parser.set_defaults(func=run)
 
@@ -33,7 +34,8 @@ def add_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--estimator", type=Path,
                         help="pose-estimator safetensors (default: the shipped weights for the split's camera: "
                         "estimator-sim-h2r for the fixed one, estimator-sim-epic for the egocentric one); `labels`: the "
-                        "split's ground-truth gripper poses instead of reading the video (calibrates the controller alone)")
+                        "split's ground-truth gripper poses instead of reading the video (calibrates the controller alone; "
+                        "written to execute-labels.json, never merged into metrics.json)")
     parser.add_argument("--exec-resample", action="store_true", dest="exec_resample",
                         help="conform predictions of another length, fps or size before executing")
 
@@ -42,12 +44,15 @@ def run(args: argparse.Namespace) -> int:
     from h2r_bench.policy.execute import execute
 
     summary = execute(args.pred, args.split, args.out, estimator_path=args.estimator, resample=args.exec_resample,
-                      seed=getattr(args, "seed", 0))
+                      seed=getattr(args, "seed", 0), progress=not args.no_progress)
     out = args.out or args.pred.resolve().parent
     update_submission(out, summary)
     print(summary_line(summary))
-    extra = " and exec_sr in metrics.json" if summary["merged_into_metrics"] else ""
-    print(f"wrote {out}/execute.json, execute.jsonl{extra}")
+    extra = " and exec_sr / exec_progress in metrics.json" if summary["merged_into_metrics"] else ""
+    print(f"wrote {out}/{', '.join(summary['files'])}{extra}")
+    if not summary["merged_into_metrics"] and str(args.estimator) == "labels":
+        print("  (--estimator labels: the controller on the recorded poses, not the videos; kept in its own files and "
+              "never merged into metrics.json or submission.json)")
     return 0
 
 
@@ -72,8 +77,9 @@ def summary_line(summary: dict) -> str:
     """One line: exec SR with its interval at the metric's precision (the metrics registry), per task, tracking."""
     from h2r_bench.metrics.registry import METRICS
 
-    info = METRICS["exec_sr"]
-    agg = summary["exec_sr"]
+    info, prog = METRICS["exec_sr"], METRICS["exec_progress"]
+    agg, done = summary["exec_sr"], summary["exec_progress"]
     tasks = ", ".join(f"{t} {v:.0f}" for t, v in summary["per_task_sr"].items())
     return (f"exec SR (automatic, sim-only) on {summary['split']}: {info.format(agg['value'])}  95% CI "
-            f"{info.format_interval(agg['ci95'])}  n={agg['n']}  ({tasks}); tracking error {summary['tracking_error']:.4f}")
+            f"{info.format_interval(agg['ci95'])}  n={agg['n']}  ({tasks}); exec progress {prog.format(done['value'])} "
+            f"{prog.format_interval(done['ci95'])}; tracking error {summary['tracking_error']:.4f}")

@@ -11,8 +11,9 @@ between the generated crop's and the reference crop's embeddings, on [0, 1].
 (sim splits store it, ``extras/<clip_id>.npz: robot_mask``), widened by ``MARGIN`` on each side, made square
 (the longer side), clipped to the frame, and the *same* box cut from the generated and the reference frame, so
 that what is compared is what stands where the robot should be. Frames whose mask is empty (an egocentric
-camera looking away) are skipped. A split without masks (real-format splits) uses the whole frame, squashed to
-a square: documented, and a regime the judge was not trained in (docs/metrics.md reports how it behaves there).
+camera looking away) are skipped. A split without masks (real-format splits) places the boxes around where the
+reference robot frame differs from the same clip's human frame (:func:`difference_masks`), the whole frame where
+the two do not differ at all (docs/metrics.md measures both regimes).
 
 Weights: ``weights/arm-judge.safetensors`` beside this module (format ``h2r-bench.arm-judge/1``; the config and
 the training record, command included, in the metadata).
@@ -46,6 +47,24 @@ def mask_box(mask: np.ndarray, margin: float = MARGIN) -> tuple[int, int, int, i
     bx0 = int(round(min(max(cx - side / 2, 0), w - side)))
     by0 = int(round(min(max(cy - side / 2, 0), h - side)))
     return bx0, by0, bx0 + side, by0 + side
+
+
+REGION_DIFF = 32  # grey levels (any channel) by which the reference robot frame differs from the human frame
+REGION_OPEN_PX = 5  # opening that removes the codec's isolated differences
+
+
+def difference_masks(robot: np.ndarray, human: np.ndarray) -> np.ndarray:
+    """(T, H, W) bool: where the reference robot video differs from the same clip's human video, frame by frame.
+
+    A split without robot masks (real-format: mp4s and task text only) still places the embodiment crops: the two
+    videos of a pair show one scene and differ where the embodiments are (the robot, and the hand it replaces).
+    On the sim splits' real-format views this box holds the reference robot's mask box (docs/metrics.md).
+    """
+    import cv2
+
+    kernel = np.ones((REGION_OPEN_PX, REGION_OPEN_PX), np.uint8)
+    diff = np.abs(robot.astype(np.int16) - human.astype(np.int16)).max(axis=-1) > REGION_DIFF
+    return np.stack([cv2.morphologyEx(d.astype(np.uint8), cv2.MORPH_OPEN, kernel) > 0 for d in diff])
 
 
 def crop(frame: np.ndarray, box: tuple[int, int, int, int] | None, size: int) -> np.ndarray:

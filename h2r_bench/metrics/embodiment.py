@@ -3,8 +3,9 @@
 Every component compares **the embodiment region**, not the whole frame (whole frames of one scene are alike
 whatever the arm looks like: a human video scored 99.85 against its robot twin that way). In each of
 ``num_frames`` (8) frames evenly spaced over the clip, the box of the reference robot's mask is cut from the
-generated and the reference frame alike (:func:`h2r_bench.metrics.arm_judge.embodiment_crops`; whole frames on
-a split without masks). Four components, each on [0, 1], higher = more alike, per clip:
+generated and the reference frame alike (:func:`h2r_bench.metrics.arm_judge.embodiment_crops`); on a split without
+masks, the box of where the reference robot video differs from the clip's human video
+(:func:`h2r_bench.metrics.arm_judge.difference_masks`). Four components, each on [0, 1], higher = more alike, per clip:
 
 * ``arm_similarity``: h2r-bench's own arm-appearance judge (:mod:`h2r_bench.metrics.arm_judge`), shipped with
   the package and trained on sim renders of the Panda and of the human hand; not the paper's component, and
@@ -433,8 +434,9 @@ class EmbodimentScorer:
         """Per component: ``available`` and ``weights``/``path``, or ``reason``, ``path``, ``how_to_fix``; plus how
         the crops were placed (``crops``)."""
         out = {name: self._status[name].to_dict() for name in COMPONENTS}
-        out["crops"] = {"available": True, "weights": "reference robot mask boxes" if self._masks
-                        else "whole frames (the split has no robot masks)"}
+        where = ("reference robot mask boxes" if self._masks else "whole frames (no split given)" if self.split is None
+                 else "boxes where the reference robot video differs from the human video (the split has no robot masks)")
+        out["crops"] = {"available": True, "weights": where}
         return out
 
     def status(self) -> str | None:
@@ -452,13 +454,24 @@ class EmbodimentScorer:
               size: int = CROP_SIZE) -> tuple[np.ndarray, np.ndarray]:
         """The paired embodiment crops of the sampled frames (see :func:`~h2r_bench.metrics.arm_judge.embodiment_crops`);
         ``masks`` (T, H, W) bool: the reference robot's, read from the split when not given."""
-        from h2r_bench.metrics.arm_judge import embodiment_crops
+        from h2r_bench.metrics.arm_judge import difference_masks, embodiment_crops
 
         if masks is None and self._masks:
             from h2r_bench.dataset.layout import load_extras
 
             masks = load_extras(self.split.root, clip_id, keys=("robot_mask",))["robot_mask"]
+        elif masks is None and self.split is not None:  # no masks: where the reference differs from the human video
+            from h2r_bench.dataset.layout import HUMAN_KEY
+
+            masks = difference_masks(ref, self._reader().video(clip_id, key=HUMAN_KEY))
         return embodiment_crops(pred, ref, masks, sample_frames(len(pred), self.num_frames), size)
+
+    def _reader(self):
+        if getattr(self, "_dataset", None) is None:
+            from h2r_bench.dataset.loader import PairedClipDataset
+
+            self._dataset = PairedClipDataset(self.split.root)
+        return self._dataset
 
     def score(self, clip_id: str, pred: torch.Tensor | np.ndarray, ref: torch.Tensor | np.ndarray,
               masks: np.ndarray | None = None) -> dict[str, float]:

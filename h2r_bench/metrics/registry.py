@@ -114,6 +114,9 @@ _ALL = (
     MetricInfo("exec_sr", "exec SR (auto, sim)", True, "%", 0.0, 100.0, 1, "clip", "execution",
                "automatic, sim-only: 100 if a Panda following the video's estimated gripper trajectory in "
                "H2R-Kitchen-v0 passes the task's success test, else 0 (`h2r-bench execute`)", sim_only=True),
+    MetricInfo("exec_progress", "exec progress", True, "%", 0.0, 100.0, 1, "clip", "execution",
+               "automatic, sim-only: the same rollout graded, the task's continuous form of its success test "
+               "(100 exactly when it passes, 0 when nothing the task moves has moved; docs/metrics.md)", sim_only=True),
     MetricInfo("trajectory_error_cm", "Traj. error (cm)", False, "cm", 0.0, math.inf, 2, "clip", "trajectory",
                "mean distance between the grip site read from the video by the pose estimator and the recorded one, "
                "frame by frame (no time warping)", sim_only=True),
@@ -121,7 +124,8 @@ _ALL = (
                "normalized DTW of the read grip-site path against the recorded one: exp(-DTW / (T x 2 cm))",
                sim_only=True),
     MetricInfo("gripper_agreement", "Gripper agr. (%)", True, "%", 0.0, 100.0, 1, "clip", "trajectory",
-               "share of frames whose read open/closed state matches the recorded one", sim_only=True),
+               "share of frames where a gripper is found and its read open/closed state matches the recorded one",
+               sim_only=True),
     MetricInfo("no_robot_frames", "No-robot frames", False, "frames", 0.0, _FRAMES, 1, "clip", "trajectory",
                "frames in which the pose estimator finds no gripper (counted, never dropped)", sim_only=True),
     MetricInfo("motion_similarity", "Motion sim.", True, "", 0.0, 1.0, 3, "clip", "motion",

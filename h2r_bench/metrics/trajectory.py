@@ -12,11 +12,13 @@ the comparison, numpy only. With ``p_t`` the read and ``q_t`` the recorded grip-
   ``exp(-DTW(p, q) / (T * D_TH))`` with ``D_TH`` = 2 cm: dynamic time warping with Euclidean
   step costs and steps (1, 0), (0, 1), (1, 1), so the path's *shape* counts and its timing is
   forgiven. On [0, 1]; 1 only for the recorded path itself.
-* ``gripper_agreement`` = ``100 x`` the share of frames where ``o_t < CLOSE_BELOW`` equals
-  ``c_t < CLOSE_BELOW`` (closed vs open, the estimator's own command threshold, 7 cm).
-* ``no_robot_frames``: frames where the estimator finds no gripper in the image (its in-frame
-  confidence of the grip-site keypoint below 0.5). They are counted and kept in the three numbers
-  above (whatever pose the estimator then reports), never dropped.
+* ``gripper_agreement`` = ``100 x`` the share of frames where a gripper is found **and** ``o_t < CLOSE_BELOW``
+  equals ``c_t < CLOSE_BELOW`` (closed vs open, the estimator's own command threshold, 7 cm): a frame without a
+  gripper agrees with nothing (pure noise used to agree 97.6% of the time, the estimator's guess on no gripper
+  matching the recorded "open" of most frames).
+* ``no_robot_frames``: frames where the estimator finds no gripper in the image (the grip-site heatmap's
+  spread above ``FOUND_SPREAD_PX``). They are counted and kept in the position numbers above (whatever pose the
+  estimator then reports), never dropped.
 
 The same numbers on the reference video are the estimator's own error: the floor reported beside them.
 """
@@ -62,6 +64,6 @@ def trajectory_metrics(read_pos: np.ndarray, read_opening: np.ndarray, found: np
     return {
         "trajectory_error_cm": float(100.0 * np.linalg.norm(read_pos - recorded_pos, axis=1).mean()),
         "trajectory_similarity": ndtw(read_pos, recorded_pos),
-        "gripper_agreement": float(100.0 * np.mean(closed_read == closed_rec)),
+        "gripper_agreement": float(100.0 * np.mean((closed_read == closed_rec) & np.asarray(found, bool))),
         "no_robot_frames": float(np.sum(~np.asarray(found, bool))),
     }

@@ -8,12 +8,21 @@ bootstrap interval of ``h2r_bench.metrics.bootstrap``. It is automatic and sim-o
 whether the video shows a gripper motion that solves the task when a Panda follows it, as read by
 this estimator and this controller (their ceiling is the ground-truth video's exec SR).
 
+``exec_progress`` (0-100) is the same rollout graded: the task's continuous form of its success test
+(``h2r_bench.envs.tasks``, ``Task.graded``: 100 exactly when the test passes, 0 when nothing the task moves
+has moved), as RoboArena scores progress rather than pass/fail.
+
 Output (``OUT``)::
 
-    execute.json     summary: exec_sr, ci95, n, per-task SR, estimator, labels (automatic, sim-only)
-    execute.jsonl    one row per clip: success, tracking_error (mean |rendered - plan| on [0, 1]),
+    execute.json     summary: exec_sr and exec_progress (value, ci95, n), per-task SR and progress, estimator,
+                     labels (automatic, sim-only)
+    execute.jsonl    one row per clip: success, progress, tracking_error (mean |rendered - plan| on [0, 1]),
                      pose_error_m (mean distance between the estimated and the reached grip site)
-    metrics.json     if present (from `run` / `eval`): aggregates.exec_sr and per_clip[].exec_sr added
+    metrics.json     if present (from `run` / `eval`): aggregates.exec_sr / exec_progress and the per-clip columns
+
+With ``--estimator labels`` (the split's recorded poses instead of the video: the controller's own ceiling) the
+rows and summary go to ``execute-labels.jsonl`` / ``execute-labels.json`` and nothing is merged: that number
+describes the controller, never the video.
 
 The verbs (``h2r-bench execute``, ``run --execute``) then rewrite the run's ``submission.json`` from that
 ``metrics.json`` (``h2r_bench.cli.execute.update_submission``): this package does not know the leaderboard.
@@ -34,6 +43,9 @@ from h2r_bench.errors import H2RError
 log = logging.getLogger(__name__)
 SUMMARY_FILE = "execute.json"
 ROWS_FILE = "execute.jsonl"
+# `--estimator labels` (the controller's ceiling on the recorded poses): its own files, never merged into metrics.json
+LABELS_SUMMARY_FILE = "execute-labels.json"
+LABELS_ROWS_FILE = "execute-labels.jsonl"
 LABEL = "automatic, sim-only: simulator success of a Panda following the video's estimated gripper trajectory"
 
 
@@ -72,22 +84,33 @@ def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray, ca
     reached = np.stack([o["state"][:3].astype(np.float64) for o, _ in steps])
     pose_error = np.linalg.norm(reached - traj.pos[1:], axis=1)
     return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
-            "tracking_error": float(np.mean(tracking)), "pose_error_m": float(pose_error.mean())}
+            "progress": float(info["progress"]), "tracking_error": float(np.mean(tracking)),
+            "pose_error_m": float(pose_error.mean())}
 
 
 def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed: int = 0,
               num_samples: int = 1000) -> dict[str, Any]:
     from h2r_bench.metrics.bootstrap import bootstrap_ci
 
-    values = np.array([100.0 if r["success"] else 0.0 for r in rows])
-    lo, hi = bootstrap_ci(values, num_samples=num_samples, seed=seed)
     tasks = sorted({r["task"] for r in rows})
     per_task = {t: float(np.mean([100.0 * r["success"] for r in rows if r["task"] == t])) for t in tasks}
-    return {"split": split, "exec_sr": {"value": float(values.mean()), "ci95": [lo, hi], "n": len(rows)},
-            "per_task_sr": per_task, "tracking_error": float(np.mean([r["tracking_error"] for r in rows])),
+    per_task_progress = {t: float(np.mean([r["progress"] for r in rows if r["task"] == t])) for t in tasks}
+    aggregates = {}
+    for name, values in clip_values(rows).items():
+        lo, hi = bootstrap_ci(values, num_samples=num_samples, seed=seed)
+        aggregates[name] = {"value": float(values.mean()), "ci95": [lo, hi], "n": len(rows)}
+    return {"split": split, **aggregates, "per_task_sr": per_task, "per_task_progress": per_task_progress,
+            "tracking_error": float(np.mean([r["tracking_error"] for r in rows])),
             "pose_error_m": float(np.mean([r["pose_error_m"] for r in rows])), "label": LABEL,
             "automatic": True, "sim_only": True, "estimator": estimator_info,
             "bootstrap": {"num_samples": num_samples, "seed": seed, "level": 0.95, "method": "percentile"}}
+
+
+def clip_values(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """The execution group's per-clip metrics (the registry's ``exec_sr`` 0 / 100 and ``exec_progress`` 0-100) in
+    row order: the one place an execution row becomes metric values."""
+    return {"exec_sr": np.array([100.0 if r["success"] else 0.0 for r in rows]),
+            "exec_progress": np.array([float(r["progress"]) for r in rows])}
 
 
 def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> bool:
@@ -100,17 +123,19 @@ def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str,
     by_id = {r["clip_id"]: r for r in rows}
     if result["split"] != summary["split"] or {r["clip_id"] for r in result["per_clip"]} != set(by_id):
         raise H2RError(f"{out / METRICS_FILE}: its split/clips differ from the executed ones; use another --out")
-    boot = result.get("bootstrap", {})
-    if boot.get("num_samples") != summary["bootstrap"]["num_samples"] or boot.get("seed") != summary["bootstrap"]["seed"]:
-        from h2r_bench.metrics.bootstrap import bootstrap_ci
+    from h2r_bench.metrics.bootstrap import bootstrap_ci
 
-        values = np.array([100.0 if by_id[r["clip_id"]]["success"] else 0.0 for r in result["per_clip"]])
-        lo, hi = bootstrap_ci(values, num_samples=boot["num_samples"], seed=boot["seed"], level=boot["level"])
-        summary = {**summary, "exec_sr": {**summary["exec_sr"], "ci95": [lo, hi]}}
-    for row in result["per_clip"]:
-        row["exec_sr"] = 100.0 if by_id[row["clip_id"]]["success"] else 0.0
-    result["aggregates"]["exec_sr"] = {**summary["exec_sr"], "note": LABEL}
-    result["execution"] = {k: summary[k] for k in ("per_task_sr", "tracking_error", "pose_error_m", "automatic", "sim_only", "estimator")}
+    boot = result.get("bootstrap", {})
+    ordered = clip_values([by_id[r["clip_id"]] for r in result["per_clip"]])  # the run's row order and bootstrap
+    for name, values in ordered.items():
+        lo, hi = bootstrap_ci(values, num_samples=boot.get("num_samples", summary["bootstrap"]["num_samples"]),
+                              seed=boot.get("seed", summary["bootstrap"]["seed"]), level=boot.get("level", 0.95))
+        result["aggregates"][name] = {"value": float(values.mean()), "ci95": [lo, hi], "n": len(values),
+                                      "note": LABEL}
+        for row, value in zip(result["per_clip"], values, strict=True):
+            row[name] = float(value)
+    result["execution"] = {k: summary[k] for k in ("per_task_sr", "per_task_progress", "tracking_error", "pose_error_m",
+                                                   "automatic", "sim_only", "estimator")}
     write_metrics(result, out)  # the run's submission.json follows in the CLI verb (h2r_bench.cli.execute)
     return True
 
@@ -182,6 +207,7 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary."""
     from tqdm import tqdm
 
+    from h2r_bench.policy.estimator import LabelPoses
     from h2r_bench.predictions import check_predictions, load_prediction
 
     local, _, estimator = prepare(split, estimator_path)
@@ -203,8 +229,11 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
         env.close()
     summary = summarize(rows, estimator.info(), local.name, seed=seed)
     summary["predictions"] = str(pred_dir)
+    labels = isinstance(estimator, LabelPoses)
     out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / ROWS_FILE, "".join(json.dumps(r) + "\n" for r in rows))
-    write_json_atomic(out / SUMMARY_FILE, summary)
-    summary["merged_into_metrics"] = merge_into_metrics(out, rows, summary)
+    write_text_atomic(out / (LABELS_ROWS_FILE if labels else ROWS_FILE), "".join(json.dumps(r) + "\n" for r in rows))
+    write_json_atomic(out / (LABELS_SUMMARY_FILE if labels else SUMMARY_FILE), summary)
+    # the labels estimator measures the controller on the recorded poses, not the video: never a run's number
+    summary["merged_into_metrics"] = False if labels else merge_into_metrics(out, rows, summary)
+    summary["files"] = [LABELS_SUMMARY_FILE, LABELS_ROWS_FILE] if labels else [SUMMARY_FILE, ROWS_FILE]
     return summary

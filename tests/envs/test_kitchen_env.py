@@ -62,7 +62,9 @@ def test_recorded_actions_reproduce_the_robot_video_and_succeed():
     # frame 0 is the same state: its PSNR is the video codec's loss (AV1 of the stored split)
     assert psnr.min() > 27.0 and psnr.mean() > 30.0, psnr.round(1)
     assert infos[-1]["is_success"] and truncated and not terminated
+    assert infos[-1]["progress"] == 100.0  # graded progress is exactly 100 where the success test passes
     assert not infos[0]["is_success"]  # the cube is not on the plate at the start
+    assert infos[0]["progress"] == 0.0
     assert rewards[-1] == pytest.approx(1.0 - infos[-1]["tracking_error"])
     assert all(0 <= i["tracking_error"] < 0.05 for i in infos)
 
@@ -77,7 +79,25 @@ def test_doing_nothing_fails_and_tracks_badly():
     _, _, infos, _, _ = _rollout(env, clip.clip_id, still)
     env.close()
     assert not infos[-1]["is_success"]
+    assert all(i["progress"] == 0.0 for i in infos)  # a robot that touches nothing makes no progress
     assert max(i["tracking_error"] for i in infos) > 0.01
+
+
+def test_a_push_stopped_halfway_makes_partial_progress():
+    """The recorded push of sim-h2r-tiny-000002 held still from frame 25 on (1.8 s of the 3.6 s push done): the box
+    travels part of the required 9 cm, so progress is strictly between 0 and 100 and the success test fails."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.envs.kitchen_env import normalize_action
+
+    clip = PairedClipDataset(TINY, with_labels=True).clip("sim-h2r-tiny-000002")
+    assert clip.meta["task_name"] == "push_box"
+    actions = normalize_action(clip.action[1:]).copy()
+    actions[24:] = actions[23]
+    env = gymnasium.make("H2R-Kitchen-v0").unwrapped
+    _, _, infos, _, _ = _rollout(env, clip.clip_id, actions)
+    env.close()
+    assert not infos[-1]["is_success"]
+    assert 5.0 < infos[-1]["progress"] < 95.0, infos[-1]["progress"]
 
 
 def test_seeded_reset_and_steps_are_deterministic():

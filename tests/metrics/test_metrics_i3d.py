@@ -194,4 +194,7 @@ def test_folded_batch_norm_matches_the_unfolded_network():
     video = torch.from_numpy(_random(9, 224, seed=5)).permute(0, 4, 1, 2, 3)
     with torch.inference_mode():
         a, b = unfolded(video), folded(video)
-    assert (a - b).abs().max() <= 2e-5  # float32 re-association only; the JAX tests above run the folded one
+    # float32 re-association only (it differs between CPUs), so the bound scales with the logits (magnitude 1-4):
+    # an absolute 2e-5 failed at 2.04e-5 on one machine. The JAX tests above run the folded network.
+    scale = float(a.abs().max())
+    torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-5 * scale)

@@ -68,8 +68,11 @@ def test_per_clip_numbers():
     lost[:5] = False
     shifted = trajectory_metrics(q + [0, 0, 0.01], open_, lost, q, closed)
     assert shifted["trajectory_error_cm"] == pytest.approx(1.0)
-    assert shifted["gripper_agreement"] == pytest.approx(100 * (41 - 15) / 41)  # never closes: 15 frames wrong
+    # never closes: 15 frames wrong; and the 5 frames without a gripper agree with nothing
+    assert shifted["gripper_agreement"] == pytest.approx(100 * (41 - 15 - 5) / 41)
     assert shifted["no_robot_frames"] == 5.0
+    nothing = trajectory_metrics(q, open_, np.zeros(len(q), bool), q, open_)  # the right opening, but no gripper seen
+    assert nothing["gripper_agreement"] == 0.0
     assert CLOSE_BELOW == 0.07
     with pytest.raises(ValueError, match="same number of frames"):
         trajectory_metrics(q[:-1], closed, found, q, closed)
