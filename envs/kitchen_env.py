@@ -97,6 +97,9 @@ class H2RKitchenEnv(gym.Env):
       `np_random`);
     * `plan`: an mp4 path or a `(41, 224, 416, 3)` uint8 array (default: the clip's reference
       robot video).
+    * `render`: `False` for a rollout without camera images (about 40% of a step's time): `image`
+      stays black, `info["tracking_error"]` is NaN and the reward is the success bonus alone; the
+      physics, `state`, `is_success` and `progress` are the same (`h2r-bench execute` uses it).
 
     The robot is at the clip's start (the Panda's rest posture, gripper open), objects at the
     clip's start poses, at rest. Everything is deterministic: the same seed and options give the
@@ -127,7 +130,8 @@ class H2RKitchenEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version (h2r-bench 0.1).
+    * v0: initial version (h2r-bench 0.1); `info["progress"]` and the `render` reset option added since (no change to
+      observations, actions or rewards of a rendered episode).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": PROTOCOL.fps}
@@ -188,9 +192,11 @@ class H2RKitchenEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
-        unknown = set(options) - {"split", "clip_id", "plan"}
+        unknown = set(options) - {"split", "clip_id", "plan", "render"}
         if unknown:
-            raise EnvOptionError(f"unknown reset option(s) {sorted(unknown)}; known: split, clip_id, plan")
+            raise EnvOptionError(f"unknown reset option(s) {sorted(unknown)}; known: split, clip_id, plan, render")
+        if not isinstance(options.get("render", True), bool):
+            raise EnvOptionError(f"options['render'] must be True or False, got {options['render']!r}")
         self._clip = None  # a reset that fails leaves no episode to step (step says: call reset())
         split, rows = self._split(str(options.get("split", self.default_split)))
         clip_id = options.get("clip_id")
@@ -209,8 +215,11 @@ class H2RKitchenEnv(gym.Env):
         plan = self._plan(options.get("plan"), split, clip_id)
         self._dress(split, rows[clip_id])
         self._clip["plan"] = plan
+        self._clip["render"] = options.get("render", True)
         self._image = self._render_frame(0)
-        return self._obs(), self._info(tracking_error=0.0)
+        if self._image is None:
+            self._image = np.zeros(PROTOCOL.frame_shape, np.uint8)
+        return self._obs(), self._info(tracking_error=0.0 if self._clip["render"] else float("nan"))
 
     def step(self, action):
         if self._clip is None:
@@ -226,12 +235,15 @@ class H2RKitchenEnv(gym.Env):
         target = denormalize_action(action)
         self._advance(target)
         self._k += 1
-        self._image = self._render_frame(self._k)
-        plan_frame = self._clip["plan"][self._k]
-        tracking = float(np.abs(self._image.astype(np.float32) - plan_frame.astype(np.float32)).mean() / 255.0)
+        tracking = float("nan")
+        image = self._render_frame(self._k)
+        if image is not None:
+            self._image = image
+            plan_frame = self._clip["plan"][self._k]
+            tracking = float(np.abs(self._image.astype(np.float32) - plan_frame.astype(np.float32)).mean() / 255.0)
         truncated = self._k >= self.num_steps
         info = self._info(tracking_error=tracking)
-        reward = -tracking + (self.success_bonus if truncated and info["is_success"] else 0.0)
+        reward = (0.0 if np.isnan(tracking) else -tracking) + (self.success_bonus if truncated and info["is_success"] else 0.0)
         return self._obs(), float(reward), False, truncated, info
 
     @property
@@ -332,13 +344,17 @@ class H2RKitchenEnv(gym.Env):
         self._opening = GRIPPER_CLOSED if closed else GRIPPER_OPEN
         self._target = (np.asarray(pos1, dtype=np.float64), quat1, closed)
 
-    def _render_frame(self, k: int) -> np.ndarray:
+    def _render_frame(self, k: int) -> np.ndarray | None:
+        """Frame ``k``'s camera view (None without images). The kinematics are brought up to date either way: the
+        controller reads them, so a rollout without images is the same rollout."""
         world, renderer = self._sim()
         mj = world.mj
         cam = self._clip["cameras"][k]
         renderer.set_camera(world, *camera_from_row(cam), self._clip["fovy"])
         mj.mj_kinematics(world.model, world.data)
         mj.mj_camlight(world.model, world.data)
+        if not self._clip["render"]:
+            return None
         return renderer.render(world, "robot", with_mask=False)[0]
 
     def _state(self) -> np.ndarray:

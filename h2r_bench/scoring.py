@@ -36,6 +36,7 @@ import numpy as np
 from tqdm import tqdm
 
 from h2r_bench.predictions import load_prediction
+from h2r_bench.video import frames_key
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,9 @@ class ClipWork:
     ref: np.ndarray | None
     values: dict[str, float]  # what the worker-thread scorers computed (pixel, motion, trajectory, ...)
     real: np.ndarray | None  # cached reference features (400,), or None: the reference goes through I3D
-    inputs: np.ndarray | None  # (1 or 2, T, 224, 224, 3) float32 network inputs: generated [, reference]
+    fake: np.ndarray | None  # cached features of these exact generated frames, or None: they go through I3D
+    fake_key: str  # sha256 of the generated frames (the generated features' cache key)
+    inputs: np.ndarray | None  # (0-2, T, 224, 224, 3) float32 network inputs: [generated if not cached] [, reference]
 
 
 @dataclass
@@ -141,17 +144,19 @@ def score_shard(
         pred = load_prediction(pred_dir, clip_id, resample=resample, threads=budget.decode_threads)
         ref = dataset().video(clip_id)
         real = cache.get(cache_key, clip_id)
+        fake_key = frames_key(pred)
+        fake = cache.get(GENERATED, fake_key)
         values: dict[str, float] = {}
         for scorer in in_worker:
             values.update(scorer.score(clip_id, pred, ref))
         inputs = None
         if not budget.pixel_on_device:
-            inputs = np.empty((1 if real is not None else 2, *i3d_shape(pred)), np.float32)
-            i3d_input(pred, out=inputs[0])
-            if real is None:
-                i3d_input(ref, out=inputs[1])
+            todo = [v for v, cached in ((pred, fake), (ref, real)) if cached is None]
+            inputs = np.empty((len(todo), *i3d_shape(pred)), np.float32)
+            for k, video in enumerate(todo):
+                i3d_input(video, out=inputs[k])
         return ClipWork(position[clip_id], clip_id, pred if keep_frames else None, ref if keep_frames else None,
-                        values, real, inputs)
+                        values, real, fake, fake_key, inputs)
 
     import cv2
     import torch
@@ -176,13 +181,17 @@ def score_shard(
                     pixel, feats = _on_device(work, extractor)
                     row.update(pixel)
                 else:
-                    feats = extractor.forward(as_network_input(work.inputs))
-                real = work.real if work.real is not None else feats[1]
+                    feats = extractor.forward(as_network_input(work.inputs)) if len(work.inputs) else []
+                feats = iter(feats)  # the forward's rows: generated (unless cached), then reference (unless cached)
+                fake = work.fake if work.fake is not None else next(feats)
+                real = work.real if work.real is not None else next(feats)
                 if work.real is None:
                     writes.append(pool.submit(cache.put, cache_key, work.clip_id, real))
+                if work.fake is None:
+                    writes.append(pool.submit(cache.put, GENERATED, work.fake_key, fake))
                 for scorer in on_main:
                     row.update(scorer.score(work.clip_id, work.pred, work.ref))
-                positions[i], real_feats[i], fake_feats[i] = work.position, real, feats[0]
+                positions[i], real_feats[i], fake_feats[i] = work.position, real, fake
                 values[i] = [row[c] for c in columns]
                 bar.update()
             bar.close()
@@ -192,6 +201,9 @@ def score_shard(
         cv2.setNumThreads(previous_cv)
         torch.set_num_threads(previous_torch)
     return ShardScores(positions, values, real_feats, fake_feats)
+
+
+GENERATED = "generated"  # the feature cache's namespace for generated clips, keyed by their frames' sha256
 
 
 def i3d_shape(frames: np.ndarray) -> tuple[int, int, int, int]:
@@ -211,8 +223,8 @@ def _on_device(work: ClipWork, extractor) -> tuple[dict[str, float], np.ndarray]
     pred = torch.from_numpy(work.pred).to(device, non_blocking=True)
     ref = torch.from_numpy(work.ref).to(device, non_blocking=True)
     pixel = pixel_metrics_torch(pred, ref)
-    videos = torch.stack([pred, ref]) if work.real is None else pred[None]
-    return pixel, extractor.forward(preprocess_videos(videos))
+    todo = [v for v, cached in ((pred, work.fake), (ref, work.real)) if cached is None]
+    return pixel, extractor.forward(preprocess_videos(torch.stack(todo))) if todo else []
 
 
 # --------------------------------------------------------------------------------------------------

@@ -246,3 +246,13 @@ def write_video(path: str | Path, frames: np.ndarray, fps: int, lossless: bool =
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def frames_key(frames: np.ndarray) -> str:
+    """sha256 of decoded frames and their shape: the same video, however it reached a scorer, has one key (the
+    caches of generated-clip features and of rollouts)."""
+    import hashlib
+
+    digest = hashlib.sha256(np.ascontiguousarray(frames, dtype=np.uint8).tobytes())
+    digest.update(str(np.asarray(frames).shape).encode())
+    return digest.hexdigest()

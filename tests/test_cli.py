@@ -134,8 +134,9 @@ def test_intervals_print_at_their_metrics_precision():
     text = summary(result)
     assert "[0.0, 0.0]" in text and "[1.000, 1.000]" in text and "e-12" not in text
     line = summary_line({"split": "s/t", "exec_sr": {"value": 100 / 3, "ci95": [0.0, 66.66666], "n": 3},
-                         "per_task_sr": {"grab_cup": 100.0}, "tracking_error": 0.01})
-    assert "33.3  95% CI [0.0, 66.7]" in line
+                         "exec_progress": {"value": 50.04, "ci95": [10.0, 90.0], "n": 3},
+                         "per_task_sr": {"grab_cup": 100.0}, "pose_error_m": 0.01})
+    assert "33.3  95% CI [0.0, 66.7]" in line and "exec progress 50.0 [10.0, 90.0]" in line
     scored = {"study": {"study": "x", "kind": "success", "raters": ["a"], "num_items": 3,
                         "agreement_reason": "one rater"},
               "methods": {"m": {"sr": {"value": 100 / 3, "ci95": [1e-9, 66.666], "n": 3}}}}

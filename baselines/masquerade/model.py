@@ -34,6 +34,10 @@ OPTIONS = {
     "pedestal": Option("draw the sim's pedestal under the arm (default: when the split gives the robot base)", bool),
     "occlude": Option("let the sim kitchen's counter hide the arm's base (default: when the clip is filmed in the sim "
                       "world)", bool),
+    # probes of the metrics (docs/metrics.md): the same video with one thing wrong, by a known amount
+    "shift_cm": Option("probe: move every gripper target this far along world +y (sideways), cm (default 0)", float,
+                       minimum=0, maximum=50),
+    "never_close": Option("probe: the gripper never closes (default false)", bool),
 }
 
 
@@ -76,6 +80,11 @@ class Masquerade(VideoModel):
         info["weights"] = "mediapipe 0.10.14 bundled hand models" if info["config"]["hands"] == "mediapipe" else None
         cal = self.pipeline.calibration
         info["retarget"] = cal.provenance() if cal else {"rule": "uncalibrated (thumb-index midpoint)"}
+        probe = [f"grip targets moved {self.config['shift_cm']:g} cm sideways"] if self.config.get("shift_cm") else []
+        probe += ["gripper never closes"] if self.config.get("never_close") else []
+        if probe:
+            info["probe"] = "; ".join(probe)
+            info["description"] = f"{self.description} -- {info['probe']} (a probe of the metrics, not a method)"
         return info
 
 

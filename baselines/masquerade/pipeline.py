@@ -60,6 +60,8 @@ class PipelineConfig:
     calibration: str | None = None  # a calibration file (default: the shipped calibration.json)
     pedestal: bool | None = None  # draw the sim's pedestal under the arm (default: when the base is known)
     occlude: bool | None = None  # the sim counter hides the arm's base (default: when filmed in the sim world)
+    shift_cm: float = 0.0  # probe: every gripper target moved this far along world +y
+    never_close: bool = False  # probe: the gripper stays open
 
 
 @dataclass
@@ -71,6 +73,19 @@ class PipelineOutput:
     timings: dict[str, float] = field(default_factory=dict)
     states: dict[str, np.ndarray] = field(default_factory=dict)  # per arm: (T, 8) tracked grip-site position, target quaternion wxyz, opening
     targets: dict[str, Any] = field(default_factory=dict)  # per arm: the retargeted `GripperTargets` the Panda followed
+
+
+def probe(targets, shift_cm: float, never_close: bool):
+    """The probes of the metrics (``shift_cm``, ``never_close``): the same targets with one thing wrong."""
+    from dataclasses import replace
+
+    from h2r_bench.baselines.masquerade.retarget import MAX_OPENING
+
+    if shift_cm:
+        targets = replace(targets, pos=targets.pos + np.array([0.0, shift_cm / 100.0, 0.0]))
+    if never_close:
+        targets = replace(targets, opening=np.full_like(targets.opening, MAX_OPENING))
+    return targets
 
 
 class Pipeline:
@@ -139,7 +154,7 @@ class Pipeline:
                     depth[side] = describe(record)
         targets = {side: retarget(tr.kp3d, self.config.down, self.config.smooth, self.config.carry, task_fit[1])
                    for side, tr in tracks.items()}
-        targets = {s: t for s, t in targets.items() if t is not None}
+        targets = {s: probe(t, self.config.shift_cm, self.config.never_close) for s, t in targets.items() if t is not None}
         lap("retarget")
         world = self.world()
         lighting = self.light(world, video, calib, privileged, hand_mask)

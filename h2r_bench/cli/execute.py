@@ -9,7 +9,7 @@
 Each video's gripper trajectory is read by the pose estimator (h2r_bench.policy), the Panda follows it
 in the clip's own sim kitchen, and the simulator's success test decides. Writes execute.json (exec_sr
 and exec progress with their 95% bootstrap intervals, per-task SR), execute.jsonl (per clip: success,
-progress, tracking error) and, when OUT holds a metrics.json / submission.json, adds both to them.
+progress, the controller's pose error) and, when OUT holds a metrics.json / submission.json, adds both to them.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ def update_submission(out: Path, summary: dict) -> bool:
 
 
 def summary_line(summary: dict) -> str:
-    """One line: exec SR with its interval at the metric's precision (the metrics registry), per task, tracking."""
+    """One line: exec SR and progress with their intervals at the metrics' precision (the metrics registry), per task
+    SR, the controller's pose error."""
     from h2r_bench.metrics.registry import METRICS
 
     info, prog = METRICS["exec_sr"], METRICS["exec_progress"]
@@ -82,4 +83,4 @@ def summary_line(summary: dict) -> str:
     tasks = ", ".join(f"{t} {v:.0f}" for t, v in summary["per_task_sr"].items())
     return (f"exec SR (automatic, sim-only) on {summary['split']}: {info.format(agg['value'])}  95% CI "
             f"{info.format_interval(agg['ci95'])}  n={agg['n']}  ({tasks}); exec progress {prog.format(done['value'])} "
-            f"{prog.format_interval(done['ci95'])}; tracking error {summary['tracking_error']:.4f}")
+            f"{prog.format_interval(done['ci95'])}; controller pose error {100 * summary['pose_error_m']:.2f} cm")

@@ -31,7 +31,8 @@ import numpy as np
 WEIGHTS = Path(__file__).parent / "weights" / "arm-judge.safetensors"
 FORMAT = "h2r-bench.arm-judge/1"
 MARGIN = 0.15  # of the box's size, on each side
-CLASSES = ("robot", "human", "scene")  # training labels: the Panda, a human hand/forearm, the scene without the robot
+CLASSES = ("robot", "human", "scene", "junk")  # training labels: the Panda, a human hand/forearm, the scene
+# without the robot, and synthetic crops that show no image (one colour, noise, gradients)
 
 
 def mask_box(mask: np.ndarray, margin: float = MARGIN) -> tuple[int, int, int, int] | None:

@@ -10,6 +10,9 @@ the mask box of :func:`~h2r_bench.metrics.arm_judge.mask_box` widened by another
 forearm) and ``scene`` (the human video at the robot's mask: where the robot should be, without it). The sim
 kitchens vary layout, textures, lighting and camera; training adds box jitter (a random 70-100% square of the
 context, which also moves the box), brightness, contrast and saturation changes, blur, noise and flips.
+A fourth kind, ``junk``, is drawn on the fly: crops that show no image at all (one colour, uniform noise, noise
+blurred at a random scale, colour gradients), so that a black, one-colour, flashing or noise video embeds far from
+the robot, below even a human hand (without it, such videos scored embodiment 61-67, above copy-human's 61).
 Loss: supervised contrastive (Khosla et al. 2020, temperature 0.1) over class-balanced batches, so crops of
 one embodiment embed close and of different ones far apart. AdamW, cosine schedule, a fixed number of steps,
 one seeded generator: the same file for the same seed and thread count.
@@ -115,6 +118,35 @@ def augment(batch, gen, size: int, train: bool = True):
     return x.clamp(0, 255).permute(0, 2, 3, 1)
 
 
+JUNK = 3  # the label of the synthetic crops that show no image (after robot, human, scene)
+
+
+def junk_crops(n: int, gen) -> np.ndarray:
+    """``n`` synthetic (STORE, STORE, 3) uint8 crops showing no image: one colour, uniform noise, blurred noise or a
+    colour gradient, in turn (drawn with the torch generator ``gen``)."""
+    import torch
+    import torch.nn.functional as F
+
+    out = np.empty((n, STORE, STORE, 3), np.uint8)
+    for i in range(n):
+        kind = i % 4
+        if kind == 0:
+            img = torch.rand(3, generator=gen)[:, None, None].expand(3, STORE, STORE) * 255
+        elif kind == 1:
+            img = torch.rand(3, STORE, STORE, generator=gen) * 255
+        elif kind == 2:
+            cells = int(torch.randint(2, 20, (1,), generator=gen))
+            coarse = torch.rand(1, 3, cells, cells, generator=gen) * 255
+            img = F.interpolate(coarse, size=(STORE, STORE), mode="bilinear", align_corners=False)[0]
+        else:
+            a, b = torch.rand(3, generator=gen) * 255, torch.rand(3, generator=gen) * 255
+            ramp = torch.linspace(0, 1, STORE)
+            ramp = ramp[None, :] if bool(torch.rand(1, generator=gen) < 0.5) else ramp[:, None]
+            img = a[:, None, None] + (b - a)[:, None, None] * ramp.expand(STORE, STORE)[None]
+        out[i] = img.clamp(0, 255).round().to(torch.uint8).permute(1, 2, 0).numpy()
+    return out
+
+
 def supcon(z, labels, temperature: float = 0.1):
     """Supervised contrastive loss of unit embeddings ``z`` (B, D) with integer ``labels`` (B,)."""
     import torch
@@ -157,8 +189,15 @@ def held_out_numbers(net, crops, labels, clips, frames, size: int) -> dict[str, 
         a, b = zip(*pairs)
         return similarity(net, x[list(a)], x[list(b)])
 
-    return {"robot_4_frames_later": score(later), "robot_of_another_clip": score(other),
-            "scene_without_robot": score(scene), "human_hand": score(human)}
+    robots = x[[r for _, r in later]] if later else x[:0]
+    size_ = robots.shape[1:3]
+    junk = {"black": np.zeros_like(robots), "grey": np.full_like(robots, 128),
+            "noise": np.random.default_rng(0).integers(0, 256, robots.shape, dtype=np.uint8)}
+    out = {"robot_4_frames_later": score(later), "robot_of_another_clip": score(other),
+           "scene_without_robot": score(scene), "human_hand": score(human)}
+    for name, frames in junk.items():
+        out[f"{name}_crop"] = similarity(net, frames, robots) if len(robots) and size_ else float("nan")
+    return out
 
 
 def train(out: Path, steps: int = 2500, batch: int = 192, lr: float = 2e-3, seed: int = 0, val_clips: int = 20,
@@ -170,7 +209,7 @@ def train(out: Path, steps: int = 2500, batch: int = 192, lr: float = 2e-3, seed
 
     t0 = time.monotonic()
     crops, labels, clips, held, frames = gather(splits, val_clips, limit=limit, progress=progress)
-    log.info("%d crops (%s) from %d clips, %d held out", len(crops),
+    log.info("%d crops (%s) from %d clips, %d held out; junk crops drawn per batch", len(crops),
              ", ".join(f"{(labels == k).sum()} {n}" for k, n in enumerate(("robot", "human", "scene"))),
              len(set(clips)), int(held.sum()))
     torch.manual_seed(seed)
@@ -181,13 +220,14 @@ def train(out: Path, steps: int = 2500, batch: int = 192, lr: float = 2e-3, seed
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / 100) * 0.5 * (1 + math.cos(math.pi * s / steps)))
     train_idx = [np.flatnonzero(~held & (labels == k)) for k in range(3)]
     val = held
-    per = batch // 3
+    per = batch // 4  # robot, human, scene and junk crops in equal numbers
     history = []
     for step in tqdm(range(1, steps + 1), desc="train arm judge", disable=not progress):
         net.train()
         pick = np.concatenate([idx[torch.randint(len(idx), (per,), generator=gen).numpy()] for idx in train_idx])
-        x = augment(crops[pick], gen, config.size)
-        loss = supcon(net(x), torch.from_numpy(labels[pick]))
+        x = augment(np.concatenate([crops[pick], junk_crops(per, gen)]), gen, config.size)
+        y = np.concatenate([labels[pick], np.full(per, JUNK)])
+        loss = supcon(net(x), torch.from_numpy(y))
         opt.zero_grad()
         loss.backward()
         opt.step()

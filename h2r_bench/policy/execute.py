@@ -1,4 +1,4 @@
-"""Execute a folder of predicted robot videos in ``H2R-Kitchen-v0``: per-clip success, tracking error, ``exec_sr``.
+"""Execute a folder of predicted robot videos in ``H2R-Kitchen-v0``: per-clip success and progress, ``exec_sr``.
 
 For each clip: the pose estimator reads the predicted video's gripper trajectory; the env is dressed
 as that sim clip with the prediction as its plan; step ``k`` sends the trajectory's frame ``k + 1`` as
@@ -16,8 +16,8 @@ Output (``OUT``)::
 
     execute.json     summary: exec_sr and exec_progress (value, ci95, n), per-task SR and progress, estimator,
                      labels (automatic, sim-only)
-    execute.jsonl    one row per clip: success, progress, tracking_error (mean |rendered - plan| on [0, 1]),
-                     pose_error_m (mean distance between the estimated and the reached grip site)
+    execute.jsonl    one row per clip: success, progress, pose_error_m (mean distance between the grip site read
+                     from the video and the one the Panda reached: how well the controller followed)
     metrics.json     if present (from `run` / `eval`): aggregates.exec_sr / exec_progress and the per-clip columns
 
 With ``--estimator labels`` (the split's recorded poses instead of the video: the controller's own ceiling) the
@@ -75,17 +75,56 @@ def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray, ca
     `h2r-bench eval` made of the same frames is reused."""
     from h2r_bench.policy.reading import read_trajectory
 
-    obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video})
+    # no camera images: the rollout's outcome needs only the physics (the plan is still the episode's plan)
+    obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video, "render": False})
     camera_poses, fovy = env.camera
     traj = read_trajectory(estimator, video, camera_poses, fovy, cache)
     steps = follow(env, traj)
     info = steps[-1][1]
-    tracking = [i["tracking_error"] for _, i in steps]
     reached = np.stack([o["state"][:3].astype(np.float64) for o, _ in steps])
     pose_error = np.linalg.norm(reached - traj.pos[1:], axis=1)
     return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
-            "progress": float(info["progress"]), "tracking_error": float(np.mean(tracking)),
-            "pose_error_m": float(pose_error.mean())}
+            "progress": float(info["progress"]), "pose_error_m": float(pose_error.mean())}
+
+
+class ExecutionCache:
+    """Rollouts already run, keyed by what a rollout depends on: the video's frames, the split version and clip, the
+    estimator's weights and the source of the simulator, the controller and the reading (``code_digest``), so a
+    result is reused only where running it again must give the same row. ``<cache home>/executions/<key>.json``."""
+
+    CODE = ("h2r_bench.envs", "h2r_bench.policy")
+
+    def __init__(self, root: Path, manifest_hash: str, estimator):
+        from h2r_bench.codehash import code_digest
+
+        self.root = Path(root)
+        self.base = "|".join([manifest_hash, str((estimator.info() or {}).get("sha256")), code_digest(*self.CODE)])
+
+    def key(self, clip_id: str, video: np.ndarray) -> str:
+        import hashlib
+
+        from h2r_bench.video import frames_key
+
+        return hashlib.sha256(f"{self.base}|{clip_id}|{frames_key(video)}".encode()).hexdigest()
+
+    def get(self, key: str) -> dict[str, Any] | None:
+        from h2r_bench import safejson
+
+        path = self.root / f"{key}.json"
+        try:
+            row = safejson.load_path(path)
+        except (OSError, safejson.JSONProblems):
+            return None
+        return row if isinstance(row, dict) and {"success", "progress", "clip_id"} <= set(row) else None
+
+    def put(self, key: str, row: dict[str, Any]) -> None:
+        write_json_atomic(self.root / f"{key}.json", row)
+
+
+def default_execution_cache_dir() -> Path:
+    from h2r_bench.splits import cache_home
+
+    return cache_home() / "executions"
 
 
 def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed: int = 0,
@@ -100,7 +139,6 @@ def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed
         lo, hi = bootstrap_ci(values, num_samples=num_samples, seed=seed)
         aggregates[name] = {"value": float(values.mean()), "ci95": [lo, hi], "n": len(rows)}
     return {"split": split, **aggregates, "per_task_sr": per_task, "per_task_progress": per_task_progress,
-            "tracking_error": float(np.mean([r["tracking_error"] for r in rows])),
             "pose_error_m": float(np.mean([r["pose_error_m"] for r in rows])), "label": LABEL,
             "automatic": True, "sim_only": True, "estimator": estimator_info,
             "bootstrap": {"num_samples": num_samples, "seed": seed, "level": 0.95, "method": "percentile"}}
@@ -134,7 +172,7 @@ def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str,
                                       "note": LABEL}
         for row, value in zip(result["per_clip"], values, strict=True):
             row[name] = float(value)
-    result["execution"] = {k: summary[k] for k in ("per_task_sr", "per_task_progress", "tracking_error", "pose_error_m",
+    result["execution"] = {k: summary[k] for k in ("per_task_sr", "per_task_progress", "pose_error_m",
                                                    "automatic", "sim_only", "estimator")}
     write_metrics(result, out)  # the run's submission.json follows in the CLI verb (h2r_bench.cli.execute)
     return True
@@ -217,17 +255,29 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
 
     out = Path(out) if out else Path(pred_dir).resolve().parent
     check_merge_target(out, Path(pred_dir), clip_ids)
-    env = make_env(str(local.root))
+    env = None
     cache = TrajectoryCache(default_cache_dir(), estimator) if getattr(estimator, "path", None) else None
-    rows = []
+    done = ExecutionCache(default_execution_cache_dir(), local.manifest_hash, estimator) if cache else None
+    rows, reused = [], 0
     try:
         for cid in tqdm(clip_ids, desc=f"executing on {local.name}", unit="clip", disable=not progress):
             video = load_prediction(Path(pred_dir), cid, resample=resample)
-            estimator.clip_id = cid  # read by LabelPoses only
-            rows.append(execute_clip(env, estimator, str(local.root), cid, video, cache))
+            key = done.key(cid, video) if done else None
+            row = done.get(key) if done else None
+            if row is None:
+                env = env or make_env(str(local.root))
+                estimator.clip_id = cid  # read by LabelPoses only
+                row = execute_clip(env, estimator, str(local.root), cid, video, cache)
+                if done:
+                    done.put(key, row)
+            else:
+                reused += 1
+            rows.append(row)
     finally:
-        env.close()
+        if env is not None:
+            env.close()
     summary = summarize(rows, estimator.info(), local.name, seed=seed)
+    summary["reused_rollouts"] = reused  # rows of these exact frames already run by this code on this machine
     summary["predictions"] = str(pred_dir)
     labels = isinstance(estimator, LabelPoses)
     out.mkdir(parents=True, exist_ok=True)

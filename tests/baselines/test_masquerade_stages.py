@@ -105,3 +105,19 @@ def test_hand_masks_hook_for_the_edit_api_covers_the_hand():
     assert masks.shape == truth.shape and masks.dtype == bool
     seen = truth.any(axis=(1, 2)) & masks.any(axis=(1, 2))
     assert seen.sum() >= 6 and (masks & truth)[seen].sum() > 0.5 * truth[seen].sum()  # most of the hand is covered
+
+
+def test_probes_move_the_targets_or_keep_the_gripper_open():
+    """shift_cm / never_close (the metric probes of docs/metrics.md) change exactly what they name."""
+    from h2r_bench.baselines.masquerade.pipeline import probe
+    from h2r_bench.baselines.masquerade.retarget import MAX_OPENING, GripperTargets
+
+    n = 5
+    t = GripperTargets(np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), np.linspace(0.0, 0.08, n), np.ones(n, bool),
+                       np.zeros(n, bool), np.zeros(n, bool))
+    moved = probe(t, 5.0, False)
+    np.testing.assert_allclose(moved.pos - t.pos, np.tile([0, 0.05, 0], (n, 1)))
+    np.testing.assert_array_equal(moved.opening, t.opening)
+    opened = probe(t, 0.0, True)
+    assert np.all(opened.opening == MAX_OPENING) and np.array_equal(opened.pos, t.pos)
+    assert probe(t, 0.0, False) is t

@@ -69,6 +69,31 @@ def test_recorded_actions_reproduce_the_robot_video_and_succeed():
     assert all(0 <= i["tracking_error"] < 0.05 for i in infos)
 
 
+def test_a_rollout_without_images_has_the_same_physics():
+    """reset(options={"render": False}) (what `h2r-bench execute` uses): no camera images, the same states and outcome."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.envs.kitchen_env import normalize_action
+
+    clip = PairedClipDataset(TINY, with_labels=True).clip("sim-h2r-tiny-000001")
+    actions = normalize_action(clip.action[1:])
+    env = gymnasium.make("H2R-Kitchen-v0").unwrapped
+    runs = []
+    for render in (True, False):
+        obs, _ = env.reset(seed=0, options={"clip_id": clip.clip_id, "render": render})
+        steps = [env.step(a) for a in actions]
+        runs.append((obs, steps))
+    env.close()
+    (_, drawn), (blank_obs, blank) = runs
+    assert not blank_obs["image"].any() and not blank[-1][0]["image"].any()
+    for (o1, r1, _, _, i1), (o2, r2, _, _, i2) in zip(drawn, blank, strict=True):
+        np.testing.assert_array_equal(o1["state"], o2["state"])
+        assert (i1["is_success"], i1["progress"]) == (i2["is_success"], i2["progress"])
+        assert np.isnan(i2["tracking_error"]) and not np.isnan(i1["tracking_error"])
+    assert blank[-1][3] and blank[-1][4]["is_success"] and blank[-1][1] == 1.0  # truncated, success bonus only
+    with pytest.raises(EnvOptionError, match="render"):
+        env.reset(options={"render": "no"})
+
+
 def test_doing_nothing_fails_and_tracks_badly():
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.envs.kitchen_env import normalize_action
@@ -84,7 +109,7 @@ def test_doing_nothing_fails_and_tracks_badly():
 
 
 def test_a_push_stopped_halfway_makes_partial_progress():
-    """The recorded push of sim-h2r-tiny-000002 held still from frame 25 on (1.8 s of the 3.6 s push done): the box
+    """The recorded push of sim-h2r-tiny-000002 held still from frame 20 on (0.7 s of its 1.8 s push done): the box
     travels part of the required 9 cm, so progress is strictly between 0 and 100 and the success test fails."""
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.envs.kitchen_env import normalize_action
@@ -92,7 +117,7 @@ def test_a_push_stopped_halfway_makes_partial_progress():
     clip = PairedClipDataset(TINY, with_labels=True).clip("sim-h2r-tiny-000002")
     assert clip.meta["task_name"] == "push_box"
     actions = normalize_action(clip.action[1:]).copy()
-    actions[24:] = actions[23]
+    actions[19:] = actions[18]
     env = gymnasium.make("H2R-Kitchen-v0").unwrapped
     _, _, infos, _, _ = _rollout(env, clip.clip_id, actions)
     env.close()

@@ -24,6 +24,7 @@ def test_shipped_weights_load_fast_and_are_small():
     assert record["splits"] == ["sim-h2r/train", "sim-epic/train"]
     held = record["held_out"]
     assert held["robot_4_frames_later"] > 0.95 and held["scene_without_robot"] < 0.75 and held["human_hand"] < 0.75
+    assert max(held["black_crop"], held["grey_crop"], held["noise_crop"]) < held["human_hand"]
 
 
 def test_the_panda_scores_above_the_human_arm_and_the_empty_scene():
@@ -47,6 +48,31 @@ def test_the_panda_scores_above_the_human_arm_and_the_empty_scene():
     assert score(clip.robot) == pytest.approx(1.0)
     assert score(clip.human) < 0.8
     assert score(clip.robot[::-1].copy()) > score(clip.human)  # a robot in the wrong place still looks like one
+    # a video with no image at all is further from the robot than the human arm is (issue 28: they scored above)
+    from h2r_bench.probes import alter
+
+    for probe in ("black", "grey", "noise", "flashing"):
+        assert score(alter(clip.robot, probe, seed=1)) < score(clip.human), probe
+
+
+def test_the_mask_free_region_is_where_robot_and_human_videos_differ():
+    """A real-format split has no masks: the embodiment box comes from where the pair's two videos differ."""
+    rng = np.random.default_rng(0)
+    ramp = np.linspace(20, 160, 416)[None, None, :, None]  # a counter's shading, no colour near the embodiments'
+    scene = np.broadcast_to(ramp + rng.integers(0, 20, (2, 224, 1, 3)), (2, 224, 416, 3)).astype(np.uint8)
+    human, robot = scene.copy(), scene.copy()
+    human[:, 120:180, 40:90] = (230, 180, 150)  # the hand and forearm
+    robot[:, 100:170, 200:250] = (250, 250, 250)  # the robot
+    codec = rng.integers(-6, 7, scene.shape)  # small differences such as a lossy codec leaves everywhere
+    human = np.clip(human.astype(int) + codec, 0, 255).astype(np.uint8)
+    masks = arm_judge.difference_masks(robot, human)
+    assert masks[:, 100:170, 200:250].all() and masks[:, 120:180, 40:90].all()
+    outside = np.ones(masks.shape[1:], bool)
+    outside[100:170, 200:250] = outside[120:180, 40:90] = False
+    assert not masks[:, outside].any()
+    x0, y0, x1, y1 = arm_judge.mask_box(masks[0])
+    assert x0 <= 40 and x1 >= 250 and y0 <= 100 and y1 >= 180  # the box holds both embodiments
+    assert not arm_judge.difference_masks(robot, robot).any()  # nothing differs: no box (whole frames)
 
 
 def test_crops_follow_the_mask_and_fall_back_to_whole_frames():
