@@ -19,8 +19,8 @@ system-deps:
 demo: $(STAMP) system-deps
 	$(BIN)/h2r-bench run --model copy-human --resume   # again: continues (re-evaluates) the same run
 
-board: $(STAMP)  ## regenerate, verify and rebuild every committed leaderboard submission
-	scripts/board_runs.sh
+board: $(STAMP)  ## regenerate and verify what changed (make board FORCE=1: everything), then rebuild the board
+	OMP_NUM_THREADS=1 $(BIN)/python -m h2r_bench.leaderboard.regenerate $(if $(FORCE),--force)
 
 # File order: pytest-randomly (in the test extra) is switched off here; `make test-random` turns it on.
 test: $(STAMP) system-deps

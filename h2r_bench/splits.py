@@ -47,6 +47,7 @@ class SplitSpec:
     description: str
     expected_clips: int | None
     build: str  # the command that builds it; {root} is replaced by the expected path
+    simulated: bool = False  # rendered by h2r_bench.envs: H2R-Kitchen-v0 can execute its clips
 
     @property
     def name(self) -> str:
@@ -85,7 +86,8 @@ def _sim_specs() -> list[SplitSpec]:
 
     module, attr = SIM_SPLITS_ENTRY.split(":")
     sims = getattr(importlib.import_module(module), attr)
-    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name)) for name, s in sims.items()]
+    return [SplitSpec(*name.split("/"), s.description, s.num_clips, _SIM.format(name=name), simulated=True)
+            for name, s in sims.items()]
 
 
 SPLITS: dict[str, SplitSpec] = {

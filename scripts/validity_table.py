@@ -1,124 +1,372 @@
-"""The metric validity table of docs/metrics.md: every metric side by side for real methods and broken videos.
+"""The validity panel of docs/metrics.md: does each metric, and the board's ranking rule, order videos the way the
+simulator's physical outcome does?
 
-Rows are runs (``h2r-bench run`` folders holding metrics.json, with exec SR where ``--execute`` ran). Missing
-runs are made first with the commands printed beside the table: the board's own entries
-(``runs/board/<model>__<task>__<split>__<mode>``, from ``make board``) are reused when present, and the three
-probes are the ground-truth video altered on purpose (``--model ground-truth --model-arg alter=reversed |
-shuffled | still``). The checks issue 18 asks of the table are printed under it, each PASS or FAIL.
+For each split (default sim-h2r/test and sim-epic/seen) and each mode, the entries are the board's baselines (its
+runs under ``runs/board``, made by ``make board``) and broken videos, the *probes*: the ground-truth video
+reversed, shuffled, still, frozen halfway, blurred, replaced by noise, black, grey or flashing frames
+(``ground-truth --model-arg alter=...``), another clip's robot video and its first frame held still, and
+masquerade-gt-pose with its grip targets moved 2, 5, 10 or 20 cm sideways or with a gripper that never closes.
+Every set of videos is evaluated and executed once on the sim split (exec SR, exec progress and every metric) and
+evaluated again on the split's **real-format view**: the same clips as mp4 files and task text only (no masks, no
+robot state), through `h2r-bench data convert folders`, which is all a real H&R or EPIC split holds.
 
-    .venv/bin/python scripts/validity_table.py                       # sim-h2r/test, both modes
-    .venv/bin/python scripts/validity_table.py --split sim-h2r/tiny --runs runs/validity-tiny
-    .venv/bin/python scripts/validity_table.py --split sim-epic/seen --board-only   # the board's rows only
+Reported per split and mode, over the clips every entry has (the probes use the first ``--clips``):
+
+* per metric, Kendall's tau-b between the entries' order by the metric and their order by exec progress, and the
+  AUROC of the per-clip metric for per-clip exec success (all entries' clips pooled; FVD has no per-clip value);
+* the same tau for the board's own rule (``h2r_bench.leaderboard.table``: the exact code that ranks the board);
+* PASS / FAIL lines: every broken video below masquerade and masquerade-gt-pose under the board's rule, the rule's
+  tau >= 0.8 on sim splits and >= 0.7 on the views, FVD never the only key.
+
+    .venv/bin/python scripts/validity_table.py                                  # both splits, both modes
+    .venv/bin/python scripts/validity_table.py --split sim-h2r/test --clips 24 --markdown runs/validity/panel.md
+    .venv/bin/python scripts/validity_table.py --make-only                      # make what is missing, no tables
+
+Missing runs are made first (the commands are printed); reruns reuse every folder that holds its metrics.json, and
+the evaluator's and the simulator's content caches make a second evaluation of the same videos cheap.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 H2R = [sys.executable, "-m", "h2r_bench.cli"]
-ROWS = (  # label, model, mode, extra arguments
-    ("ground-truth", "ground-truth", "h2r", []),
-    ("masquerade-gt-pose (privileged)", "masquerade-gt-pose", "h2r", []),
-    ("masquerade", "masquerade", "h2r", []),
-    ("copy-human", "copy-human", "h2r", []),
-    ("tiny mitty", "mitty", "h2r", []),
-    ("first-frame", "first-frame", "hi2r", []),
-    ("tiny mitty", "mitty", "hi2r", []),
-    ("ground-truth reversed (probe)", "ground-truth", "h2r", ["--model-arg", "alter=reversed"]),
-    ("ground-truth shuffled (probe)", "ground-truth", "h2r", ["--model-arg", "alter=shuffled"]),
-    ("ground-truth still, frame 0 (probe)", "ground-truth", "h2r", ["--model-arg", "alter=still"]),
-)
-COLUMNS = ("exec_sr", "trajectory_error_cm", "trajectory_similarity", "gripper_agreement", "no_robot_frames",
-           "motion_similarity", "dynamic_degree", "fvd", "psnr", "ssim", "mse", "embodiment")
+MODES = ("h2r", "hi2r")
+SPLITS = ("sim-h2r/test", "sim-epic/seen")
 
 
-def run_folder(runs: Path, board: Path, split: str, model: str, mode: str, extra: list[str]) -> Path:
-    name = f"{model}__{split.replace('/', '__')}__{mode}"
-    if not extra and (board / name / "metrics.json").is_file():
-        return board / name
-    tag = "-".join(a.split("=")[-1] for a in extra if "=" in a)
-    return runs / (name + (f"__{tag}" if tag else ""))
+@dataclass(frozen=True)
+class Row:
+    """One set of videos: how it is made, the modes whose tables it enters, whether it is a broken video."""
+
+    label: str
+    kind: str  # "board" (a board run), "run" (a probe made by `h2r-bench run`), "other-clip" (made from ground truth)
+    model: str
+    modes: tuple[str, ...]
+    args: tuple[str, ...] = ()
+    broken: bool = False  # a probe: must rank below every real method
+    oracle: bool = False
+    board_mode: str | None = None  # the board run's mode (board rows)
+    dose: float | None = None  # graded probes (grip target moved by this many cm)
+    notes: dict = field(default_factory=dict, compare=False)
 
 
-def make(folder: Path, split: str, model: str, mode: str, extra: list[str]) -> list[str]:
-    # the probes are not executed (exec SR "–"): their trajectory error already says where the robot is not
-    cmd = [*H2R, "run", "--model", model, "--split", split, "--mode", mode, "--out", str(folder),
-           *([] if extra else ["--execute"]), "--no-progress", *extra]
-    if not (folder / "metrics.json").is_file():
-        print("running:", " ".join(cmd[2:]), flush=True)
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    return cmd
+def rows() -> list[Row]:
+    board = [
+        Row("ground-truth (oracle)", "board", "ground-truth", MODES, oracle=True, board_mode="h2r"),
+        Row("masquerade-gt-pose (privileged)", "board", "masquerade-gt-pose", ("h2r",), board_mode="h2r"),
+        Row("masquerade-gt-pose (privileged)", "board", "masquerade-gt-pose", ("hi2r",), board_mode="hi2r"),
+        Row("masquerade", "board", "masquerade", ("h2r",), board_mode="h2r"),
+        Row("masquerade", "board", "masquerade", ("hi2r",), board_mode="hi2r"),
+        Row("copy-human", "board", "copy-human", ("h2r",), board_mode="h2r"),
+        Row("tiny mitty", "board", "mitty", ("h2r",), board_mode="h2r"),
+        Row("tiny mitty", "board", "mitty", ("hi2r",), board_mode="hi2r"),
+        Row("first-frame", "board", "first-frame", ("hi2r",), board_mode="hi2r"),
+    ]
+    from h2r_bench.probes import PROBES
+
+    probes = [Row(f"ground-truth {name} (probe)", "run", "ground-truth", MODES, ("--model-arg", f"alter={name}"),
+                  broken=name != "blur") for name in PROBES]
+    probes += [Row("another clip's robot video (probe)", "other-clip", "ground-truth", MODES, ("video",), broken=True),
+               Row("another clip's first frame, still (probe)", "other-clip", "ground-truth", MODES, ("still",),
+                   broken=True)]
+    probes += [Row(f"masquerade-gt-pose, grip {cm} cm off (probe)", "run", "masquerade-gt-pose", MODES,
+                   ("--model-arg", f"shift_cm={cm}"), dose=float(cm)) for cm in (2, 5, 10, 20)]
+    probes += [Row("masquerade-gt-pose, gripper never closes (probe)", "run", "masquerade-gt-pose", MODES,
+                   ("--model-arg", "never_close=true"), broken=True)]
+    return board + probes
 
 
-def table(split: str, runs: Path, board: Path, board_only: bool = False) -> tuple[str, dict]:
-    from h2r_bench.metrics import METRICS
+def slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in text.lower()).strip("-").replace("--", "-")
 
-    lines = ["| videos | mode | " + " | ".join(METRICS[c].header for c in COLUMNS) + " |",
-             "|---|---|" + "---:|" * len(COLUMNS)]
-    values, commands = {}, []
-    for label, model, mode, extra in ROWS:
-        folder = run_folder(runs, board, split, model, mode, extra)
-        if board_only and not (folder / "metrics.json").is_file():
+
+def run_cmd(cmd: list[str]) -> None:
+    print("running:", " ".join(["h2r-bench", *cmd[3:]]), flush=True)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+
+
+# --- making the entries ---------------------------------------------------------------------------------------------
+
+
+def folder_of(row: Row, split: str, runs: Path, board: Path) -> Path:
+    if row.kind == "board":
+        return board / f"{row.model}__{split.replace('/', '__')}__{row.board_mode}"
+    return runs / split.replace("/", "__") / slug(row.label)
+
+
+def make(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
+    """Generate, evaluate and execute ``row`` on ``split`` into ``folder`` unless it is there."""
+    if (folder / "metrics.json").is_file() and (folder / "execute.json").is_file():
+        return
+    if row.kind == "board":
+        run_cmd([*H2R, "run", "--model", row.model, "--split", split, "--mode", row.board_mode, "--out", str(folder),
+                 "--execute", "--no-progress"])
+    elif row.kind == "run":
+        run_cmd([*H2R, "run", "--model", row.model, "--split", split, "--mode", "h2r", "--out", str(folder),
+                 "--limit", str(clips), "--execute", "--no-progress", *row.args])
+    else:
+        make_other_clip(row, split, folder, clips, board)
+        run_cmd([*H2R, "eval", "--pred", str(folder / "predictions"), "--split", split, "--out", str(folder),
+                 "--limit", str(clips), "--name", slug(row.label), "--no-progress", "--force"])
+        run_cmd([*H2R, "execute", "--pred", str(folder / "predictions"), "--split", split, "--out", str(folder),
+                 "--limit", str(clips), "--no-progress"])
+
+
+def make_other_clip(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
+    """Another clip's reference robot video (or its frame 0 held), for each of the first ``clips`` clips."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.predictions import write_prediction
+    from h2r_bench.probes import alter, other_clip
+    from h2r_bench.splits import resolve_split
+
+    local = resolve_split(split)
+    dataset = PairedClipDataset(local.root)
+    ids = local.clip_ids[:clips]
+    tasks = [dataset.clip(c).task for c in ids]
+    pairing = other_clip(ids, tasks)
+    pred = folder / "predictions"
+    for cid in ids:
+        if (pred / f"{cid}.mp4").is_file():
             continue
-        commands.append(" ".join(["h2r-bench", *make(folder, split, model, mode, extra)[3:]]))
-        agg = json.loads((folder / "metrics.json").read_text())["aggregates"]
-        values[(label, mode)] = {c: (agg.get(c) or {}).get("value") for c in COLUMNS}
-        lines.append(f"| {label} | {mode} | " + " | ".join(METRICS[c].format(values[(label, mode)][c]) for c in COLUMNS)
-                     + " |")
-    return "\n".join(lines) + "\n\nMade with:\n\n```bash\n" + "\n".join(commands) + "\n```\n", values
+        video = dataset.video(pairing[cid])
+        write_prediction(pred, cid, alter(video, "still") if row.args == ("still",) else video)
+    (folder / "pairing.json").write_text(json.dumps(pairing, indent=1))
 
 
-def checks(values: dict) -> list[tuple[bool, str]]:
-    from h2r_bench.metrics import METRICS
+def make_view(split: str, runs: Path) -> Path:
+    """The real-format view of ``split``: its human and robot videos as mp4 with task captions, converted by
+    `h2r-bench data convert folders` (no masks, no robot state, no extras); clip ids equal the split's."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.dataset.layout import HUMAN_KEY
+    from h2r_bench.splits import resolve_split
+    from h2r_bench.video import write_video
 
-    gt = values[("ground-truth", "h2r")]
-    out = []
-    emb = {k[0]: v["embodiment"] for k, v in values.items() if k[1] == "h2r"}
-    if {"masquerade-gt-pose (privileged)", "copy-human"} <= set(emb):
-        mgp_e, human_e = emb["masquerade-gt-pose (privileged)"], emb["copy-human"]
-        out.append((gt["embodiment"] >= mgp_e > human_e, f"embodiment: ground-truth {gt['embodiment']:.1f} >= "
-                    f"masquerade-gt-pose {mgp_e:.1f} > copy-human {human_e:.1f}"))
-    if ("masquerade-gt-pose (privileged)", "h2r") not in values or ("first-frame", "hi2r") not in values:
-        return out  # --board-only on a split without those rows: the embodiment check only
-    for c in ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement", "no_robot_frames",
-              "motion_similarity", "dynamic_degree"):
-        better = METRICS[c].higher_is_better
-        others = [v[c] for k, v in values.items() if k != ("ground-truth", "h2r") and v[c] is not None]
-        best = all((gt[c] >= o) if better else (gt[c] <= o) for o in others)
-        out.append((best, f"ground-truth best on {c}"))
-    mgp = values[("masquerade-gt-pose (privileged)", "h2r")]
-    for label in ("first-frame", "ground-truth still, frame 0 (probe)", "ground-truth reversed (probe)",
-                  "ground-truth shuffled (probe)"):
-        row = next((v for (lab, _), v in values.items() if lab == label), None)
-        if row is None:  # --board-only: a probe not made
-            continue
-        out.append((row["motion_similarity"] < mgp["motion_similarity"], f"{label} below masquerade-gt-pose on motion_similarity"))
-        out.append((row["trajectory_error_cm"] > mgp["trajectory_error_cm"], f"{label} worse than masquerade-gt-pose on trajectory_error_cm"))
-    ff = values[("first-frame", "hi2r")]
-    key = lambda v: (-(v["exec_sr"] or 0.0), v["trajectory_error_cm"])  # noqa: E731  the board's rule on sim splits
-    out.append((key(mgp) < key(ff), "under the board's rule (exec SR, then trajectory error) masquerade-gt-pose ranks "
-                                     "above first-frame"))
+    local = resolve_split(split)
+    prefix = local.clip_ids[0].rsplit("-", 1)[0]  # sim-h2r-test-000000: folder "sim-h2r-test", stems "000000"
+    view = runs / "views" / prefix
+    if (view / "h2r_bench" / "manifest.json").is_file():
+        return view
+    src = runs / "views" / f"{prefix}.src"
+    dataset = PairedClipDataset(local.root)
+    for cid in local.clip_ids:
+        stem = cid.rsplit("-", 1)[1]
+        clip = dataset.clip(cid)
+        if not (src / "robot" / f"{stem}.mp4").is_file():
+            write_video(src / "human" / f"{stem}.mp4", dataset.video(cid, key=HUMAN_KEY), fps=8)
+            (src / "robot").mkdir(parents=True, exist_ok=True)
+            (src / "robot" / f"{stem}.txt").write_text(clip.task)
+            write_video(src / "robot" / f"{stem}.mp4", clip.robot, fps=8)
+    run_cmd([*H2R, "data", "convert", "folders", "--human", str(src / "human"), "--robot", str(src / "robot"),
+             "--out", str(view)])
+    shutil.rmtree(src)
+    return view
+
+
+def make_view_eval(row: Row, folder: Path, view: Path, clips: int | None) -> Path:
+    out = folder / "view"
+    if not (out / "metrics.json").is_file():
+        limit = ["--limit", str(clips)] if clips else []
+        run_cmd([*H2R, "eval", "--pred", str(folder / "predictions"), "--split", str(view), "--out", str(out),
+                 "--name", slug(row.label), "--no-progress", "--force", *limit])
     return out
+
+
+# --- the panel ------------------------------------------------------------------------------------------------------
+
+
+def per_clip(folder: Path) -> dict[str, dict]:
+    return {r["clip_id"]: r for r in json.loads((folder / "metrics.json").read_text())["per_clip"]}
+
+
+def features(folder: Path) -> dict[str, np.ndarray]:
+    from h2r_bench.leaderboard.features import decode_features
+
+    sub = json.loads((folder / "submission.json").read_text())
+    ids = [r["clip_id"] for r in sub["metrics"]["per_clip"]]
+    feats, _ = decode_features(sub["features"], len(ids), "features")
+    return dict(zip(ids, feats, strict=True))
+
+
+def kendall(x: list[float], y: list[float]) -> float:
+    from scipy.stats import kendalltau
+
+    tau = kendalltau(x, y, variant="b").statistic
+    return float(tau) if np.isfinite(tau) else float("nan")
+
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """P(score of a success > score of a failure), ties counted half (Mann-Whitney U / (n1 n0))."""
+    from scipy.stats import rankdata
+
+    pos, neg = int(labels.sum()), int((~labels).sum())
+    if not pos or not neg:
+        return float("nan")
+    ranks = rankdata(scores)
+    return float((ranks[labels].sum() - pos * (pos + 1) / 2) / (pos * neg))
+
+
+def entry_values(rows_by_clip: dict[str, dict], ids: list[str], names: list[str]) -> dict[str, float | None]:
+    out = {}
+    for name in names:
+        vals = [rows_by_clip[c].get(name) for c in ids]
+        out[name] = float(np.mean(vals)) if all(v is not None for v in vals) else None
+    return out
+
+
+def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) -> dict:
+    """Tau and AUROC of every metric and of the board's rule, for one split, one mode, sim or view."""
+    from h2r_bench.leaderboard.table import Cell, Entry, rank_entries, rank_keys
+    from h2r_bench.metrics.frechet import fvd_report
+    from h2r_bench.metrics.registry import METRICS
+
+    sim = [(row, per_clip(folder)) for row, folder in entries]
+    scored = [(row, per_clip(folder / "view") if view else rows_, folder) for (row, rows_), (_, folder)
+              in zip(sim, entries, strict=True)]
+    ids = sorted(set.intersection(*(set(r) for _, r, _ in scored)))
+    progress = {row.label: float(np.mean([s[c]["exec_progress"] for c in ids])) for row, s in sim}
+    success = {row.label: np.array([s[c]["exec_sr"] == 100.0 for c in ids]) for row, s in sim}
+    names = [n for n in METRICS if METRICS[n].per_clip and METRICS[n].group not in ("execution", "study")
+             and all(r[ids[0]].get(n) is not None for _, r, _ in scored)]
+    names = [n for n in names if n not in ("arm_similarity", "clip_similarity", "dreamsim_similarity", "human_score")]
+    table: dict[str, dict] = {}
+    real = None
+    for row, rows_, folder in scored:
+        values = entry_values(rows_, ids, names)
+        fake = features(folder / "view" if view else folder)
+        if real is None:
+            real = reference_features(folder / "view" if view else folder, ids)
+        values["fvd"] = fvd_report(real, np.stack([fake[c] for c in ids]), num_bootstrap=0).value
+        exec_rows = next(r for rr, r in sim if rr is row)  # execution is always the sim split's
+        values["exec_sr"] = float(np.mean([exec_rows[c]["exec_sr"] for c in ids]))
+        values["exec_progress"] = progress[row.label]
+        table[row.label] = values
+    ranked = [(row, v) for row, v in zip((r for r, _, _ in scored), table.values(), strict=True) if not row.oracle]
+    metric_names = ["exec_sr", *names, "fvd"]
+    taus, aurocs = {}, {}
+    prog = [progress[row.label] for row, _ in ranked]
+    for name in metric_names:
+        sign = 1.0 if METRICS[name].higher_is_better else -1.0
+        taus[name] = kendall([sign * v[name] for _, v in ranked], prog)
+        if name != "fvd" and name != "exec_sr":
+            pooled = np.concatenate([sign * np.array([r[c][name] for c in ids]) for row, r, _ in scored if not row.oracle])
+            labels = np.concatenate([success[row.label] for row, _, _ in scored if not row.oracle])
+            aurocs[name] = auroc(pooled, labels)
+    # the board's own rule on these numbers (view: the split has no simulator, so no exec columns)
+    board_entries = []
+    for row, values in ranked:
+        cells = {n: Cell(None) for n in METRICS}
+        for n, v in values.items():
+            if n in METRICS and not (view and METRICS[n].group == "execution"):
+                cells[n] = Cell(v)
+        board_entries.append(Entry(row.label, None, False, mode, split if not view else f"{split} (view)", "",
+                                   len(ids), cells, ""))
+    keys = rank_keys(board_entries, simulated=not view)
+    order = rank_entries(board_entries, keys, simulated=not view)
+    rank_of = {e.method: e.rank for e in order}
+    taus["board rule"] = kendall([-rank_of[row.label] for row, _ in ranked], prog)
+    return {"split": split, "mode": mode, "view": view, "clips": len(ids), "table": table, "tau": taus,
+            "auroc": aurocs, "keys": keys, "rank": rank_of, "rows": [row for row, _ in ranked],
+            "oracle": [row for row, _, _ in scored if row.oracle]}
+
+
+def reference_features(folder: Path, ids: list[str]) -> np.ndarray:
+    from h2r_bench.evaluate import default_cache_dir
+    from h2r_bench.metrics.feature_cache import FeatureCache
+
+    m = json.loads((folder / "metrics.json").read_text())
+    return FeatureCache(default_cache_dir()).load(m["manifest_hash"].replace(":", "-"), ids)
+
+
+def checks(result: dict) -> list[tuple[bool, str]]:
+    where = f"{result['split']}{' (view)' if result['view'] else ''} {result['mode']}"
+    rank, out = result["rank"], []
+    methods = [r for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
+    for row in result["rows"]:
+        if not row.broken:
+            continue
+        worse = [m.label for m in methods if rank[row.label] <= rank[m.label]]
+        out.append((not worse, f"{where}: {row.label} ranks below {', '.join(m.label for m in methods)}"
+                    + (f" (not below {', '.join(worse)})" if worse else "")))
+    need = 0.7 if result["view"] else 0.8
+    tau = result["tau"]["board rule"]
+    out.append((tau >= need, f"{where}: the board's rule agrees with exec progress, tau {tau:.2f} >= {need}"))
+    out.append((result["keys"] != ("fvd",), f"{where}: FVD is not the only ranking key ({', '.join(result['keys'])})"))
+    doses = sorted((r for r in result["rows"] if r.dose is not None), key=lambda r: r.dose)
+    mgp = next((r for r in result["rows"] if r.model == "masquerade-gt-pose" and r.kind == "board"), None)
+    if mgp is not None:
+        for r in doses:
+            out.append((rank[r.label] > rank[mgp.label], f"{where}: {r.label} ranks below {mgp.label}"))
+    return out
+
+
+def markdown(result: dict) -> str:
+    from h2r_bench.metrics.registry import METRICS
+
+    cols = [n for n in next(iter(result["table"].values())) if n in METRICS]
+    head = "| videos | rank | " + " | ".join(METRICS[c].header for c in cols) + " |"
+    lines = [f"#### {result['split']}{' — real-format view' if result['view'] else ''}, {result['mode']} "
+             f"({result['clips']} clips; ranked by {', then '.join(METRICS[k].label for k in result['keys'])})", "",
+             head, "|---|---:|" + "---:|" * len(cols)]
+    order = sorted(result["table"], key=lambda lab: result["rank"].get(lab, 0))
+    for label in order:
+        v = result["table"][label]
+        lines.append(f"| {label} | {result['rank'].get(label, '–')} | "
+                     + " | ".join(METRICS[c].format(v.get(c)) for c in cols) + " |")
+    lines += ["", "| | " + " | ".join(METRICS[c].label if c in METRICS else c for c in result["tau"]) + " |",
+              "|---|" + "---:|" * len(result["tau"]),
+              "| Kendall tau with exec progress | " + " | ".join(f"{t:.2f}" for t in result["tau"].values()) + " |",
+              "| AUROC for exec success (per clip) | " + " | ".join(
+                  f"{result['auroc'][c]:.2f}" if c in result["auroc"] else "–" for c in result["tau"]) + " |", ""]
+    return "\n".join(lines)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--split", default="sim-h2r/test")
-    parser.add_argument("--runs", type=Path, default=Path("runs/validity"), help="where missing runs are made")
-    parser.add_argument("--board", type=Path, default=Path("runs/board"), help="the board's runs, reused when present")
-    parser.add_argument("--board-only", action="store_true",
-                        help="only the rows the board's runs hold (no probes made): e.g. sim-epic/seen's embodiment check")
+    parser.add_argument("--split", action="append", help=f"a sim split (repeatable; default {', '.join(SPLITS)})")
+    parser.add_argument("--clips", type=int, default=24, help="clips of each probe (the first N of the split)")
+    parser.add_argument("--runs", type=Path, default=Path("runs/validity"), help="where the probes are made")
+    parser.add_argument("--board", type=Path, default=Path("runs/board"), help="the board's runs (`make board`)")
+    parser.add_argument("--make-only", action="store_true", help="make what is missing, print no tables")
+    parser.add_argument("--no-view", action="store_true", help="skip the real-format views")
+    parser.add_argument("--markdown", type=Path, help="also write the tables and checks to this file")
     args = parser.parse_args()
-    text, values = table(args.split, args.runs, args.board, args.board_only)
+    results, all_checks = [], []
+    for split in args.split or SPLITS:
+        made = []
+        for row in rows():
+            folder = folder_of(row, split, args.runs, args.board)
+            make(row, split, folder, args.clips, args.board)
+            made.append((row, folder))
+        view = None if args.no_view else make_view(split, args.runs)
+        if view is not None:
+            for row, folder in made:
+                make_view_eval(row, folder, view, None if row.kind == "board" else args.clips)
+        if args.make_only:
+            continue
+        for mode in MODES:
+            entries = [(row, folder) for row, folder in made if mode in row.modes]
+            for on_view in (False, True) if view is not None else (False,):
+                result = panel(split, mode, entries, on_view)
+                results.append(result)
+                all_checks += checks(result)
+    if args.make_only:
+        return 0
+    text = "\n".join(markdown(r) for r in results)
+    text += "\n" + "\n".join(f"- {'PASS' if ok else 'FAIL'}: {what}" for ok, what in all_checks) + "\n"
     print(text)
-    results = checks(values)
-    for ok, what in results:
-        print(f"- {'PASS' if ok else 'FAIL'}: {what}")
-    return 0 if all(ok for ok, _ in results) else 1
+    if args.markdown:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text(text)
+    return 0 if all(ok for ok, _ in all_checks) else 1
 
 
 if __name__ == "__main__":

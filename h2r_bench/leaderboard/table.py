@@ -2,8 +2,9 @@
 
 Columns come from the metrics registry (``h2r_bench.metrics.METRICS``: every metric with ``board``
 set, in its order, with its label, direction and precision). Ranking follows the primary metric
-(:func:`rank_keys`), stated above each table: by expert SR where a study's scores exist; otherwise,
-on sim splits, by exec SR and then trajectory error; by FVD (then PSNR) only where neither exists. A
+(:func:`rank_keys`), stated above each table: by expert SR where a study's scores exist; then by the
+split's rule, ``SIM_RULE`` on sim splits (an entry never executed is shown unranked) and ``REAL_RULE``
+elsewhere, each chosen by its measured agreement with the simulator's outcome (docs/metrics.md). A
 missing value ranks last; equal keys share a rank. Oracles (recognised from their data by
 ``validate``) are shown as a ceiling, without a rank.
 """
@@ -19,10 +20,12 @@ from h2r_bench.metrics.registry import METRICS, board_metrics
 # Board columns: (metric name, header, decimals), from the registry.
 COLUMNS: tuple[tuple[str, str, int], ...] = tuple((n, METRICS[n].label, METRICS[n].decimals) for n in board_metrics())
 MODES: tuple[str, ...] = ("h2r", "hi2r")
-# The keys tried in order; a key ranks only where some ranked entry of the table has it.
+# The ranking rules (docs/metrics.md, "The board's ranking rule": chosen by their measured agreement with the
+# simulator's physical outcome, scripts/validity_table.py). Expert SR first wherever a study scored an entry.
 PRIMARY = "sr"
-SIM_KEYS = ("exec_sr", "trajectory_error_cm")
-FALLBACK = ("fvd", "psnr")
+SIM_RULE = ("exec_sr", "exec_progress")  # sim splits: executed in H2R-Kitchen-v0
+REAL_RULE = ("motion_similarity",)  # splits without a simulator (real H&R, EPIC)
+NOT_EXECUTED = "not executed"  # a sim entry without exec SR: shown, never ranked below the executed ones
 FLOORS = ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement")
 EMBODIMENT_SHORT = {"arm_similarity": "arm", "clip_similarity": "CLIP", "dreamsim_similarity": "DreamSim",
                     "human_score": "human"}  # how the Embodiment column names its components
@@ -58,7 +61,8 @@ class Entry:
     privileged: bool = False  # the model read the split's labels (keypoints, masks): the ceiling of its method
     tier: str = "self-reported"  # or "verified": the board's record of `h2r-bench leaderboard verify` matches it
     self_reported: tuple[str, ...] = ()  # columns of a verified entry that verify did not recompute (exec SR)
-    rank: int | None = None  # None for an oracle: shown above the ranked entries, not ranked among them
+    rank: int | None = None  # None for an oracle (shown above the ranked entries) and an unranked entry
+    unranked: str | None = None  # why a non-oracle entry has no rank (``NOT_EXECUTED``)
     floors: dict[str, float] = field(default_factory=dict)  # the metric on the reference videos (estimator's error)
     paper: str | None = None  # the method's optional paper URL, size as its authors state it, and notes
     params: str | None = None
@@ -67,7 +71,8 @@ class Entry:
     @property
     def tags(self) -> list[str]:
         flags = (("baseline", self.baseline), ("oracle", self.oracle), ("privileged", self.privileged))
-        return [t for t, on in flags if on] + [self.tier] + [f"{c} self-reported" for c in self.self_reported]
+        return ([t for t, on in flags if on] + [self.tier] + [f"{c} self-reported" for c in self.self_reported]
+                + ([self.unranked] if self.unranked else []))
 
 
 @dataclass
@@ -102,20 +107,15 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
                  floors=floors, paper=meth.get("paper"), params=meth.get("params"), notes=meth.get("notes"))
 
 
-def rank_keys(entries: list[Entry]) -> tuple[str, ...]:
-    """The ranking keys of one table: SR where a study scored some ranked entry; else exec SR then trajectory error
-    where some ranked entry has them (sim splits); FVD then PSNR only where none of those exists."""
+def rank_keys(entries: list[Entry], simulated: bool) -> tuple[str, ...]:
+    """The ranking keys of one table: expert SR where a study scored some ranked entry, then the split's rule
+    (``SIM_RULE`` on a simulated split, ``REAL_RULE`` elsewhere)."""
     ranked = [e for e in entries if not e.oracle]
-
-    def present(name: str) -> bool:
-        return any(e.cells[name].value is not None for e in ranked)
-
-    keys = [PRIMARY] if present(PRIMARY) else []
-    keys += [k for k in SIM_KEYS if present(k)]
-    return tuple(keys) if keys else FALLBACK
+    study = any(e.cells[PRIMARY].value is not None for e in ranked)
+    return ((PRIMARY,) if study else ()) + (SIM_RULE if simulated else REAL_RULE)
 
 
-def sort_key(entry: Entry, keys: tuple[str, ...] = FALLBACK) -> tuple:
+def sort_key(entry: Entry, keys: tuple[str, ...] = REAL_RULE) -> tuple:
     """Ascending key: better first, missing values last."""
     key: list[Any] = []
     for name in keys:
@@ -125,17 +125,21 @@ def sort_key(entry: Entry, keys: tuple[str, ...] = FALLBACK) -> tuple:
     return tuple(key)
 
 
-def rank_entries(entries: list[Entry], keys: tuple[str, ...] | None = None) -> list[Entry]:
-    """Sort by (mode, oracles first, rank key, method name) and set ``rank`` within each mode (ties share
-    a rank); oracles get no rank: they are the ceiling the methods are measured against."""
-    keys = rank_keys(entries) if keys is None else keys
+def rank_entries(entries: list[Entry], keys: tuple[str, ...] | None = None, simulated: bool = False) -> list[Entry]:
+    """Sort by (mode, oracles first, ranked, rank key, method name) and set ``rank`` within each mode (ties share
+    a rank). Oracles get no rank: they are the ceiling the methods are measured against. On a simulated split an
+    entry without exec SR gets none either (``unranked`` says why): it was never executed, and ranking it below
+    the rows that were would say it failed the task."""
+    keys = rank_keys(entries, simulated) if keys is None else keys
+    for e in entries:
+        e.unranked = NOT_EXECUTED if simulated and not e.oracle and e.cells["exec_sr"].value is None else None
     order = {m: i for i, m in enumerate(MODES)}
-    entries = sorted(entries, key=lambda e: (order.get(e.mode, len(order)), e.mode, not e.oracle, sort_key(e, keys),
-                                             e.method.lower()))
+    entries = sorted(entries, key=lambda e: (order.get(e.mode, len(order)), e.mode, not e.oracle, e.unranked is not None,
+                                             sort_key(e, keys), e.method.lower()))
     prev: Entry | None = None
     pos = 0
     for e in entries:
-        if e.oracle:
+        if e.oracle or e.unranked:
             e.rank = None
             continue
         pos = 1 if prev is None or prev.mode != e.mode else pos + 1
@@ -145,13 +149,26 @@ def rank_entries(entries: list[Entry], keys: tuple[str, ...] | None = None) -> l
     return entries
 
 
+def is_simulated(split: str) -> bool:
+    """A registered sim split (H2R-Kitchen-v0 executes its clips); unregistered names are not."""
+    from h2r_bench.splits import SPLITS
+
+    spec = SPLITS.get(split)
+    return bool(spec and spec.simulated)
+
+
 def rank_board(board: SplitBoard) -> SplitBoard:
     """Rank a table by its keys and write the notes its order needs (a key no ranked entry scores above 0)."""
-    board.rank_by = rank_keys(board.entries)
-    board.entries = rank_entries(board.entries, board.rank_by)
+    simulated = is_simulated(board.split)
+    board.rank_by = rank_keys(board.entries, simulated)
+    board.entries = rank_entries(board.entries, board.rank_by, simulated)
     board.notes = []
     for mode in sorted({e.mode for e in board.entries}, key=lambda m: (MODES.index(m) if m in MODES else 9, m)):
-        ranked = [e for e in board.entries if e.mode == mode and not e.oracle]
+        ranked = [e for e in board.entries if e.mode == mode and e.rank is not None]
+        unranked = [e.method for e in board.entries if e.mode == mode and e.unranked]
+        if unranked:
+            board.notes.append(f"{mode}: {', '.join(unranked)} {'was' if len(unranked) == 1 else 'were'} not executed "
+                               "(no exec SR): shown unranked; `h2r-bench leaderboard verify` executes an entry.")
         for name in board.rank_by[:-1]:
             values = [e.cells[name].value for e in ranked if e.cells[name].value is not None]
             if len(ranked) > 1 and values and all(v == 0 for v in values):
@@ -193,9 +210,13 @@ def arrow(name: str) -> str:
 def ranking_rule(keys: tuple[str, ...] | None = None) -> str:
     """The ranking rule in words; with ``keys``, the keys one table uses."""
     if keys is None:
-        return ("Ranking follows the primary metric: by expert SR where a study's scores exist; otherwise, on sim "
-                "splits, by exec SR and then by trajectory error; by FVD (ties by PSNR) only where neither exists. "
-                "Within each split and mode; a missing value ranks last and equal values share a rank.")
+        sim = ", then ".join(METRICS[k].label for k in SIM_RULE)
+        real = ", then ".join(METRICS[k].label for k in REAL_RULE)
+        return (f"Ranking follows the primary metric: by expert SR where a study's scores exist; then, on sim splits, "
+                f"by {sim} (the simulator's physical outcome; an entry that was not executed is shown unranked); on "
+                f"splits without a simulator by {real}, the rule that agrees best with exec progress on the sim "
+                "splits' real-format views (docs/metrics.md). Within each split and mode; a missing value ranks last "
+                "and equal values share a rank.")
     parts = [f"{METRICS[k].label} ({'higher' if higher_is_better(k) else 'lower'} is better)" for k in keys]
     return "Ranked by " + ", then ".join(parts) + "."
 

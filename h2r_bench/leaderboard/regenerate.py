@@ -1,0 +1,198 @@
+"""``make board``: regenerate, verify and rebuild the committed board, redoing only what changed.
+
+Each board entry (:data:`BOARD_RUNS`: a built-in model, a split, a mode) is made in three stages, each a
+command of the CLI: **run** (``h2r-bench run --execute``: generate, evaluate, execute), **verify** (``h2r-bench
+leaderboard verify --rerun --execute``: every number recomputed from the videos, the model rerun in its mode, exec
+SR executed again, the board's record written) and, once for the board, ``leaderboard build``. A stamp per entry
+(``<runs>/<entry>/stamp.json``) records what each stage's result depends on:
+
+* ``run``: the model and its options, the split's manifest hash, the code and shipped weights of the model
+  adapters (``h2r_bench.baselines``, ``h2r_bench.models``) and of the metrics and the simulator
+  (``h2r_bench.metrics``, ``evaluate``, ``scoring``, ``probes``, ``policy``, ``envs``);
+* ``verify``: the run's prediction files (their sha256), its inputs above and the leaderboard's code.
+
+A stage is redone when one of its inputs differs from the stamp (the reason is printed: "metric code changed",
+"no stamp", ...) or when ``--force`` is given; an entry whose inputs are all unchanged is reported up to date and
+left alone. The stamps live with the runs (``runs/board``, a scratch folder), so a fresh clone redoes everything.
+
+    python -m h2r_bench.leaderboard.regenerate                   # what changed, then build
+    python -m h2r_bench.leaderboard.regenerate --force           # everything (make board FORCE=1)
+    python -m h2r_bench.leaderboard.regenerate --only 'sim-h2r__tiny' --dry-run   # what would be redone, and why
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from h2r_bench.codehash import code_digest
+
+RUN_CODE = ("h2r_bench.baselines", "h2r_bench.models", "h2r_bench.metrics", "h2r_bench.evaluate", "h2r_bench.scoring",
+            "h2r_bench.probes", "h2r_bench.policy", "h2r_bench.envs", "h2r_bench.predictions", "h2r_bench.video",
+            "h2r_bench.protocol", "h2r_bench.runner")
+VERIFY_CODE = ("h2r_bench.leaderboard",)
+STAMP = "stamp.json"
+TEST_SPLITS = ("sim-h2r/test", "sim-epic/seen", "sim-epic/unseen")
+TINY_SPLITS = ("sim-h2r/tiny", "sim-epic/tiny")
+
+
+@dataclass(frozen=True)
+class BoardRun:
+    """One committed board entry: a built-in model in one mode on one split."""
+
+    model: str
+    split: str
+    mode: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.model}__{self.split.replace('/', '__')}__{self.mode}"
+
+
+def _runs(splits: tuple[str, ...]) -> list[BoardRun]:
+    per_split = [("ground-truth", "h2r"), ("copy-human", "h2r"), ("first-frame", "hi2r"),
+                 ("masquerade-gt-pose", "h2r"), ("masquerade-gt-pose", "hi2r"), ("masquerade", "h2r"),
+                 ("masquerade", "hi2r"), ("mitty", "h2r"), ("mitty", "hi2r")]
+    return [BoardRun(model, split, mode) for split in splits for model, mode in per_split]
+
+
+BOARD_RUNS: tuple[BoardRun, ...] = tuple(_runs(TINY_SPLITS) + _runs(TEST_SPLITS))
+
+
+def run_inputs(entry: BoardRun) -> dict[str, str]:
+    """What the run stage's result depends on (compared with the stamp)."""
+    from h2r_bench.splits import resolve_split
+
+    return {"model": entry.model, "split": entry.split, "mode": entry.mode,
+            "manifest_hash": resolve_split(entry.split).manifest_hash, "run_code": code_digest(*RUN_CODE)}
+
+
+def verify_inputs(entry: BoardRun, folder: Path) -> dict[str, str]:
+    """What the verify stage's result depends on: the run's inputs, its prediction files and the leaderboard code."""
+    import hashlib
+
+    from h2r_bench.predictions import finished_clips, prediction_hashes
+
+    pred = folder / "predictions"
+    hashes = prediction_hashes(pred, sorted(finished_clips(pred))) if pred.is_dir() else {}
+    digest = hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
+    return {**run_inputs(entry), "predictions": f"sha256:{digest}", "verify_code": code_digest(*VERIFY_CODE)}
+
+
+# Names for the stamp's fields in the reasons printed
+WHAT = {"model": "model", "split": "split", "mode": "mode", "manifest_hash": "split manifest",
+        "run_code": "model, metric or simulator code", "predictions": "prediction files",
+        "verify_code": "leaderboard code"}
+
+
+def stale(stamp: dict | None, stage: str, inputs: dict[str, str]) -> str | None:
+    """Why ``stage`` must be redone given the entry's ``stamp`` (None: up to date)."""
+    if not stamp:
+        return "no stamp"
+    if stage not in stamp:
+        return f"no {stage} since the last run"
+    changed = [WHAT.get(k, k) for k in inputs if stamp[stage].get(k) != inputs[k]]
+    return f"{', '.join(changed)} changed" if changed else None
+
+
+def load_stamp(folder: Path) -> dict | None:
+    from h2r_bench import safejson
+
+    try:
+        stamp = safejson.load_path(folder / STAMP)
+    except (OSError, safejson.JSONProblems):
+        return None
+    return stamp if isinstance(stamp, dict) else None
+
+
+def write_stamp(folder: Path, stamp: dict) -> None:
+    from h2r_bench.atomic import write_json_atomic
+
+    write_json_atomic(folder / STAMP, stamp)
+
+
+def _call(cmd: list[str], log: Path) -> None:
+    with open(log, "a") as out:
+        out.write(f"$ {' '.join(cmd)}\n")
+        out.flush()
+        done = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT)
+    if done.returncode:
+        raise SystemExit(f"failed ({done.returncode}): {' '.join(cmd)}; see {log}")
+
+
+def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool = False, dry_run: bool = False,
+               verify_args: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
+    """Bring every entry up to date; ``(entry, stage, reason or "up to date")`` per stage, in order."""
+    h2r = [sys.executable, "-m", "h2r_bench.cli"]
+    entries = [e for e in BOARD_RUNS if not only or re.search(only, e.name)]
+    report = []
+    runs.mkdir(parents=True, exist_ok=True)
+    for entry in entries:
+        folder = runs / entry.name
+        stamp = load_stamp(folder) or {}
+        inputs = run_inputs(entry)
+        if force:
+            why = "forced"
+        elif not (folder / "execute.json").is_file():
+            why = "no run"
+        else:
+            why = stale(stamp, "run", inputs)
+        report.append((entry.name, "run", why or "up to date"))
+        if why and not dry_run:
+            import shutil
+
+            shutil.rmtree(folder, ignore_errors=True)
+            t0 = time.monotonic()
+            _call([*h2r, "run", "--model", entry.model, "--split", entry.split, "--mode", entry.mode, "--out",
+                   str(folder), "--execute", "--no-progress"], runs / f"{entry.name}.log")
+            stamp = {"run": {**inputs, "seconds": round(time.monotonic() - t0, 1)}}
+            write_stamp(folder, stamp)
+        v_inputs = verify_inputs(entry, folder)
+        record = board / "verified" / f"{entry.name}.json"
+        vwhy = "forced" if force else stale(stamp, "verify", v_inputs) or (None if record.is_file() else "no record")
+        report.append((entry.name, "verify", vwhy or "up to date"))
+        if vwhy and not dry_run:
+            t0 = time.monotonic()
+            _call([*h2r, "leaderboard", "verify", "--rerun", "--execute", "--board", str(board), "--pred",
+                   str(folder / "predictions"), str(folder / "submission.json"), "--out",
+                   str(board / "submissions" / f"{entry.name}.json"), *verify_args], runs / f"{entry.name}.log")
+            stamp["verify"] = {**v_inputs, "seconds": round(time.monotonic() - t0, 1)}
+            write_stamp(folder, stamp)
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", type=Path, default=Path("runs/board"), help="the board's run folders and stamps")
+    parser.add_argument("--board", type=Path, default=Path("leaderboard"), help="the board folder")
+    parser.add_argument("--only", metavar="REGEX", help="only the entries whose name matches, e.g. 'sim-h2r__tiny'")
+    parser.add_argument("--force", action="store_true", help="redo every stage of every entry")
+    parser.add_argument("--dry-run", action="store_true", help="say what would be redone and why; do nothing")
+    parser.add_argument("--manifests", action=argparse.BooleanOptionalAction, default=True,
+                        help="register each split's manifest (with its reference features) before verifying")
+    args = parser.parse_args(argv)
+    h2r = [sys.executable, "-m", "h2r_bench.cli"]
+    t0 = time.monotonic()
+    if args.manifests and not args.dry_run:
+        for split in dict.fromkeys(e.split for e in BOARD_RUNS if not args.only or re.search(args.only, e.name)):
+            _call([*h2r, "leaderboard", "add-manifest", "--split", split, "--board", str(args.board)],
+                  args.runs / "manifests.log")
+    report = regenerate(args.runs, args.board, only=args.only, force=args.force, dry_run=args.dry_run)
+    for name, stage, why in report:
+        print(f"{name:<48} {stage:<7} {why}")
+    redone = sum(why != "up to date" for _, _, why in report)
+    if not args.dry_run:
+        _call([*h2r, "leaderboard", "build", "--board", str(args.board)], args.runs / "build.log")
+    print(f"{redone} of {len(report)} stages {'would be ' if args.dry_run else ''}redone"
+          + ("" if args.dry_run else f" in {time.monotonic() - t0:.0f} s; board built"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""`make board`'s stamps: an entry whose inputs are unchanged is left alone; a change names what changed."""
+
+from __future__ import annotations
+
+import pytest
+
+from h2r_bench.leaderboard import regenerate
+from h2r_bench.leaderboard.regenerate import BOARD_RUNS, BoardRun, load_stamp, stale, write_stamp
+
+
+def test_the_board_runs_every_baseline_in_its_modes_on_every_test_split():
+    names = {e.name for e in BOARD_RUNS}
+    for split in ("sim-h2r__test", "sim-epic__seen", "sim-epic__unseen"):
+        for model, modes in (("ground-truth", ["h2r"]), ("copy-human", ["h2r"]), ("first-frame", ["hi2r"]),
+                             ("masquerade-gt-pose", ["h2r", "hi2r"]), ("masquerade", ["h2r", "hi2r"]),
+                             ("mitty", ["h2r", "hi2r"])):
+            for mode in modes:
+                assert f"{model}__{split}__{mode}" in names
+
+
+def test_stale_names_what_changed():
+    inputs = {"model": "copy-human", "manifest_hash": "sha256:a", "run_code": "sha256:b"}
+    assert stale(None, "run", inputs) == "no stamp"
+    assert stale({"run": dict(inputs)}, "verify", inputs) == "no verify since the last run"
+    assert stale({"run": dict(inputs, seconds=3.0)}, "run", inputs) is None
+    assert stale({"run": dict(inputs, run_code="sha256:old")}, "run", inputs) == "model, metric or simulator code changed"
+    assert stale({"run": dict(inputs, manifest_hash="x", run_code="y")}, "run", inputs) == \
+        "split manifest, model, metric or simulator code changed"
+
+
+def test_an_unchanged_entry_is_up_to_date_and_a_code_change_redoes_it(tmp_path, monkeypatch):
+    """The stamp logic on a tiny split, with the stages' commands recorded instead of run."""
+    entry = BoardRun("copy-human", "sim-h2r/tiny", "h2r")
+    monkeypatch.setattr(regenerate, "BOARD_RUNS", (entry,))
+    calls = []
+
+    def fake_call(cmd, log):
+        calls.append(cmd[3])
+        if cmd[3] == "run":  # what `h2r-bench run --execute` leaves behind
+            out = tmp_path / "runs" / entry.name
+            (out / "predictions").mkdir(parents=True)
+            (out / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"video")
+            (out / "execute.json").write_text("{}")
+        else:  # verify writes the board's record
+            record = tmp_path / "board" / "verified" / f"{entry.name}.json"
+            record.parent.mkdir(parents=True, exist_ok=True)
+            record.write_text("{}")
+
+    monkeypatch.setattr(regenerate, "_call", fake_call)
+    runs, board = tmp_path / "runs", tmp_path / "board"
+    first = regenerate.regenerate(runs, board)
+    assert first == [(entry.name, "run", "no run"), (entry.name, "verify", "no verify since the last run")]
+    assert calls == ["run", "leaderboard"]
+    second = regenerate.regenerate(runs, board)
+    assert second == [(entry.name, "run", "up to date"), (entry.name, "verify", "up to date")] and len(calls) == 2
+    # a changed prediction file (e.g. copied in by hand) is verified again; the run stands
+    (runs / entry.name / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"other video")
+    assert [why for *_, why in regenerate.regenerate(runs, board, dry_run=True)] == \
+        ["up to date", "prediction files changed"]
+    # new metric code: both stages again
+    stamp = load_stamp(runs / entry.name)
+    stamp["run"]["run_code"] = "sha256:older"
+    write_stamp(runs / entry.name, stamp)
+    assert [why for *_, why in regenerate.regenerate(runs, board, dry_run=True)][0] == \
+        "model, metric or simulator code changed"
+    assert [why for *_, why in regenerate.regenerate(runs, board, force=True, dry_run=True)] == ["forced", "forced"]
+
+
+@pytest.mark.parametrize("name", ["stamp.json"])
+def test_a_broken_stamp_counts_as_none(tmp_path, name):
+    (tmp_path / name).write_text("{not json")
+    assert load_stamp(tmp_path) is None
