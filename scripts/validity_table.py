@@ -286,6 +286,40 @@ def reference_features(folder: Path, ids: list[str]) -> np.ndarray:
     return FeatureCache(default_cache_dir()).load(m["manifest_hash"].replace(":", "-"), ids)
 
 
+def region_check(split: str, clips: int) -> dict:
+    """How well the mask-free embodiment box (where the robot and human videos differ) holds the reference robot's
+    mask box, on the sim split's masks: the share of the robot mask's pixels inside it and the boxes' IoU, over the
+    embodiment scorer's sampled frames of the first ``clips`` clips (frames whose robot mask is empty are skipped)."""
+    from h2r_bench.dataset.layout import HUMAN_KEY, load_extras
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.metrics.arm_judge import difference_masks, mask_box
+    from h2r_bench.metrics.embodiment import sample_frames
+    from h2r_bench.splits import resolve_split
+
+    local = resolve_split(split)
+    dataset = PairedClipDataset(local.root)
+    inside, ious = [], []
+    for cid in local.clip_ids[:clips]:
+        robot, human = dataset.video(cid), dataset.video(cid, key=HUMAN_KEY)
+        masks = load_extras(local.root, cid, keys=("robot_mask",))["robot_mask"]
+        region = difference_masks(robot, human)
+        for t in sample_frames(len(robot)):
+            a, b = mask_box(masks[t]), mask_box(region[t])
+            if a is None:
+                continue
+            if b is None:
+                inside.append(0.0)
+                ious.append(0.0)
+                continue
+            ys, xs = np.nonzero(masks[t])
+            inside.append(float(np.mean((xs >= b[0]) & (xs < b[2]) & (ys >= b[1]) & (ys < b[3]))))
+            ix = max(0, min(a[2], b[2]) - max(a[0], b[0])) * max(0, min(a[3], b[3]) - max(a[1], b[1]))
+            union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix
+            ious.append(ix / union)
+    return {"split": split, "frames": len(inside), "robot_inside": float(np.mean(inside)), "iou": float(np.mean(ious)),
+            "all_inside": float(np.mean(np.array(inside) > 0.99))}
+
+
 def checks(result: dict) -> list[tuple[bool, str]]:
     where = f"{result['split']}{' (view)' if result['view'] else ''} {result['mode']}"
     rank, out = result["rank"], []
@@ -361,6 +395,22 @@ def main() -> int:
     if args.make_only:
         return 0
     text = "\n".join(markdown(r) for r in results)
+    if not args.no_view:
+        text += "\nThe mask-free embodiment box against the robot's mask box (the sim masks):\n\n"
+        for split in args.split or SPLITS:
+            r = region_check(split, 50)
+            text += (f"- {split}: over {r['frames']} sampled frames, {100 * r['robot_inside']:.1f}% of the robot mask's "
+                     f"pixels fall inside the box ({100 * r['all_inside']:.0f}% of frames hold all of it); box IoU "
+                     f"{r['iou']:.2f} (the box also holds the hand the robot replaces)\n")
+        for split in args.split or SPLITS:
+            for mode in MODES:
+                sim = next(r for r in results if r["split"] == split and r["mode"] == mode and not r["view"])
+                view = next(r for r in results if r["split"] == split and r["mode"] == mode and r["view"])
+                labels = list(sim["table"])
+                tau = kendall([sim["table"][lab]["embodiment"] for lab in labels],
+                              [view["table"][lab]["embodiment"] for lab in labels])
+                text += (f"- {split} {mode}: the entries' embodiment on the view (mask-free boxes) against on the sim "
+                         f"split (mask boxes): Kendall tau {tau:.2f}\n")
     text += "\n" + "\n".join(f"- {'PASS' if ok else 'FAIL'}: {what}" for ok, what in all_checks) + "\n"
     print(text)
     if args.markdown:

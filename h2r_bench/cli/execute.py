@@ -24,6 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--pred", type=Path, required=True, help="folder of <clip_id>.mp4 predictions")
     parser.add_argument("--split", required=True, help="sim split name (e.g. sim-h2r/test) or path of a sim split root")
     parser.add_argument("--out", type=Path, help="where execute.json goes (default: the --pred folder's parent)")
+    parser.add_argument("--limit", type=int, help="only the first N clips of the split (as `run` / `eval --limit`)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_options(parser)
     parser.set_defaults(func=run)
@@ -43,8 +44,11 @@ def add_options(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from h2r_bench.policy.execute import execute
 
+    from h2r_bench.checks import at_least
+
+    at_least("--limit", args.limit, 1)
     summary = execute(args.pred, args.split, args.out, estimator_path=args.estimator, resample=args.exec_resample,
-                      seed=getattr(args, "seed", 0), progress=not args.no_progress)
+                      limit=args.limit, seed=getattr(args, "seed", 0), progress=not args.no_progress)
     out = args.out or args.pred.resolve().parent
     update_submission(out, summary)
     print(summary_line(summary))

@@ -165,10 +165,11 @@ def rank_board(board: SplitBoard) -> SplitBoard:
     board.notes = []
     for mode in sorted({e.mode for e in board.entries}, key=lambda m: (MODES.index(m) if m in MODES else 9, m)):
         ranked = [e for e in board.entries if e.mode == mode and e.rank is not None]
-        unranked = [e.method for e in board.entries if e.mode == mode and e.unranked]
+        unranked = sum(1 for e in board.entries if e.mode == mode and e.unranked)  # a count: names are submitters'
         if unranked:
-            board.notes.append(f"{mode}: {', '.join(unranked)} {'was' if len(unranked) == 1 else 'were'} not executed "
-                               "(no exec SR): shown unranked; `h2r-bench leaderboard verify` executes an entry.")
+            board.notes.append(f"{mode}: {unranked} {'entry was' if unranked == 1 else 'entries were'} not executed (no "
+                               "exec SR): shown unranked, tagged *not executed*; `h2r-bench leaderboard verify` "
+                               "executes an entry.")
         for name in board.rank_by[:-1]:
             values = [e.cells[name].value for e in ranked if e.cells[name].value is not None]
             if len(ranked) > 1 and values and all(v == 0 for v in values):

@@ -16,6 +16,7 @@ from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
 from h2r_bench.metrics.bootstrap import bootstrap_ci
 
 SPLIT = "sim-h2r/tiny"
+REAL = "h2r/test"  # a registered split without a simulator (the synthetic board gives it 4 clips)
 BOOT = {"num_samples": 200, "seed": 0, "level": 0.95, "method": "percentile"}
 
 
@@ -51,10 +52,12 @@ def build_metrics(
     boot: dict | None = None,
     trajectory_cm: float | None = None,
     exec_sr: list[float] | None = None,
+    exec_progress: list[float] | None = None,
     sim: bool = True,
 ) -> dict:
     """A metrics.json object whose aggregates are exactly what the per-clip rows give (``sim=False``: a split
-    without robot state, trajectory metrics n/a; ``trajectory_cm`` fixes every clip's trajectory error)."""
+    without robot state, trajectory metrics n/a; ``trajectory_cm`` fixes every clip's trajectory error; ``exec_sr``
+    and ``exec_progress`` the per-clip execution, progress defaulting to the SR's 0 / 100)."""
     boot = dict(boot or BOOT)
     rng = np.random.default_rng(seed)
     ids = clip_ids(split, n)
@@ -79,6 +82,7 @@ def build_metrics(
                   "no_robot_frames": np.zeros(n)} if sim else {}
     if exec_sr is not None:
         trajectory["exec_sr"] = np.array(exec_sr, dtype=np.float64)
+        trajectory["exec_progress"] = np.array(exec_sr if exec_progress is None else exec_progress, dtype=np.float64)
     cols = {**trajectory, **motion, **cols}
     rows = [{"clip_id": cid, **{k: float(v[i]) for k, v in cols.items()}} for i, cid in enumerate(ids)]
     # Generated features: the reference shifted by a constant, so that FVD = |shift|^2 = ``fvd`` exactly.
@@ -149,7 +153,7 @@ def board(tmp_path) -> Path:
     root = tmp_path / "board"
     (root / "submissions").mkdir(parents=True)
     shutil.copy(default_board_dir() / SCHEMA_FILE, root / SCHEMA_FILE)
-    for split in (SPLIT, "sim-epic/tiny"):
+    for split in (SPLIT, "sim-epic/tiny", REAL):
         register_manifest(split, fake_hash(split), clip_ids(split, 4), root, features=reference_features(split))
     return root
 
@@ -183,6 +187,6 @@ def synth():
     """The helpers above, as a fixture (test modules do not import conftest)."""
     from types import SimpleNamespace
 
-    return SimpleNamespace(SPLIT=SPLIT, BOOT=BOOT, fake_hash=fake_hash, clip_ids=clip_ids, metrics=build_metrics,
+    return SimpleNamespace(SPLIT=SPLIT, REAL=REAL, BOOT=BOOT, fake_hash=fake_hash, clip_ids=clip_ids, metrics=build_metrics,
                            reference_features=reference_features,
                            submission=build_submission, write_raw=write_raw, dumps=dumps)

@@ -4,89 +4,141 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from h2r_bench.errors import SubmissionError
 from h2r_bench.leaderboard import build_board, higher_is_better
 from h2r_bench.leaderboard.board import collect
+from h2r_bench.leaderboard.table import COLUMNS, NOT_EXECUTED, REAL_RULE, Cell, Entry, rank_entries
 
 
 @pytest.fixture
 def filled(board, put, synth):
-    """Entries without robot state (trajectory n/a): ranked by FVD, then PSNR."""
-    put(synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, sim=False), "copy.json")
-    put(synth.submission("ground-truth", perfect=True, fvd=0.0, sim=False), "gt.json")
-    put(synth.submission("tie-low-psnr", seed=2, fvd=812.4, psnr=17.0, sim=False), "tie.json")
-    put(synth.submission("worse-fvd", seed=3, fvd=900.0, psnr=30.0, sim=False), "worse.json")
-    put(synth.submission("copy-human", seed=4, mode="hi2r", fvd=500.0, sim=False), "copy-hi2r.json")
-    put(synth.submission("copy-human", split="sim-epic/tiny", seed=5, sim=False), "epic.json")
+    """Entries on a split without a simulator (h2r/test: trajectory and execution n/a), and one executed sim entry."""
+    real = synth.REAL
+    put(synth.submission("copy-human", split=real, seed=1, fvd=812.4, psnr=19.0, sim=False), "copy.json")
+    put(synth.submission("ground-truth", split=real, perfect=True, fvd=0.0, sim=False), "gt.json")
+    put(synth.submission("tie-low-psnr", split=real, seed=2, fvd=812.4, psnr=17.0, sim=False), "tie.json")
+    put(synth.submission("worse-fvd", split=real, seed=3, fvd=900.0, psnr=30.0, sim=False), "worse.json")
+    put(synth.submission("copy-human", split=real, seed=4, mode="hi2r", fvd=500.0, sim=False), "copy-hi2r.json")
+    put(synth.submission("copy-human", split="sim-epic/tiny", seed=5, exec_sr=[0, 0, 0, 0]), "epic.json")
     return board
+
+
+def _motion(sub, values):
+    """Set every clip's motion similarity (and its aggregate) of a synthetic submission."""
+    from h2r_bench.metrics.bootstrap import bootstrap_ci
+
+    m = sub["metrics"]
+    for row, v in zip(m["per_clip"], values, strict=True):
+        row["motion_similarity"] = float(v)
+    arr = np.array(values, dtype=float)
+    lo, hi = bootstrap_ci(arr, num_samples=m["bootstrap"]["num_samples"], seed=m["bootstrap"]["seed"])
+    m["aggregates"]["motion_similarity"].update(value=float(arr.mean()), ci95=[lo, hi])
+    return sub
 
 
 def test_directions_come_from_the_registry():
     assert not higher_is_better("fvd") and not higher_is_better("mse")
     assert higher_is_better("psnr") and higher_is_better("ssim") and higher_is_better("embodiment")
+    assert higher_is_better("exec_sr") and higher_is_better("exec_progress")
 
 
-def test_rank_by_fvd_then_psnr_within_split_and_mode(filled):
+def test_a_split_without_a_simulator_ranks_by_its_rule_never_by_fvd_alone(filled):
     boards = {b.split: b for b in collect(filled / "submissions", board_dir=filled)}
-    assert list(boards) == ["sim-epic/tiny", "sim-h2r/tiny"]
-    rows = [(e.rank, e.method, e.mode) for e in boards["sim-h2r/tiny"].entries]
-    assert rows == [
-        (None, "ground-truth", "h2r"),  # an oracle (recognised from its data): the ceiling, unranked
-        (1, "copy-human", "h2r"),  # same FVD as tie-low-psnr, higher PSNR
-        (2, "tie-low-psnr", "h2r"),
-        (3, "worse-fvd", "h2r"),  # a worse FVD ranks below despite the best PSNR
-        (1, "copy-human", "hi2r"),
-    ]
+    real = boards["h2r/test"]
+    assert real.rank_by == REAL_RULE and real.rank_by != ("fvd",) and "fvd" not in real.rank_by
+    rows = [(e.rank, e.method, e.mode) for e in real.entries]
+    assert rows[0] == (None, "ground-truth", "h2r")  # an oracle (recognised from its data): the ceiling, unranked
+    h2r = [e for e in real.entries if e.mode == "h2r" and not e.oracle]
+    keys = [e.cells[REAL_RULE[0]].value for e in h2r]
+    assert keys == sorted(keys, reverse=higher_is_better(REAL_RULE[0])) and [e.rank for e in h2r] == [1, 2, 3]
 
 
-def test_sim_tables_rank_by_exec_sr_then_trajectory_error_not_by_fvd(board, put, synth):
-    """The primary metric ranks: a still video with the best FVD ("first-frame") falls below a method whose robot
-    moves as the recorded one; where every ranked entry executes at 0 the board says exec SR orders nothing."""
-    put(synth.submission("still-best-fvd", seed=1, fvd=100.0, trajectory_cm=11.0, exec_sr=[0, 0, 0, 0]), "a.json")
-    put(synth.submission("tracks-the-hand", seed=2, fvd=400.0, trajectory_cm=2.5, exec_sr=[0, 0, 0, 0]), "b.json")
-    (b,) = collect(board / "submissions", board_dir=board)
-    assert b.rank_by == ("exec_sr", "trajectory_error_cm")
-    assert [(e.rank, e.method) for e in b.entries] == [(1, "tracks-the-hand"), (2, "still-best-fvd")]
-    assert any("every ranked entry has exec SR (auto, sim) 0" in note and "Traj. error" in note for note in b.notes)
-    put(synth.submission("executes", seed=3, fvd=900.0, trajectory_cm=6.0, exec_sr=[0, 100, 0, 0]), "c.json")
-    (b,) = collect(board / "submissions", board_dir=board)
-    assert [(e.rank, e.method) for e in b.entries] == [(1, "executes"), (2, "tracks-the-hand"), (3, "still-best-fvd")]
+def test_sim_tables_rank_by_exec_sr_then_progress_and_never_rank_a_still_video_first(board, put, synth):
+    """The simulator's outcome ranks: a still video with the best FVD and trajectory error falls below a method
+    whose robot does part of the task; exec SR decides before progress."""
+    put(synth.submission("still-best-fvd", seed=1, fvd=100.0, trajectory_cm=1.0, exec_sr=[0, 0, 0, 0]), "a.json")
+    put(synth.submission("half-a-push", seed=2, fvd=400.0, trajectory_cm=9.0, exec_sr=[0, 0, 0, 0],
+                         exec_progress=[40, 10, 0, 0]), "b.json")
+    (b,) = [b for b in collect(board / "submissions", board_dir=board) if b.split == synth.SPLIT]
+    assert b.rank_by[:2] == ("exec_sr", "exec_progress")
+    assert [(e.rank, e.method) for e in b.entries] == [(1, "half-a-push"), (2, "still-best-fvd")]
+    assert any("every ranked entry has exec SR (auto, sim) 0" in note for note in b.notes)
+    put(synth.submission("executes", seed=3, fvd=900.0, trajectory_cm=20.0, exec_sr=[0, 100, 0, 0],
+                         exec_progress=[0, 100, 0, 0]), "c.json")
+    (b,) = [b for b in collect(board / "submissions", board_dir=board) if b.split == synth.SPLIT]
+    assert [(e.rank, e.method) for e in b.entries] == [(1, "executes"), (2, "half-a-push"), (3, "still-best-fvd")]
     assert not any("orders nothing" in note for note in b.notes)
     build_board(board_dir=board)
     md = (board / "README.md").read_text()
-    assert "Ranked by exec SR (auto, sim) (higher is better), then Traj. error (cm) (lower is better)." in md
+    assert "Ranked by exec SR (auto, sim) (higher is better), then exec progress (higher is better)" in md
     assert "Ranking follows the primary metric: by expert SR where a study's scores exist" in md
 
 
+def test_an_entry_that_was_not_executed_is_shown_unranked(board, put, synth):
+    """issue 28: without exec SR a sim entry used to rank last whatever it showed; now it is *not executed*."""
+    put(synth.submission("executed", seed=1, exec_sr=[0, 0, 0, 0]), "a.json")
+    put(synth.submission("never-executed", seed=2, trajectory_cm=0.5), "b.json")
+    (b,) = [b for b in collect(board / "submissions", board_dir=board) if b.split == synth.SPLIT]
+    assert [(e.rank, e.method, e.unranked) for e in b.entries] == [(1, "executed", None),
+                                                                    (None, "never-executed", NOT_EXECUTED)]
+    assert any("1 entry was not executed" in note for note in b.notes)
+    build_board(board_dir=board)
+    assert "| – | never-executed *(baseline, self-reported, not executed)*" in (board / "README.md").read_text()
+
+
+def test_the_rules_never_rank_a_still_or_robotless_video_above_a_moving_one():
+    """Hand-made tables: on both kinds of split, an entry whose robot does not move or is not there never ranks
+    above one that moves (sim: progress > 0; real: motion similarity > 0)."""
+    def entry(name, split, **values):
+        cells = {n: Cell(values.get(n)) for n, _, _ in COLUMNS}
+        return Entry(name, None, False, "h2r", split, "", 4, cells, "")
+
+    sim = [entry("still", "sim-h2r/test", exec_sr=0.0, exec_progress=0.0, trajectory_error_cm=1.0, fvd=10.0,
+                 psnr=30.0, motion_similarity=0.0, embodiment=100.0),
+           entry("noise", "sim-h2r/test", exec_sr=0.0, exec_progress=0.0, trajectory_error_cm=30.0, fvd=4000.0,
+                 motion_similarity=0.0, embodiment=30.0),
+           entry("moves", "sim-h2r/test", exec_sr=0.0, exec_progress=5.0, trajectory_error_cm=12.0, fvd=900.0,
+                 psnr=18.0, motion_similarity=0.3, embodiment=90.0)]
+    ranked = rank_entries(sim, simulated=True)
+    assert ranked[0].method == "moves" and ranked[0].rank == 1 and all(e.rank > 1 for e in ranked[1:])
+    real = [entry("still", "h2r/test", fvd=10.0, psnr=30.0, motion_similarity=0.0, dynamic_degree=0.0, embodiment=100.0),
+            entry("moves", "h2r/test", fvd=900.0, psnr=18.0, motion_similarity=0.4, dynamic_degree=0.9, embodiment=90.0)]
+    ranked = rank_entries(real, simulated=False)
+    assert [e.method for e in ranked] == ["moves", "still"]
+
+
 def test_equal_keys_share_a_rank(board, put, synth):
-    put(synth.submission("a", seed=1, fvd=100.0, psnr=20.0, sim=False), "a.json")
-    put(synth.submission("b", seed=2, fvd=100.0, psnr=20.0, sim=False), "b.json")
-    put(synth.submission("c", seed=3, fvd=200.0, psnr=20.0, sim=False), "c.json")
-    (b,) = collect(board / "submissions", board_dir=board)
+    for name, seed, value in (("a", 1, 0.5), ("b", 2, 0.5), ("c", 3, 0.2)):
+        put(_motion(synth.submission(name, split=synth.REAL, seed=seed, sim=False), [value] * 4), f"{name}.json")
+    (b,) = [b for b in collect(board / "submissions", board_dir=board) if b.split == synth.REAL]
     assert [(e.rank, e.method) for e in b.entries] == [(1, "a"), (1, "b"), (3, "c")]
 
 
 def test_readme_tables_intervals_and_header(filled):
+    from h2r_bench.metrics import METRICS
+
     build_board(board_dir=filled)
     md = (filled / "README.md").read_text()
     assert "`h2r-bench leaderboard build`" in md
-    assert "Ranked by FVD (lower is better), then PSNR (higher is better)." in md
+    assert f"Ranked by {METRICS[REAL_RULE[0]].label}" in md
     assert "not comparable** to the single-digit FVDs" in md
-    assert md.count("| # | Method | Mode | SR ↑ | Preference ↑ | exec SR (auto, sim) ↑ | Traj. error (cm) ↓ | Traj. nDTW ↑ "
-                    "| Gripper agr. (%) ↑ | No-robot frames ↓ | Motion sim. ↑ | Dyn. degree ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ "
-                    "| MSE ↓ | Embodiment ↑ |") == 2
-    na7 = " | ".join(["n/a"] * 7)
+    header = "| # | Method | Mode | " + " | ".join(f"{label} {'↑' if higher_is_better(n) else '↓'}"
+                                                 for n, label, _ in COLUMNS) + " |"
+    assert header in md
+    sim_only = sum(METRICS[n].sim_only for n, _, _ in COLUMNS)
+    na = " | ".join(["n/a"] * (2 + sim_only))  # SR, preference, then the sim-only columns
     gt = next(line for line in md.splitlines() if line.startswith("|") and "ground-truth" in line)
-    assert gt.startswith(f"| – | ground-truth *(baseline, oracle, self-reported)* | h2r | {na7} | 1.000 [1.000, 1.000] | "
+    assert gt.startswith(f"| – | ground-truth *(baseline, oracle, self-reported)* | h2r | {na} | 1.000 [1.000, 1.000] | "
                          "1.000 [1.000, 1.000] | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
-    assert re.search(r"\| 1 \| copy-human \*\(baseline, self-reported\)\* \| h2r \| (n/a \| ){7}0\.\d{3} \[0\.\d{3}, "
+    assert re.search(r"\| \d \| copy-human \*\(baseline, self-reported\)\* \| h2r \| (n/a \| ){%d}0\.\d{3} \[0\.\d{3}, "
                      r"0\.\d{3}\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 812\.4 \[812\.4, 812\.4\] \| 19\.00 "
-                     r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
-    assert f"| 3 | worse-fvd *(baseline, self-reported)* | h2r | {na7} |" in md
+                     r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[" % (2 + sim_only), md)
+    assert re.search(r"\| \d \| worse-fvd \*\(baseline, self-reported\)\* \| h2r \| %s \|" % re.escape(na), md)
     html = (filled / "index.html").read_text()
-    assert "ground-truth" in html and 'data-split="sim-h2r/tiny"' in html
+    assert "ground-truth" in html and 'data-split="h2r/test"' in html
     assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # nothing to fetch
     assert "<script src" not in html and "<link" not in html
 

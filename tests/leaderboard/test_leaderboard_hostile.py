@@ -21,7 +21,7 @@ def test_renamed_oracle_is_recognised_by_its_data(board, put, synth):
     gt = synth.submission("totally-real-model", perfect=True, fvd=0.0, baseline=False)
     gt["metrics"]["model"].pop("oracle")  # the flag a submitter controls is gone; the data remains
     put(gt, "gt.json")
-    put(synth.submission("copy-human", seed=1, fvd=812.4), "copy.json")
+    put(synth.submission("copy-human", seed=1, fvd=812.4, exec_sr=[0, 0, 0, 0]), "copy.json")
     (b,) = [b for b in collect(board / "submissions", board_dir=board) if b.split == synth.SPLIT]
     top = b.entries[0]
     assert top.method == "totally-real-model" and top.oracle and top.rank is None

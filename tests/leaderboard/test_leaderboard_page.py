@@ -71,11 +71,14 @@ def render(page: Path, fragment: str, tmp_path: Path) -> _Dom:
 def page(board, synth) -> Path:
     subs = {
         "gt.json": synth.submission("ground-truth", perfect=True, fvd=0.0),
-        # sim splits rank by trajectory error (no exec SR here): 5 < 6 < 7 cm gives the FVD order too
-        "copy.json": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, trajectory_cm=5.0),
-        "first.json": synth.submission("first-frame", seed=2, fvd=900.0, psnr=18.0, trajectory_cm=6.0),
-        "mystery.json": synth.submission("mystery", seed=3, fvd=950.0, psnr=21.0, baseline=False, trajectory_cm=7.0),
-        "epic.json": synth.submission("copy-human", split="sim-epic/tiny", seed=4),
+        # sim splits rank by exec SR, then exec progress: 30 > 20 > 10 gives the FVD order too
+        "copy.json": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, trajectory_cm=5.0,
+                                      exec_sr=[0] * 4, exec_progress=[30] * 4),
+        "first.json": synth.submission("first-frame", seed=2, fvd=900.0, psnr=18.0, trajectory_cm=6.0,
+                                       exec_sr=[0] * 4, exec_progress=[20] * 4),
+        "mystery.json": synth.submission("mystery", seed=3, fvd=950.0, psnr=21.0, baseline=False, trajectory_cm=7.0,
+                                         exec_sr=[0] * 4, exec_progress=[10] * 4),
+        "epic.json": synth.submission("copy-human", split="sim-epic/tiny", seed=4, exec_sr=[0] * 4),
         "epic-gt.json": synth.submission("ground-truth", split="sim-epic/tiny", perfect=True, fvd=0.0),
     }
     for name, sub in subs.items():
@@ -196,14 +199,19 @@ def full_page(board, synth) -> Path:
     subs = {
         "gt": synth.submission("ground-truth", perfect=True, fvd=0.0, exec_sr=[100, 100, 0, 100]),
         "gt-hi2r": synth.submission("ground-truth", perfect=True, fvd=0.0, mode="hi2r", exec_sr=[100, 100, 0, 100]),
-        "copy": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, exec_sr=[0, 0, 0, 0]),
-        "first": synth.submission("first-frame", seed=2, fvd=900.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "copy": synth.submission("copy-human", seed=1, fvd=812.4, psnr=19.0, exec_sr=[0, 0, 0, 0],
+                                 exec_progress=[10] * 4),
+        "first": synth.submission("first-frame", seed=2, fvd=900.0, mode="hi2r", exec_sr=[0, 0, 0, 0],
+                                  exec_progress=[5] * 4),
         "long": synth.submission("a-method-with-a-rather-long-name-v2", seed=3, fvd=950.0, baseline=False,
                                  exec_sr=[0, 100, 0, 0], url="https://example.org/x"),
-        "masq": synth.submission("masquerade-gt-pose", seed=5, fvd=1250.0, exec_sr=[0, 0, 0, 0]),
-        "masq-hi2r": synth.submission("masquerade-gt-pose", seed=6, fvd=1350.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
-        "mitty": synth.submission("mitty", seed=7, fvd=1500.0, exec_sr=[0, 0, 0, 0]),
-        "mitty-hi2r": synth.submission("mitty", seed=8, fvd=1400.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "masq": synth.submission("masquerade-gt-pose", seed=5, fvd=1250.0, exec_sr=[0, 0, 0, 0],
+                                 exec_progress=[30] * 4),
+        "masq-hi2r": synth.submission("masquerade-gt-pose", seed=6, fvd=1350.0, mode="hi2r", exec_sr=[0, 0, 0, 0],
+                                      exec_progress=[30] * 4),
+        "mitty": synth.submission("mitty", seed=7, fvd=1500.0, exec_sr=[0, 0, 0, 0], exec_progress=[2] * 4),
+        "mitty-hi2r": synth.submission("mitty", seed=8, fvd=1400.0, mode="hi2r", exec_sr=[0, 0, 0, 0],
+                                       exec_progress=[2] * 4),
         "epic": synth.submission("copy-human", split="sim-epic/tiny", seed=4),
         "epic-gt": synth.submission("ground-truth", split="sim-epic/tiny", perfect=True, fvd=0.0),
     }
