@@ -4,12 +4,15 @@ only from WARNING unless ``-v``.
 FFmpeg writes to the terminal itself once its default log callback is back (lerobot restores it after each
 video it encodes or probes, from its encoder threads too), which lands its lines inside a progress bar.
 :func:`quiet_ffmpeg` routes them through Python's logging again, so they pass :class:`TqdmHandler` like every
-other line, and :func:`ffmpeg_kept_quiet` keeps them there while lerobot writes.
+other line, and :func:`ffmpeg_kept_quiet` keeps them there while lerobot writes. :func:`writers_kept_quiet` adds
+what an encoding run needs on top (SVT-AV1's banner, HF datasets' progress bars) for the length of the write only:
+importing h2r-bench changes no environment variable and no library setting.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -66,3 +69,41 @@ def ffmpeg_kept_quiet() -> Iterator[None]:
     finally:
         av.logging.restore_default_callback = original
         quiet_ffmpeg()
+
+
+@contextmanager
+def writers_kept_quiet() -> Iterator[None]:
+    """``with writers_kept_quiet():`` a LeRobot write without SVT-AV1's banner or HF datasets' progress bars.
+
+    For the length of the block only, then restored: ``SVT_LOG=1`` (SVT-AV1 errors only; read when an encoder
+    starts) unless the user set it, HF datasets' progress bars off (lerobot turns them back on after each of its
+    own reads), and FFmpeg kept quiet (:func:`ffmpeg_kept_quiet`).
+    """
+    user_svt = os.environ.get("SVT_LOG")
+    if user_svt is None:
+        os.environ["SVT_LOG"] = "1"
+    try:
+        with _datasets_bars_hidden(), ffmpeg_kept_quiet():
+            yield
+    finally:
+        if user_svt is None:
+            os.environ.pop("SVT_LOG", None)
+
+
+@contextmanager
+def _datasets_bars_hidden() -> Iterator[None]:
+    """HF datasets' progress bars hidden whatever lerobot enables meanwhile; the previous state afterwards."""
+    import importlib
+
+    try:  # the module itself: ``datasets.utils.tqdm`` as an attribute is its tqdm class
+        bars = importlib.import_module("datasets.utils.tqdm")
+    except ImportError:
+        yield
+        return
+    check, state = bars.are_progress_bars_disabled, bars._hf_datasets_progress_bars_disabled
+    bars.are_progress_bars_disabled = lambda: True  # what datasets' tqdm asks each time it draws a bar
+    try:
+        yield
+    finally:
+        bars.are_progress_bars_disabled = check
+        bars._hf_datasets_progress_bars_disabled = state

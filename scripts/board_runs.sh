@@ -20,6 +20,9 @@ cd "$(dirname "$0")/.."
 H2R=${H2R:-.venv/bin/h2r-bench}
 OUT=${BOARD_RUNS:-runs/board}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+# The committed entries are evaluated offline (embodiment = the shipped arm judge; CLIP and DreamSim n/a): h2r-bench
+# no longer sets this on import, so the board says it here. HF_HUB_OFFLINE=0 lets CLIP and DreamSim download.
+export HF_HUB_OFFLINE=${HF_HUB_OFFLINE:-1}
 
 RUNS=(
   "ground-truth sim-h2r/tiny h2r --execute"

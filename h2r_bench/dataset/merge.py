@@ -31,7 +31,7 @@ from typing import Any
 
 from h2r_bench.dataset import layout
 from h2r_bench.errors import DatasetError
-from h2r_bench.logs import ffmpeg_kept_quiet
+from h2r_bench.logs import writers_kept_quiet
 
 _SHARD = re.compile(r"^(?P<name>.+)\.shard-(?P<rank>\d+)-of-(?P<world>\d+)$")
 
@@ -165,7 +165,7 @@ def merge_shards(root: str | Path, *, name: str | None = None, overwrite: bool =
     return report
 
 
-@ffmpeg_kept_quiet()  # lerobot's aggregate probes the videos and hands FFmpeg the terminal back
+@writers_kept_quiet()  # SVT-AV1's banner and HF datasets' bars off while lerobot writes; FFmpeg kept quiet
 def _aggregate(root: Path, shards: list[Shard], repo_id: str, split: str, extra: dict[str, Any]) -> int:
     from lerobot.datasets.aggregate import aggregate_datasets
 

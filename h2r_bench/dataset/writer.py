@@ -25,7 +25,7 @@ from h2r_bench.dataset import layout
 from h2r_bench.dataset.coded import CodedFrameCheck, rgb_encoder
 from h2r_bench.dataset.record import PairedClip
 from h2r_bench.errors import DatasetError
-from h2r_bench.logs import ffmpeg_kept_quiet
+from h2r_bench.logs import writers_kept_quiet
 from h2r_bench.dataset.outputs import check_out, swap_into_place  # noqa: F401  (check_out: this module's API too)
 from h2r_bench.protocol import PROTOCOL, ClipSpec
 
@@ -98,7 +98,7 @@ def _video_locations(tmp_root: Path, repo_id: str, keys: tuple[str, ...] = layou
     return locations
 
 
-@ffmpeg_kept_quiet()  # lerobot hands FFmpeg the terminal back after every video it writes or probes
+@writers_kept_quiet()  # SVT-AV1's banner and HF datasets' bars off while lerobot writes; FFmpeg kept quiet
 def write_paired_dataset(
     root: str | Path,
     clips: Iterable[PairedClip],

@@ -14,7 +14,8 @@ masks, the box of where the reference robot video differs from the clip's human 
   processor) of the paired crops, ``(cos + 1) / 2``. ``clip`` is a Hugging Face hub id (default
   ``openai/clip-vit-base-patch32``) or a local directory in the transformers format. A hub id resolves through
   the Hugging Face cache: downloaded there by the first evaluation that can reach the hub, read from there
-  offline afterwards; with ``HF_HUB_OFFLINE=1`` and nothing cached it is n/a with the command that provides it.
+  offline afterwards; with ``HF_HUB_OFFLINE=1`` (the user's choice: h2r-bench never sets it) and nothing cached it
+  is n/a with the command that provides it, and the reason says whether the variable was set.
 * ``dreamsim_similarity``: ``1 - DreamSim distance`` of the paired crops, through the ``dreamsim`` package's own
   loader (``dreamsim(pretrained=True, cache_dir=...)``; ``pip install 'h2r-bench[embodiment]'``), its weights in
   ``<cache home>/weights/dreamsim`` (or ``dreamsim``'s argument): fetched there by the package itself when
@@ -87,8 +88,23 @@ def default_dreamsim_dir() -> Path:
 
 
 def offline() -> bool:
-    """``HF_HUB_OFFLINE`` set: the project's switch for "download nothing" (Hugging Face and DreamSim alike)."""
+    """``HF_HUB_OFFLINE`` set by the user: the switch for "download nothing" (Hugging Face and DreamSim alike).
+
+    h2r-bench never sets it itself (importing it changes no environment variable): without it, a component whose
+    weights are not cached is fetched.
+    """
     return os.environ.get("HF_HUB_OFFLINE", "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def offline_setting() -> str:
+    """What the user set, in words for an n/a reason: ``HF_HUB_OFFLINE=1 is set in your environment`` or that it is
+    not set (so the network was tried)."""
+    value = os.environ.get("HF_HUB_OFFLINE")
+    if offline():
+        return f"HF_HUB_OFFLINE={value} is set in your environment, so nothing is downloaded (unset it to fetch)"
+    if value is None:
+        return "HF_HUB_OFFLINE is not set, so the download was tried"
+    return f"HF_HUB_OFFLINE={value!r} does not mean offline, so the download was tried"
 
 
 @dataclass(frozen=True)
@@ -233,13 +249,14 @@ class _ClipComponent:
         if folder is None or not (folder / "config.json").is_file():
             if offline():
                 return ComponentStatus(CLIP, False, path=repo, how_to_fix=self.how_to(),
-                                       reason=f"{repo} is not in the Hugging Face cache and HF_HUB_OFFLINE is set")
+                                       reason=f"{repo} is not in the Hugging Face cache; {offline_setting()}")
             try:
                 folder = Path(snapshot_download(repo, allow_patterns=patterns))
             except (HfHubHTTPError, OSError, ValueError) as err:
                 first = str(err).strip().splitlines()[0][:200] if str(err).strip() else type(err).__name__
                 return ComponentStatus(CLIP, False, path=repo, how_to_fix=self.how_to(),
-                                       reason=f"could not fetch {repo} into the Hugging Face cache ({first})")
+                                       reason=f"could not fetch {repo} into the Hugging Face cache ({first}); "
+                                       f"{offline_setting()}")
         status = self._check_local(folder)
         if not status.available:
             return ComponentStatus(CLIP, False, path=repo, reason=f"the cached {repo} is incomplete ({status.reason})",
@@ -302,11 +319,12 @@ class _DreamSimComponent:
             except Exception as err:  # whatever the package or the network raises: reported, never fatal
                 first = str(err).strip().splitlines()[0][:200] if str(err).strip() else type(err).__name__
                 return ComponentStatus(DREAMSIM, False, path=str(d), how_to_fix=self.how_to(),
-                                       reason=f"dreamsim could not fetch its weights into {d} ({first})")
+                                       reason=f"dreamsim could not fetch its weights into {d} ({first}); "
+                                       f"{offline_setting()}")
         if missing:
             what = "no such directory" if not d.is_dir() else "missing " + ", ".join(missing)
             if offline():
-                what += " (HF_HUB_OFFLINE is set: nothing is downloaded)"
+                what += f" ({offline_setting()})"
             return ComponentStatus(DREAMSIM, False, path=str(d), reason=what, how_to_fix=self.how_to())
         return ComponentStatus(DREAMSIM, True, weights=f"{_weights_label(d)} ({self.dreamsim_type})", path=str(d))
 

@@ -155,3 +155,28 @@ def test_loader_takes_a_split_name_and_a_bad_one_leaves_no_del_noise(capfd):
         PairedClipLoader("sim-h2r/tinny")
     gc.collect()
     assert "Exception ignored" not in capfd.readouterr().err
+
+
+def test_a_write_prints_no_encoder_banner_or_bars_and_restores_the_environment(tmp_path):
+    """issue 30: SVT_LOG and HF datasets' progress bars are set only while the writer runs (they used to be set at
+    import, for the host program too); no ``Svt[info]`` banner and no ``Map:`` bar reach the terminal."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, numpy as np\n"
+        "from h2r_bench.dataset import PairedClip\n"
+        "from h2r_bench.dataset.writer import write_paired_dataset\n"
+        "keys = ('SVT_LOG', 'HF_DATASETS_DISABLE_PROGRESS_BARS', 'HF_HUB_OFFLINE')\n"
+        "video = np.zeros((41, 224, 416, 3), np.uint8)\n"
+        f"write_paired_dataset({str(tmp_path / 'split')!r}, [PairedClip('clip-0', 't', video, video)], 'h2r-bench/q',"
+        " progress=False)\n"
+        "assert not [k for k in keys if k in os.environ], [k for k in keys if k in os.environ]\n"
+        "print('ok')\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("SVT_LOG", "HF_DATASETS_DISABLE_PROGRESS_BARS",
+                                                            "HF_HUB_OFFLINE")}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+    assert "Svt[" not in done.stderr and "Map:" not in done.stderr, done.stderr[-2000:]

@@ -132,6 +132,30 @@ def test_defaults_a_hub_id_offline_and_the_dreamsim_cache_under_the_weights_root
     assert status[ARM]["available"] and "shipped" in status[ARM]["weights"]
 
 
+def test_clips_reason_names_what_the_user_set_about_hf_hub_offline(tmp_path: Path, monkeypatch):
+    """issue 30: the n/a reason says HF_HUB_OFFLINE=1 was set by the user, or that it was not set and the download
+    failed (never blaming a setting h2r-bench made itself)."""
+    import huggingface_hub
+    from huggingface_hub import constants
+
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hf"))
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    reason = EmbodimentScorer(dreamsim="off").status_by_component()[CLIP]["reason"]
+    assert "HF_HUB_OFFLINE=1 is set in your environment" in reason and "unset it" in reason
+
+    calls = []
+
+    def no_network(repo, *args, local_files_only=False, **kwargs):
+        calls.append(local_files_only)
+        raise huggingface_hub.errors.LocalEntryNotFoundError("ConnectError: Name or service not known")
+
+    monkeypatch.setattr(huggingface_hub, "snapshot_download", no_network)
+    monkeypatch.delenv("HF_HUB_OFFLINE")
+    status = EmbodimentScorer(dreamsim="off").status_by_component()[CLIP]
+    assert calls == [True, False], "the cache first, then the network, since the user did not ask for offline"
+    assert "could not fetch" in status["reason"] and "HF_HUB_OFFLINE is not set" in status["reason"]
+
+
 def _hub_cache(root: Path, repo: str, source: Path) -> Path:
     """``source``'s files laid out as huggingface_hub's cache holds a downloaded repo (refs/main -> a snapshot)."""
     import shutil
@@ -267,7 +291,8 @@ def test_dreamsim_fetches_its_weights_through_its_own_loader_when_online(tmp_pat
 
     monkeypatch.setattr(sys.modules["dreamsim"], "dreamsim", fetching)
     offline = EmbodimentScorer("off", tmp_path / "ds", None).status_by_component()[DREAMSIM]
-    assert not offline["available"] and "HF_HUB_OFFLINE is set" in offline["reason"] and fake_dreamsim == []
+    assert not offline["available"] and "HF_HUB_OFFLINE=1 is set in your environment" in offline["reason"]
+    assert fake_dreamsim == []
     monkeypatch.delenv("HF_HUB_OFFLINE")
     online = EmbodimentScorer("off", tmp_path / "ds", None).status_by_component()[DREAMSIM]
     assert online["available"] and fake_dreamsim == [("fetch", str(tmp_path / "ds"))]
