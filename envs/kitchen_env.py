@@ -201,9 +201,9 @@ class H2RKitchenEnv(gym.Env):
             raise EnvOptionError(f"options['clip_id'] must be a clip id string, got {type(clip_id).__name__} "
                                  f"{str(clip_id)[:60]!r}")
         if clip_id not in rows:
-            import difflib
+            from h2r_bench.text import near_names
 
-            near = difflib.get_close_matches(str(clip_id), list(rows), n=3)
+            near = near_names(clip_id, sorted(rows))
             hint = f" Did you mean {', '.join(near)}?" if near else ""
             raise EnvOptionError(f"options['clip_id']={clip_id!r}: no such clip in {split.name} ({len(rows)} clips).{hint}")
         plan = self._plan(options.get("plan"), split, clip_id)

@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import sys
+import tempfile
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
 _verbose = False
+_silenced = 0  # how many ffmpeg_silenced blocks are open (decoder threads of the evaluator overlap)
+_silence_lock = threading.Lock()
+_libav_level = logging.NOTSET
 _QUIET = ("OpenGL", "matplotlib", "PIL")  # their INFO/DEBUG lines are never about the benchmark, even at -v
 
 
@@ -107,3 +113,53 @@ def _datasets_bars_hidden() -> Iterator[None]:
     finally:
         bars.are_progress_bars_disabled = check
         bars._hf_datasets_progress_bars_disabled = state
+
+
+@contextmanager
+def ffmpeg_silenced() -> Iterator[None]:
+    """``with ffmpeg_silenced():`` FFmpeg's log lines (``libav.*`` loggers) dropped while a file is probed or decoded.
+
+    The ``VideoError`` raised for a broken file already quotes FFmpeg's last error ("moov atom not found"), so the
+    raw line printed above it is noise. Blocks may overlap across threads: the level is restored when the last one
+    closes. With ``-v`` nothing is dropped.
+    """
+    global _silenced, _libav_level
+    if _verbose:
+        yield
+        return
+    logger = logging.getLogger("libav")
+    with _silence_lock:
+        if _silenced == 0:
+            _libav_level = logger.level
+            logger.setLevel(logging.CRITICAL + 1)
+        _silenced += 1
+    try:
+        yield
+    finally:
+        with _silence_lock:
+            _silenced -= 1
+            if _silenced == 0:
+                logger.setLevel(_libav_level)
+
+
+@contextmanager
+def native_stderr_filtered(drop: re.Pattern[str]) -> Iterator[None]:
+    """``with native_stderr_filtered(NOISE):`` what native code writes to file descriptor 2 (C++ logging that no
+    Python setting reaches: mediapipe's absl and TFLite lines) is held back, and at the end every line but those
+    ``drop`` matches is written to stderr. Python's own writes in the block are held back and kept too."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            text = held.read().decode("utf-8", errors="replace")
+            kept = "".join(line for line in text.splitlines(keepends=True) if not drop.search(line))
+            if kept:
+                sys.stderr.write(kept)
+                sys.stderr.flush()

@@ -16,6 +16,7 @@ import numpy as np
 from h2r_bench.dataset.record import check_clip_id
 from h2r_bench.errors import PredictionError, TooShortError, VideoError
 from h2r_bench.protocol import PROTOCOL, ClipSpec, clip_starts, conform_clip
+from h2r_bench.text import near_names
 from h2r_bench.video import probe_video, read_video, write_video
 
 log = logging.getLogger(__name__)
@@ -119,7 +120,13 @@ def check_predictions(
     if missing:
         problems.append(f"{len(missing)} missing: {', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}")
     if extra:
-        problems.append(f"{len(extra)} not in the split: {', '.join(extra[:10])}{' ...' if len(extra) > 10 else ''}")
+        hints = []  # a misnamed file is usually a missing clip's: say which
+        for name in extra[:3]:
+            near = near_names(Path(name).stem, missing, n=1)
+            if near:
+                hints.append(f"{name}: did you mean {near[0]}{PREDICTION_SUFFIX}?")
+        problems.append(f"{len(extra)} not in the split: {', '.join(extra[:10])}{' ...' if len(extra) > 10 else ''}"
+                        + (f" ({'; '.join(hints)})" if hints else ""))
     for clip_id in clip_ids:
         path = prediction_path(pred_dir, clip_id)
         if not path.is_file():

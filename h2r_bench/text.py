@@ -13,12 +13,16 @@
   :func:`bad_text` refuses is shown as an escape (``\\x1b``), and the text is cut to ``limit``.
 * :func:`redact_urls`: every URL in a text without its userinfo (``user:token@``) and query (``?token=``),
   for what is written to run records, lock files and messages.
+* :func:`near_names`: the known names a mistyped one may mean ("did you mean ...?"), a zero-padding slip
+  (``sim-h2r-tiny-00000`` for ``sim-h2r-tiny-000000``) first.
 """
 
 from __future__ import annotations
 
+import difflib
 import re
 import unicodedata
+from collections.abc import Iterable
 
 from h2r_bench.errors import ArgumentError
 
@@ -90,3 +94,37 @@ def redact_urls(text: str) -> str:
 def redact_values(options: dict) -> dict:
     """``options`` with :func:`redact_urls` applied to every string value (model options in run records)."""
     return {k: redact_urls(v) if isinstance(v, str) else v for k, v in options.items()}
+
+
+_NUMBER = re.compile(r"\d+")
+
+
+def _unpadded(name: str) -> str:
+    """``name`` with each number written without leading zeros: ``clip-000010`` -> ``clip-10``."""
+    return _NUMBER.sub(lambda m: str(int(m.group())), name.lower())
+
+
+def _last_number(name: str) -> int | None:
+    numbers = _NUMBER.findall(name)
+    return int(numbers[-1]) if numbers else None
+
+
+def near_names(typed: str, known: Iterable[str], n: int = 3, cutoff: float = 0.6) -> list[str]:
+    """Up to ``n`` of ``known`` that ``typed`` may mean, best first.
+
+    Names equal to it but for the zero-padding of a number come first (difflib alone scores
+    ``sim-h2r-tiny-000000..3`` alike for ``sim-h2r-tiny-00000`` and then prefers the last in sort order), then
+    difflib's close matches, ties going to the name whose last number is nearest.
+    """
+    names = list(dict.fromkeys(known))
+    key = _unpadded(typed)
+    same = [k for k in names if _unpadded(k) == key and k != typed]
+    number = _last_number(typed)
+
+    def gap(name: str) -> float:
+        other = _last_number(name)
+        return abs(other - number) if number is not None and other is not None else float("inf")
+
+    scored = [(difflib.SequenceMatcher(None, typed, k).ratio(), k) for k in names if k not in same and k != typed]
+    close = [k for r, k in sorted(scored, key=lambda rk: (-rk[0], gap(rk[1]), rk[1])) if r >= cutoff]
+    return (same + close)[:n]

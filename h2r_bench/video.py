@@ -22,7 +22,7 @@ import av
 import numpy as np
 
 from h2r_bench.errors import VideoError
-from h2r_bench.logs import quiet_ffmpeg
+from h2r_bench.logs import ffmpeg_silenced, quiet_ffmpeg
 
 quiet_ffmpeg()  # FFmpeg's informational lines ("moving the moov atom") are noise; errors go through logging
 MAX_DECODED_BYTES = 1 << 30  # what read_video may hold: about 180 frames of 1920x1080, 3,800 of 416x224
@@ -46,7 +46,8 @@ def _open(path: str | Path) -> av.container.InputContainer:
         raise VideoError(path, "file is empty")
     quiet_ffmpeg()  # lerobot may have handed FFmpeg its own terminal output back
     try:
-        container = av.open(str(path), mode="r")
+        with ffmpeg_silenced():  # the error below quotes FFmpeg's last line; no raw copy of it above
+            container = av.open(str(path), mode="r")
     except (av.error.FFmpegError, OSError, ValueError) as err:
         raise VideoError(path, f"cannot be opened as a video ({err})") from err
     if not container.streams.video:
@@ -97,12 +98,19 @@ class RangeReader:
 
     def _decoded(self, start_s: float) -> Iterator[tuple[float, av.VideoFrame]]:
         """Decoded frames (not yet converted to RGB) from the keyframe at or before ``start_s``."""
-        if start_s > 0 or self._started:
-            self._container.seek(int(start_s / self._stream.time_base), stream=self._stream, backward=True, any_frame=False)
-        self._started = True
         time_base = float(self._stream.time_base)  # float arithmetic, not Fractions, per frame
         try:
-            for frame in self._container.decode(self._stream):
+            with ffmpeg_silenced():  # FFmpeg's complaints about a broken stream: quoted by the VideoError, not printed
+                if start_s > 0 or self._started:
+                    self._container.seek(int(start_s / self._stream.time_base), stream=self._stream, backward=True,
+                                         any_frame=False)
+                self._started = True
+                frames = self._container.decode(self._stream)
+            while True:
+                with ffmpeg_silenced():  # per frame: the caller's code between frames keeps its own log lines
+                    frame = next(frames, None)
+                if frame is None:
+                    return
                 if frame.pts is not None:
                     yield frame.pts * time_base, frame
         except av.error.FFmpegError as err:

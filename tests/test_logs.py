@@ -66,3 +66,14 @@ def test_ffmpeg_stays_quiet_after_lerobot_gives_it_the_terminal(tmp_path, capfd)
     # "moving the moov atom" is what the encoder printed; a decoder's "moov atom not found" from an earlier test's
     # corrupt file can reach this test late (PyAV folds repeats and prints the count with the next line)
     assert "[mp4 @" not in err and "[libx264" not in err and "moving the moov atom" not in err, err[:500]
+
+
+def test_native_stderr_filtered_drops_only_the_matching_lines(capfd):
+    """issue 30: what native code writes to fd 2 is held back; the lines that match are dropped, the rest kept in
+    order."""
+    import os
+    import re
+
+    with logs.native_stderr_filtered(re.compile(r"^W0000 ")):
+        os.write(2, b"W0000 00:00:1.5 1 feedback.cc:114] noise\nE0000 a real error\nW0000 more noise\nlast\n")
+    assert capfd.readouterr().err == "E0000 a real error\nlast\n"

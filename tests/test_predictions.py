@@ -48,3 +48,14 @@ def test_clip_ids_cannot_leave_the_folder(tmp_path):
     for bad in ("../escape", "/abs", "a/b", ".hidden", ""):
         with pytest.raises(ValueError, match="is not allowed"):
             prediction_path(tmp_path, bad)
+
+
+def test_a_misnamed_file_is_matched_to_the_missing_clip(tmp_path):
+    """issue 30: sim-h2r-tiny-00000.mp4 (five digits) is the missing sim-h2r-tiny-000000, which the error names."""
+    ids = [f"sim-h2r-tiny-{i:06d}" for i in range(4)]
+    good = np.zeros((41, 224, 416, 3), np.uint8)
+    for i in range(1, 4):
+        write_prediction(tmp_path, ids[i], good)
+    write_prediction(tmp_path, "sim-h2r-tiny-00000", good)
+    with pytest.raises(PredictionError, match=r"sim-h2r-tiny-00000\.mp4: did you mean sim-h2r-tiny-000000\.mp4\?"):
+        check_predictions(tmp_path, ids)

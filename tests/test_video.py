@@ -113,3 +113,21 @@ def test_a_stream_that_outgrows_its_limit_stops_decoding(tmp_path):
         read_video(tmp_path / "small.mp4", max_bytes=11 * 64 * 48 * 3)
     frames, _ = read_video(tmp_path / "small.mp4", max_bytes=12 * 64 * 48 * 3)
     assert frames.shape == (12, 48, 64, 3)
+
+
+def test_a_corrupt_prediction_prints_the_clean_error_only(tmp_path):
+    """issue 30: `eval` on mp4s without a moov atom printed FFmpeg's raw "ERROR moov atom not found" above its own
+    error, which already quotes it; every line that names the moov atom is now a line of the error."""
+    import subprocess
+    import sys
+
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    for i in range(4):
+        (pred / f"sim-h2r-tiny-{i:06d}.mp4").write_bytes(b"\x00\x00\x00\x18ftypisom" + bytes(200))
+    done = subprocess.run([sys.executable, "-m", "h2r_bench.cli", "eval", "--pred", str(pred), "--split", "sim-h2r/tiny",
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr[-2000:]
+    moov = [line for line in done.stderr.splitlines() if "moov atom" in line]
+    assert len(moov) == 4 and all("cannot be opened as a video" in line for line in moov), done.stderr[-2000:]
+    assert done.stderr.startswith("h2r-bench eval: error"), done.stderr[:500]

@@ -15,6 +15,7 @@ ViTPose) plugs in as ``hands=module:Class`` with the same ``__call__`` signature
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +61,13 @@ def lift_to_world(world_landmarks: np.ndarray, image_points: np.ndarray, calib: 
     return cam @ cam_to_world[:3, :3].T + cam_to_world[:3, 3]
 
 
+# The lines mediapipe 0.10.14 prints on every run: absl INFO/WARNING lines ("W0000 00:00:1797858088.27 20055
+# inference_feedback_manager.cc:114] ..."), absl's note before its logging starts, TFLite's XNNPACK line.
+MEDIAPIPE_NOISE = re.compile(r"^(?:[IW]\d{4} \d\d:\d\d:[\d.]+ +\d+ [\w.]+:\d+\] "
+                             r"|WARNING: All log messages before absl::InitializeLog\(\) is called"
+                             r"|INFO: Created TensorFlow Lite XNNPACK delegate)")
+
+
 class MediaPipeHands:
     """MediaPipe Hands (legacy solutions API, video mode); handedness corrected for a non-mirrored camera."""
 
@@ -75,6 +83,18 @@ class MediaPipeHands:
         self.det, self.track, self.mirrored, self.search = min_detection_confidence, min_tracking_confidence, mirrored, search
 
     def __call__(self, video: np.ndarray, calib: Calibration, privileged: dict | None = None) -> dict[str, HandTrack]:
+        import warnings
+
+        from h2r_bench.logs import native_stderr_filtered
+
+        # mediapipe's C++ graph logs INFO/WARNING lines to stderr (no environment variable or flag of its Python API
+        # reaches them: GLOG_minloglevel and TF_CPP_MIN_LOG_LEVEL were tried) and its protobuf use warns; held back
+        # and dropped here, its errors still printed
+        with native_stderr_filtered(MEDIAPIPE_NOISE), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype\(\) is deprecated")
+            return self._track(video, calib)
+
+    def _track(self, video: np.ndarray, calib: Calibration) -> dict[str, HandTrack]:
         import mediapipe as mp
 
         num, height, width = video.shape[:3]

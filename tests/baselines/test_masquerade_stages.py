@@ -105,3 +105,23 @@ def test_hand_masks_hook_for_the_edit_api_covers_the_hand():
     assert masks.shape == truth.shape and masks.dtype == bool
     seen = truth.any(axis=(1, 2)) & masks.any(axis=(1, 2))
     assert seen.sum() >= 6 and (masks & truth)[seen].sum() > 0.5 * truth[seen].sum()  # most of the hand is covered
+
+
+def test_mediapipe_hands_print_no_tflite_absl_or_protobuf_lines():
+    """issue 30: every Masquerade run printed TFLite's XNNPACK line, absl's pre-init note and W0000 feedback-manager
+    lines, and protobuf's GetPrototype deprecation warning; the hand stage now prints none of them."""
+    import subprocess
+    import sys
+
+    code = (
+        "from h2r_bench.dataset.loader import PairedClipLoader\n"
+        "from h2r_bench.baselines.masquerade.hands import MediaPipeHands\n"
+        "batch = next(iter(PairedClipLoader('sim-h2r/tiny', batch_size=1)))\n"
+        "tracks = MediaPipeHands()(batch.human[0][:12], batch.calibration[0])\n"
+        "print(sum(int((t.score > 0).sum()) for t in tracks.values()))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert int(done.stdout.split()[-1]) > 0, "no hand found: the test would not see the per-detection warnings"
+    for noise in ("XNNPACK", "absl::InitializeLog", "inference_feedback_manager", "GetPrototype", "W0000"):
+        assert noise not in done.stderr, done.stderr[-2000:]

@@ -218,7 +218,7 @@ def test_forked_child_of_a_rendering_process_gets_a_clear_error():
 def test_a_failed_reset_then_step_is_the_envs_own_error():
     """Through gymnasium.make's wrappers (issue 23): a clip id typo, then step, then bad actions and ids."""
     env = gymnasium.make("H2R-Kitchen-v0")
-    with pytest.raises(EnvOptionError, match="no such clip"):
+    with pytest.raises(EnvOptionError, match="no such clip.*Did you mean sim-h2r-tiny-000000"):  # issue 30
         env.reset(options={"clip_id": "sim-h2r-tiny-00000"})
     with pytest.raises(EnvOptionError, match="call reset"):
         env.step(np.zeros(7))
