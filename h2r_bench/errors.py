@@ -25,6 +25,10 @@ class ArgumentError(H2RError):
     """A command-line argument (or its API twin) is out of range or names an unusable path."""
 
 
+class BoardNotFoundError(ArgumentError):
+    """No leaderboard folder was named and none is in the current folder, for a command that writes into one."""
+
+
 class FolderBusyError(H2RError):
     """Another process holds the lock of a run folder."""
 

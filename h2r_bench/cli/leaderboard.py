@@ -7,9 +7,13 @@ r"""``h2r-bench leaderboard``: validate submissions, register split manifests, b
     h2r-bench leaderboard build                # writes leaderboard/README.md and leaderboard/index.html
     h2r-bench leaderboard build --check        # rebuild in memory, write nothing; exit 1 naming each board file that differs
     h2r-bench leaderboard build --human-scores studies/scores.json   # SR / preference from expert studies
+    h2r-bench leaderboard init my-board        # a new board: the installed schema and manifests, no entries
 
-``--board DIR`` points at another leaderboard folder (schema, manifests/, submissions/); the
-default is the repository's ``leaderboard/`` in a clone, else the copy installed with the package.
+The board folder (schema, manifests/, submissions/, verified/) is ``--board DIR``; without it, ``./leaderboard``
+when the current folder has one (it holds submission.schema.json). ``validate`` alone, which writes nothing, then
+falls back to the schema and manifests installed with the package, so a submission can be checked from any folder.
+``verify``, ``build`` and ``add-manifest`` write into the board and never fall back: without --board and without
+./leaderboard they stop and say what to pass.
 ``validate`` checks a submission against itself and the board (rows, intervals, FVD from the
 features, oracles from the data): tier *self-reported*. ``verify`` recomputes every number from the
 prediction videos (exec SR by executing them again) and writes the board's record of it,
@@ -28,13 +32,16 @@ def register(subparsers) -> None:
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
 
-    def board_arg(p):
+    def board_arg(p, writes: bool = True):
+        fallback = ("else the schema and manifests installed with the package (read-only)" if not writes else
+                    "else an error: nothing is written into the installed copy")
         p.add_argument("--board", type=Path, default=None, metavar="DIR",
-                       help="leaderboard folder with submission.schema.json and manifests/ (default: the repository's)")
+                       help=f"leaderboard folder with submission.schema.json and manifests/ (default: ./leaderboard "
+                       f"when the current folder has one; {fallback})")
 
     p = actions.add_parser("validate", help="check submission files (schema, manifest, recomputed aggregates)")
     p.add_argument("files", nargs="+", type=Path, metavar="FILE")
-    board_arg(p)
+    board_arg(p, writes=False)
     p.set_defaults(func=run_validate)
 
     p = actions.add_parser("verify", help="recompute a submission from its prediction videos and record it (tier verified)")
@@ -59,7 +66,7 @@ def register(subparsers) -> None:
 
     p = actions.add_parser("build", help="write README.md and index.html from the submissions")
     p.add_argument("--submissions", type=Path, default=None, metavar="DIR", help="default: <board>/submissions")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: <board>")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default: <board> (--board, or ./leaderboard)")
     p.add_argument("--check", action="store_true", help="write nothing; exit 1 if the files would change")
     p.add_argument("--human-scores", type=Path, action="append", metavar="FILE",
                    help="expert-study scores file (`h2r-bench study score`) for SR, preference and embodiment's "
@@ -75,17 +82,23 @@ def register(subparsers) -> None:
     board_arg(p)
     p.set_defaults(func=run_add_manifest)
 
+    p = actions.add_parser("init", help="start a new board folder from the installed schema and split manifests")
+    p.add_argument("folder", type=Path, nargs="?", default=Path("leaderboard"), metavar="DIR",
+                   help="a new or empty folder (default: ./leaderboard)")
+    p.set_defaults(func=run_init)
+
 
 def run_validate(args) -> int:
     from h2r_bench.errors import SubmissionError
-    from h2r_bench.leaderboard.manifests import known_manifests
+    from h2r_bench.leaderboard.manifests import known_manifests, resolve_board
     from h2r_bench.leaderboard.validate import validate_entry
 
-    manifests = known_manifests(args.board)
+    board = resolve_board(args.board, writes=False)
+    manifests = known_manifests(board)
     failures: list[SubmissionError] = []
     for path in args.files:
         try:
-            sub, facts = validate_entry(path, board_dir=args.board, manifests=manifests)
+            sub, facts = validate_entry(path, board_dir=board, manifests=manifests)
         except SubmissionError as err:
             failures.append(err)
             continue
@@ -102,17 +115,17 @@ def run_validate(args) -> int:
 
 def run_verify(args) -> int:
     from h2r_bench.checks import writable_folder
-    from h2r_bench.leaderboard.manifests import default_board_dir
+    from h2r_bench.leaderboard.manifests import resolve_board
     from h2r_bench.leaderboard.submission import write_submission
     from h2r_bench.leaderboard.verified import record_path, write_record
     from h2r_bench.leaderboard.verify import verify_submission
     from h2r_bench.metrics.registry import METRICS
 
     out = args.out or args.submission
-    board = args.board or default_board_dir()
+    board = resolve_board(args.board, writes=True)  # the record goes there: never the installed copy unasked
     writable_folder(out.parent, "--out")
     writable_folder(record_path(board, out).parent, "--board")
-    sub, record = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board,
+    sub, record = verify_submission(args.submission, args.pred, split=args.split, board_dir=board,
                                     rerun=args.rerun, execute=args.execute, device=args.device,
                                     clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights,
                                     name=args.name)
@@ -130,8 +143,10 @@ def run_verify(args) -> int:
 
 def run_build(args) -> int:
     from h2r_bench.leaderboard.board import build_board
+    from h2r_bench.leaderboard.manifests import resolve_board
 
-    changed = build_board(args.submissions, args.out, board_dir=args.board, check=args.check,
+    board = resolve_board(args.board, writes=not args.check and args.out is None)
+    changed = build_board(args.submissions, args.out, board_dir=board, check=args.check,
                           human_scores=args.human_scores)
     for path, did_change in changed.items():
         if args.check:
@@ -148,8 +163,9 @@ def run_build(args) -> int:
 def run_add_manifest(args) -> int:
     from h2r_bench.errors import SubmissionError
     from h2r_bench import safejson
-    from h2r_bench.leaderboard.manifests import manifest_record, register_manifest, register_split
+    from h2r_bench.leaderboard.manifests import manifest_record, register_manifest, register_split, resolve_board
 
+    args.board = resolve_board(args.board, writes=True)
     if args.split:
         path = register_split(args.split, args.board)
     else:
@@ -164,4 +180,14 @@ def run_add_manifest(args) -> int:
         path = register_manifest(record.get("split"), record.get("manifest_hash"), record.get("clip_ids"), args.board,
                                  features=record.get("features"))
     print(f"{path}: registered")
+    return 0
+
+
+def run_init(args) -> int:
+    from h2r_bench.leaderboard.manifests import MANIFESTS_DIR, init_board
+
+    folder = init_board(args.folder)
+    count = len(list((folder / MANIFESTS_DIR).glob("*.json")))
+    print(f"{folder}: a new board (the installed schema and {count} split manifests, no entries); write into it "
+          f"with --board {folder}")
     return 0

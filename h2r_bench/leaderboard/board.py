@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from h2r_bench.errors import H2RError, SubmissionError
-from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, default_board_dir, known_manifests
+from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, known_manifests, resolve_board
 from h2r_bench.leaderboard.table import Cell, Entry, SplitBoard, entry_from_submission, rank_board
 
 
@@ -79,12 +79,14 @@ def build_board(
 ) -> dict[Path, bool]:
     """Write ``README.md`` and ``index.html`` into ``out_dir``; return ``{path: changed}``.
 
-    With ``check=True`` nothing is written; the result says which files would change.
+    With ``check=True`` nothing is written; the result says which files would change. ``board_dir`` None: the
+    board of :func:`~h2r_bench.leaderboard.manifests.resolve_board` (``./leaderboard``; the installed copy only
+    when nothing is written into it: ``check``, or an ``out_dir`` of its own).
     """
     from h2r_bench.leaderboard.markdown import render_markdown
     from h2r_bench.leaderboard.page import render_html
 
-    board_dir = Path(board_dir or default_board_dir())
+    board_dir = Path(board_dir or resolve_board(None, writes=not check and out_dir is None))
     submissions_dir = Path(submissions_dir or board_dir / SUBMISSIONS_DIR)
     out_dir = Path(out_dir or board_dir)
     if not submissions_dir.is_dir():

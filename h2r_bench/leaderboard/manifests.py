@@ -5,9 +5,12 @@ Each file holds ``{"split": "sim-h2r/tiny", "manifest_hash": "sha256:<64 hex>", 
 accepted when its ``manifest_hash`` is one of these, its split name is the manifest's and its
 per-clip ids are exactly the manifest's clip ids; its FVD is recomputed against ``features``.
 
-The schema and the manifests ship inside the installed package (``h2r_bench.leaderboard_files``,
-mapped from the repository's ``leaderboard/`` folder), so ``validate`` and ``verify`` work outside a
-clone; ``--board DIR`` names another folder.
+Which board a command uses (:func:`resolve_board`): ``--board DIR``; else ``./leaderboard`` when the current folder
+has one (it holds ``submission.schema.json``); else, for a read-only check (``validate``), the schema and manifests
+that ship inside the installed package (``h2r_bench.leaderboard_files``, mapped from the repository's ``leaderboard/``
+folder), so it works outside a clone. What writes into a board (``verify``'s record, ``build``'s files,
+``add-manifest``) never falls back to the installed copy: without a board it is an error that says what to pass.
+``h2r-bench leaderboard init DIR`` (:func:`init_board`) starts a board from the installed schema and manifests.
 
     leaderboard/
       submission.schema.json
@@ -24,7 +27,7 @@ from pathlib import Path
 import h2r_bench
 from h2r_bench import safejson
 from h2r_bench.atomic import write_json_atomic
-from h2r_bench.errors import SubmissionError
+from h2r_bench.errors import ArgumentError, BoardNotFoundError, SubmissionError
 
 MANIFESTS_DIR = "manifests"
 SUBMISSIONS_DIR = "submissions"
@@ -34,8 +37,60 @@ _HASH = re.compile(r"^sha256:[0-9a-f]{64}$")
 _SPLIT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
+BOARD_FOLDER = "leaderboard"  # the board a command finds in the current folder: ./leaderboard
+
+
+def is_board(folder: str | Path) -> bool:
+    """A leaderboard folder: it holds ``submission.schema.json``."""
+    return (Path(folder) / SCHEMA_FILE).is_file()
+
+
+def resolve_board(board: str | Path | None, *, writes: bool, option: str = "--board") -> Path:
+    """The board folder a command uses: ``board`` when given (it must hold the schema); else ``./leaderboard`` when
+    the current folder has one; else, only when nothing is written (``writes=False``), the installed copy
+    (:func:`default_board_dir`). Raises ``BoardNotFoundError`` (what to pass) or ``ArgumentError``."""
+    if board is not None:
+        board = Path(board).expanduser()
+        if not is_board(board):
+            what = "does not exist" if not board.exists() else f"holds no {SCHEMA_FILE}"
+            raise ArgumentError(f"{option} {board}: {what}; a board folder holds {SCHEMA_FILE} and {MANIFESTS_DIR}/ "
+                                f"(a clone's leaderboard/, or one made by `h2r-bench leaderboard init {board}`)")
+        return board
+    local = Path.cwd() / BOARD_FOLDER
+    if is_board(local):
+        return Path(BOARD_FOLDER)
+    if not writes:
+        return default_board_dir()
+    raise BoardNotFoundError(
+        f"no board folder: {option} was not given and the current folder ({Path.cwd()}) has no "
+        f"{BOARD_FOLDER}/{SCHEMA_FILE}. Pass {option} DIR (the board to write into: a clone's leaderboard/, or "
+        f"one made by `h2r-bench leaderboard init DIR`), or run from the folder that holds {BOARD_FOLDER}/; "
+        "nothing is written into the copy installed with the package")
+
+
+def init_board(folder: str | Path) -> Path:
+    """Start a board at ``folder``: the installed schema and every registered manifest, and empty ``submissions/``.
+
+    Refuses a folder that is already a board or holds anything (nothing of yours is overwritten)."""
+    import shutil
+
+    folder = Path(folder).expanduser()
+    if is_board(folder):
+        raise ArgumentError(f"{folder}: is already a board (it holds {SCHEMA_FILE}); use it with --board {folder}")
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise ArgumentError(f"{folder}: exists and is not an empty folder; choose a new folder for the board")
+    source = installed_board_dir()
+    (folder / MANIFESTS_DIR).mkdir(parents=True, exist_ok=True)
+    (folder / SUBMISSIONS_DIR).mkdir(exist_ok=True)
+    for path in sorted((source / MANIFESTS_DIR).glob("*.json")):
+        shutil.copyfile(path, folder / MANIFESTS_DIR / path.name)
+    shutil.copyfile(source / SCHEMA_FILE, folder / SCHEMA_FILE)  # last: a folder with the schema is a board
+    return folder
+
+
 def default_board_dir() -> Path:
-    """The repository's ``leaderboard/`` folder in a clone; else the copy installed with the package."""
+    """The board read-only checks fall back to (:func:`resolve_board`): the repository's ``leaderboard/`` in a
+    clone; else the copy installed with the package. Nothing writes here unless it is named with ``--board``."""
     repo = Path(h2r_bench.__file__).resolve().parents[1] / "leaderboard"
     if (repo / SCHEMA_FILE).is_file():
         return repo
@@ -87,7 +142,7 @@ def known_manifests(board_dir: str | Path | None = None) -> dict[str, dict]:
 
     Raises ``SubmissionError`` for a malformed manifest file or two files that disagree on a hash.
     """
-    folder = Path(board_dir or default_board_dir()) / MANIFESTS_DIR
+    folder = Path(board_dir or resolve_board(None, writes=False)) / MANIFESTS_DIR
     known: dict[str, dict] = {}
     for path in sorted(folder.glob("*.json")):
         try:
@@ -118,7 +173,7 @@ def register_manifest(split: str, manifest_hash: str, clip_ids: list[str], board
               "clip_ids": list(clip_ids) if isinstance(clip_ids, (list, tuple)) else clip_ids}
     if features is not None:
         record["features"] = features if isinstance(features, dict) else encode_features(features)
-    folder = Path(board_dir or default_board_dir()) / MANIFESTS_DIR
+    folder = Path(board_dir or resolve_board(None, writes=True)) / MANIFESTS_DIR
     problems = check_manifest(record)
     if problems:
         raise SubmissionError(folder, problems)
@@ -152,6 +207,7 @@ def register_split(name_or_root: str | Path, board_dir: str | Path | None = None
     """Register the manifest of a split present on disk (a registered name or a dataset root)."""
     from h2r_bench.splits import resolve_split
 
+    board_dir = board_dir or resolve_board(None, writes=True)  # before the features are computed
     local = resolve_split(name_or_root)
     record = manifest_record(local.manifest)
     features = reference_features(local, record["clip_ids"])

@@ -23,7 +23,7 @@ from typing import Any
 from h2r_bench import safejson
 from h2r_bench.atomic import write_json_atomic
 from h2r_bench.errors import SubmissionError
-from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir
+from h2r_bench.leaderboard.manifests import SCHEMA_FILE, resolve_board
 
 FORMAT = "h2r-bench.submission"
 FORMAT_VERSION = 3  # 2: each clip's I3D features, study attach point, verification record; 3: metrics v2 (motion, trajectory)
@@ -83,7 +83,7 @@ def _schema_at(path: Path) -> dict[str, Any]:
 
 def load_schema(board_dir: str | Path | None = None) -> dict[str, Any]:
     """The submission JSON Schema from ``<board_dir>/submission.schema.json``."""
-    path = Path(board_dir or default_board_dir()) / SCHEMA_FILE
+    path = Path(board_dir or resolve_board(None, writes=False)) / SCHEMA_FILE
     if not path.is_file():
         raise SubmissionError(path, [f"schema file missing; it ships in the repository's leaderboard/{SCHEMA_FILE}"])
     return _schema_at(path.resolve())

@@ -51,9 +51,9 @@ def write_record(board_dir: str | Path, entry: str | Path, record: dict[str, Any
 def load_record(board_dir: str | Path | None, entry: str | Path) -> dict[str, Any] | None:
     """The record of ``entry``, or None when there is none or it is not a well-formed record."""
     from h2r_bench import safejson
-    from h2r_bench.leaderboard.manifests import default_board_dir
+    from h2r_bench.leaderboard.manifests import resolve_board
 
-    path = record_path(board_dir or default_board_dir(), entry)
+    path = record_path(board_dir or resolve_board(None, writes=False), entry)
     if not path.is_file():
         return None
     try:
