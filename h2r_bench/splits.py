@@ -20,7 +20,7 @@ from h2r_bench.dataset import layout
 from h2r_bench.dataset.layout import is_split_root  # the dataset layer's predicate, also this module's API
 from h2r_bench.errors import DatasetError, SplitNotFoundError
 
-PACKAGE_DATA = Path(__file__).parent / "data"
+PACKAGE_DATA = Path(__file__).resolve().parent / "data"  # absolute: a split's root works from any folder
 
 TASKS: dict[str, str] = {
     "h2r": "Human2Robot: real paired human/robot recordings (H&R), fixed camera",
@@ -126,6 +126,11 @@ class LocalSplit:
     @property
     def manifest_hash(self) -> str:
         return self.manifest["manifest_hash"]
+
+    @property
+    def repo_id(self) -> str:
+        """The LeRobot repo id the split was written with: ``LeRobotDataset(split.repo_id, root=split.root)``."""
+        return layout.load_info(self.root).repo_id
 
     @property
     def clip_ids(self) -> list[str]:

@@ -51,3 +51,49 @@ def test_tampered_manifest_is_detected(tmp_path):
     path.write_text(json.dumps(manifest))
     with pytest.raises(Exception, match="does not match its contents"):
         resolve_split(root).manifest
+
+
+def _readme_snippet() -> str:
+    """The README's LeRobotDataset snippet, as a user copies it."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "LeRobotDataset(" in b]
+    return block
+
+
+def test_the_readmes_lerobot_snippet_works_from_any_folder_and_without_the_hub(tmp_path):
+    """issue 30: the snippet used a relative root: from another folder lerobot created ./h2r_bench/data/sim-h2r/tiny
+    (an empty folder that then shadows the package) and asked the Hub for it. Now: an absolute root, read locally
+    with HF_HUB_OFFLINE unset and the Hub unreachable, and nothing written into the current folder."""
+    import os
+    import subprocess
+    import sys
+
+    code = _readme_snippet() + "\nprint(len(ds), tuple(ds[0]['observation.images.robot'].shape), split.root.is_absolute())\n"
+    env = {k: v for k, v in os.environ.items() if k != "HF_HUB_OFFLINE"}
+    env["HF_ENDPOINT"] = "http://127.0.0.1:9"  # a closed port: any Hub request fails
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.strip().splitlines()[-1] == "164 (3, 224, 416) True", done.stdout  # 4 clips x 41 frames
+    assert list(tmp_path.iterdir()) == [], "the snippet wrote into the current folder"
+
+
+def test_a_missing_split_or_relative_root_is_refused_before_anything_is_created(tmp_path, monkeypatch):
+    """A split that is not present fails in resolve_split, naming how to build it, so the snippet never reaches
+    lerobot (which would create the folder); the old relative root from another folder is refused too."""
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.errors import DatasetError
+
+    data = tmp_path / "data"
+    monkeypatch.setenv("H2R_BENCH_DATA", str(data))
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SplitNotFoundError, match="build-sim --split sim-h2r/test"):
+        resolve_split("sim-h2r/test")
+    with pytest.raises(DatasetError, match="no such folder"):
+        resolve_split("h2r_bench/data/sim-h2r/tiny")
+    with pytest.raises(DatasetError, match="no such folder"):
+        PairedClipDataset("h2r_bench/data/sim-h2r/tiny")
+    assert list(tmp_path.iterdir()) == []
