@@ -74,21 +74,89 @@ def test_readme_tables_intervals_and_header(filled):
     assert "`h2r-bench leaderboard build`" in md
     assert "Ranked by FVD (lower is better), then PSNR (higher is better)." in md
     assert "not comparable** to the single-digit FVDs" in md
-    assert md.count("| # | Method | Mode | SR ↑ | Preference ↑ | exec SR (auto, sim) ↑ | Traj. error (cm) ↓ | Traj. nDTW ↑ "
-                    "| Gripper agr. (%) ↑ | No-robot frames ↓ | Motion sim. ↑ | Dyn. degree ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ "
-                    "| MSE ↓ | Embodiment ↑ |") == 2
-    na7 = " | ".join(["n/a"] * 7)
+    # one table per mode: sim-h2r/tiny h2r and hi2r, sim-epic/tiny h2r; no Mode column, no column n/a on every row
+    assert md.count("| # | Method | Motion sim. ↑ | Dyn. degree ↑ | FVD ↓ | PSNR ↑ | SSIM ↑ | MSE ↓ | Embodiment ↑ |") == 3
+    assert md.count("n/a on every row, not shown: SR, Preference, exec SR (auto, sim), exec progress, Traj. error "
+                    "(cm), Traj. nDTW, Gripper agr. (%), No-robot frames.") == 3
     gt = next(line for line in md.splitlines() if line.startswith("|") and "ground-truth" in line)
-    assert gt.startswith(f"| – | ground-truth *(baseline, oracle, self-reported)* | h2r | {na7} | 1.000 [1.000, 1.000] | "
+    assert gt.startswith("| – | ground-truth *(baseline, oracle, self-reported)* | 1.000 [1.000, 1.000] | "
                          "1.000 [1.000, 1.000] | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
-    assert re.search(r"\| 1 \| copy-human \*\(baseline, self-reported\)\* \| h2r \| (n/a \| ){7}0\.\d{3} \[0\.\d{3}, "
+    assert re.search(r"\| 1 \| copy-human \*\(baseline, self-reported\)\* \| 0\.\d{3} \[0\.\d{3}, "
                      r"0\.\d{3}\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 812\.4 \[812\.4, 812\.4\] \| 19\.00 "
                      r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
-    assert f"| 3 | worse-fvd *(baseline, self-reported)* | h2r | {na7} |" in md
+    assert "| 3 | worse-fvd *(baseline, self-reported)* |" in md
+    # the main split's task first, the legend after every table
+    assert md.index("## sim-h2r/tiny") < md.index("## sim-epic/tiny") < md.index("## Legend") < md.index(
+        "Ranking follows the primary metric")
     html = (filled / "index.html").read_text()
     assert "ground-truth" in html and 'data-split="sim-h2r/tiny"' in html
     assert "http://" not in html.replace("http://www.w3.org", "") and "https://" not in html  # nothing to fetch
     assert "<script src" not in html and "<link" not in html
+
+
+def _md_tables(md: str) -> list[tuple[str, list[list[str]]]]:
+    """``[(heading above the table, rows as cell lists)]`` of every Markdown table."""
+    tables, heading, rows = [], None, None
+    for line in md.splitlines() + [""]:
+        if line.startswith("#"):
+            heading = line
+        if line.startswith("|"):
+            rows = (rows or []) + [[c.strip() for c in line.strip("|").split("|")]]
+        elif rows is not None:
+            tables.append((heading, rows[2:]))
+            rows = None
+    return tables
+
+
+def test_readme_has_one_table_per_mode_and_each_ranks_from_1(board, put, synth):
+    """issue 30: h2r and hi2r shared one table and the rank restarted at 1 halfway down."""
+    put(synth.submission("a", seed=1, fvd=800.0, exec_sr=[100, 0, 0, 0]), "a.json")
+    put(synth.submission("b", seed=2, fvd=900.0, exec_sr=[0, 0, 0, 0]), "b.json")
+    put(synth.submission("c", seed=3, fvd=700.0, mode="hi2r", exec_sr=[100, 100, 0, 0]), "c.json")
+    put(synth.submission("d", seed=4, fvd=600.0, mode="hi2r", exec_sr=[0, 0, 0, 0]), "d.json")
+    build_board(board_dir=board)
+    tables = _md_tables((board / "README.md").read_text())
+    assert [(heading, [row[1].split()[0] for row in rows]) for heading, rows in tables] == [
+        ("### h2r: human video + task text", ["a", "b"]), ("### hi2r: also the first robot frame", ["c", "d"])]
+    for _, rows in tables:
+        assert [row[0] for row in rows] == ["1", "2"]
+
+
+def test_a_methods_label_is_its_name_then_its_size(board, put, synth):
+    """issue 30: Mitty's row read "mitty 4.04M (tiny, sim-trained) params"."""
+    mitty = synth.submission("mitty", seed=1)
+    mitty["method"]["params"] = "4.04M (tiny, sim-trained)"
+    other = synth.submission("big", seed=2, url="https://example.org/big")
+    other["method"]["params"] = "5B"
+    put(mitty, "mitty.json")
+    put(other, "big.json")
+    build_board(board_dir=board)
+    md, html = (board / "README.md").read_text(), (board / "index.html").read_text()
+    assert "| mitty (4.04M, tiny, sim-trained) *(baseline, self-reported)* |" in md
+    assert "[big](<https://example.org/big>) (5B) *(" in md
+    assert 'mitty <span class="params">(4.04M, tiny, sim-trained)</span>' in html
+    assert 'big</a> <span class="params">(5B)</span>' in html
+    assert not [line for line in md.splitlines() if line.startswith("|") and " params" in line]
+    assert " params</span>" not in html
+
+
+def test_an_unranked_entry_that_is_not_an_oracle_shows_a_dash_and_a_tag(board, put, synth):
+    """An entry the ranking leaves out (rank None, not an oracle: e.g. not executed on a sim split) renders as "–"
+    with the tag *unranked* in both renderers, not as a rank or an error."""
+    from h2r_bench.leaderboard.markdown import render_markdown
+    from h2r_bench.leaderboard.page import render_html
+
+    put(synth.submission("ranked", seed=1, exec_sr=[100, 0, 0, 0]), "a.json")
+    put(synth.submission("left-out", seed=2), "b.json")
+    (b,) = collect(board / "submissions", board_dir=board)
+    left = next(e for e in b.entries if e.method == "left-out")
+    left.rank = None
+    md, html = render_markdown([b]), render_html([b])
+    assert "| – | left-out *(baseline, self-reported, unranked)* |" in md
+    assert re.search(r'<td data-value="">–</td><td data-value="left-out"[^>]*>left-out .*?<span class="tag">unranked'
+                     r"</span>", html)
+    ranked = next(e for e in b.entries if e.method == "ranked")
+    assert "unranked" not in next(line for line in md.splitlines() if "| ranked" in line) and ranked.rank == 1
 
 
 def test_hostile_text_is_escaped(board, put, synth):

@@ -92,7 +92,8 @@ def _methods(panel) -> list[str]:
 def test_page_renders_ranked_rows_and_first_tab(page, tmp_path):
     dom = render(page, "", tmp_path)
     assert set(dom.panels) == {"sim-epic/tiny", "sim-h2r/tiny"}
-    assert not dom.panels["sim-epic/tiny"]["hidden"] and dom.panels["sim-h2r/tiny"]["hidden"]
+    # issue 30: the main split's task first (sim-h2r), not the alphabetical first (sim-epic)
+    assert not dom.panels["sim-h2r/tiny"]["hidden"] and dom.panels["sim-epic/tiny"]["hidden"]
     assert _methods(dom.panels["sim-h2r/tiny"]) == ["ground-truth", "copy-human", "first-frame", "mystery"]
     assert _methods(dom.panels["sim-epic/tiny"]) == ["ground-truth", "copy-human"]
 
@@ -240,3 +241,136 @@ def test_rank_column_stays_the_rank_within_the_mode_after_any_sort(full_page, tm
     for rows in tables:
         ranks = sorted(int(rank) for _, rank in rows if rank)
         assert ranks == list(range(1, len(ranks) + 1)), rows
+
+
+# At the window's size, without touching the page's state: the open tab, where its first table's first row ends,
+# where the legend starts and whether it is open, each table's folded column keys (display: none) and toggle; then
+# the first toggle is clicked and the same is read again.
+_FIRST_SCREEN = """<script>(function () {
+  function read() {
+    const p = Array.from(document.querySelectorAll("section[data-split]")).find(s => !s.hidden);
+    const tables = Array.from(p.querySelectorAll("table"));
+    const row = tables[0].tBodies[0].rows[0].getBoundingClientRect();
+    const legend = document.querySelector("details.legend");
+    return {
+      split: p.dataset.split, first_row_top: row.top, first_row_bottom: row.bottom,
+      legend_top: legend ? legend.getBoundingClientRect().top : null, legend_open: legend ? legend.open : null,
+      last_table_bottom: tables[tables.length - 1].getBoundingClientRect().bottom,
+      tables: tables.map(t => {
+        const b = p.querySelector(`button[aria-controls="${t.id}"]`);
+        return {id: t.id, mode: t.dataset.mode,
+                folded: Array.from(t.tHead.rows[0].cells).filter(c => getComputedStyle(c).display === "none")
+                  .map(c => c.dataset.key),
+                in_dom: Array.from(t.tHead.rows[0].cells).map(c => c.dataset.key),
+                folded_cells: Array.from(t.tBodies[0].rows[0].cells).filter(c => getComputedStyle(c).display === "none").length,
+                toggle: b ? {expanded: b.getAttribute("aria-expanded"), text: b.textContent} : null};
+      }),
+    };
+  }
+  const out = {before: read()};
+  const b = document.querySelector("section[data-split]:not([hidden]) button[aria-controls]");
+  if (b) b.click();
+  out.after = read();
+  document.body.dataset.layout = JSON.stringify(out);
+})();</script>"""
+
+
+def first_screen(page: Path, fragment: str, tmp_path: Path) -> dict:
+    measured = page.with_name("first-screen.html")
+    measured.write_text(page.read_text(encoding="utf-8").replace("</body>", _FIRST_SCREEN + "</body>"), encoding="utf-8")
+    parser = _Layout()
+    parser.feed(_dump(measured, fragment, tmp_path, (1280, 800)))
+    assert parser.layout, "the measuring script did not run"
+    return parser.layout
+
+
+def screenshot(page: Path, png: Path, tmp_path: Path, window=(1280, 800)) -> tuple[int, int]:
+    """A headless screenshot of the page at ``window``; returns the PNG's (width, height)."""
+    import struct
+
+    cmd = [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--hide-scrollbars",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-extensions",
+           f"--user-data-dir={tmp_path / 'chromium-shot'}", "--virtual-time-budget=2000",
+           f"--window-size={window[0]},{window[1]}", f"--screenshot={png}", page.resolve().as_uri()]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=90)
+    assert out.returncode == 0 and png.is_file(), f"chromium failed ({out.returncode}): {out.stderr[-2000:]}"
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture
+def main_page(board, synth) -> Path:
+    """A board with the main split (sim-h2r/test) beside the tiny ones, both modes, SR and preference n/a everywhere,
+    a Mitty row with its stated size, and notes above the picture (as the real board has)."""
+    from h2r_bench.leaderboard import register_manifest
+
+    test = "sim-h2r/test"
+    register_manifest(test, synth.fake_hash(test), synth.clip_ids(test, 4), board,
+                      features=synth.reference_features(test))
+    subs = {
+        "gt": synth.submission("ground-truth", split=test, perfect=True, fvd=0.0, exec_sr=[100, 100, 0, 100]),
+        "masq": synth.submission("masquerade-gt-pose", split=test, seed=5, fvd=1250.0, exec_sr=[100, 0, 0, 100]),
+        "copy": synth.submission("copy-human", split=test, seed=1, fvd=812.4, exec_sr=[0, 0, 0, 0]),
+        "mitty": synth.submission("mitty", split=test, seed=7, fvd=1500.0, exec_sr=[0, 0, 0, 0]),
+        "first": synth.submission("first-frame", split=test, seed=2, fvd=900.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "mitty-hi2r": synth.submission("mitty", split=test, seed=8, fvd=1400.0, mode="hi2r", exec_sr=[0, 0, 0, 0]),
+        "tiny": synth.submission("copy-human", seed=3, fvd=700.0, exec_sr=[0, 0, 0, 0]),
+        "epic": synth.submission("copy-human", split="sim-epic/tiny", seed=4),
+    }
+    for name in ("mitty", "mitty-hi2r"):
+        subs[name]["method"]["params"] = "4.04M (tiny, sim-trained)"
+    for name, sub in subs.items():
+        write_submission(sub, board / "submissions" / f"{name}.json")
+    out = board / "built"
+    build_board(board_dir=board, out_dir=out)
+    return out / "index.html"
+
+
+def test_the_main_splits_table_is_in_the_first_screen_at_1280_by_800(main_page, tmp_path):
+    """issue 30: the first screen was all legend (the tables started near y = 635) and the default tab was
+    sim-epic/seen. Now sim-h2r/test is the default tab, its first row ends within 800 px, and the legend is folded
+    in a <details> below the tables. The screenshot is the one a reader sees."""
+    assert screenshot(main_page, tmp_path / "board.png", tmp_path) == (1280, 800)
+    seen = first_screen(main_page, "", tmp_path)["before"]
+    assert seen["split"] == "sim-h2r/test"
+    assert 0 < seen["first_row_top"] < seen["first_row_bottom"] <= 800, seen
+    assert seen["legend_open"] is False and seen["legend_top"] > seen["last_table_bottom"], seen
+    assert [t["mode"] for t in seen["tables"]] == ["h2r", "hi2r"]
+
+
+def test_columns_na_on_every_row_are_folded_behind_a_toggle(main_page, tmp_path):
+    """issue 30: SR and preference (n/a on every row) took two columns of every table; they are folded, still in
+    the DOM (their cells sort as any other), and a button with aria-expanded / aria-controls shows them."""
+    layout = first_screen(main_page, "", tmp_path)
+    h2r, hi2r = layout["before"]["tables"]
+    for table in (h2r, hi2r):
+        assert {"sr", "preference", "exec_progress"} <= set(table["folded"]), table
+        assert {"sr", "preference"} <= set(table["in_dom"]) and "exec_sr" not in table["folded"]
+        assert table["folded_cells"] == len(table["folded"])
+        assert table["toggle"]["expanded"] == "false" and "SR, Preference" in table["toggle"]["text"]
+    opened = layout["after"]["tables"][0]
+    assert opened["folded"] == [] and opened["folded_cells"] == 0 and opened["toggle"]["expanded"] == "true"
+    assert layout["after"]["tables"][1]["folded"] == hi2r["folded"]  # each table has its own toggle
+    html = main_page.read_text(encoding="utf-8")
+    assert "<noscript><style>" in html  # without the script the columns are shown
+
+
+def test_the_committed_board_opens_on_sim_h2r_test_with_its_first_row_in_the_first_screen(tmp_path):
+    """The real page (leaderboard/index.html, kept current by test_committed_board_is_up_to_date)."""
+    committed = Path(__file__).resolve().parents[2] / "leaderboard" / "index.html"
+    page = tmp_path / "index.html"
+    page.write_text(committed.read_text(encoding="utf-8"), encoding="utf-8")
+    seen = first_screen(page, "", tmp_path)["before"]
+    assert seen["split"] == "sim-h2r/test"
+    assert seen["first_row_bottom"] <= 800, seen
+
+
+def test_the_readme_shows_the_pages_first_screen():
+    """docs/leaderboard.png (scripts/board_screenshot.py) is a 1280 x 800 screenshot, and the README shows it."""
+    import struct
+
+    repo = Path(__file__).resolve().parents[2]
+    assert "](docs/leaderboard.png)" in (repo / "README.md").read_text(encoding="utf-8")
+    data = (repo / "docs" / "leaderboard.png").read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", data[16:24]) == (1280, 800)
