@@ -4,8 +4,8 @@
 
 Modules (untrusted files are parsed by ``h2r_bench.safejson``, a layer below): ``manifests`` (the splits the board knows),
 ``submission`` (the file format and its schema), ``validate`` (recomputing the numbers),
-``table`` (columns, entries, ranking), ``board`` (collecting and building), ``markdown`` and ``page``
-(rendering the table).
+``table`` (columns, entries, ranking), ``board`` (collecting and building), ``present`` (what both renderers show
+alike: split order, one table per mode, folded columns, labels), ``markdown`` and ``page`` (rendering the table).
 """
 
 from h2r_bench.leaderboard.board import build_board
