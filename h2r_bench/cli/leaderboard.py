@@ -12,8 +12,8 @@ r"""``h2r-bench leaderboard``: validate submissions, register split manifests, b
 The board folder (schema, manifests/, submissions/, verified/) is ``--board DIR``; without it, ``./leaderboard``
 when the current folder has one (it holds submission.schema.json). ``validate`` alone, which writes nothing, then
 falls back to the schema and manifests installed with the package, so a submission can be checked from any folder.
-``verify``, ``build`` and ``add-manifest`` write into the board and never fall back: without --board and without
-./leaderboard they stop and say what to pass.
+``verify`` (its record), ``build`` (its files, unless --check or --out) and ``add-manifest`` write into the board and
+never fall back: without --board and without ./leaderboard they stop and say what to pass.
 ``validate`` checks a submission against itself and the board (rows, intervals, FVD from the
 features, oracles from the data): tier *self-reported*. ``verify`` recomputes every number from the
 prediction videos (exec SR by executing them again) and writes the board's record of it,
