@@ -71,7 +71,10 @@ def test_the_readmes_lerobot_snippet_works_from_any_folder_and_without_the_hub(t
     import subprocess
     import sys
 
-    code = _readme_snippet() + "\nprint(len(ds), tuple(ds[0]['observation.images.robot'].shape), split.root.is_absolute())\n"
+    code = _readme_snippet() + (
+        "\nfrom h2r_bench.dataset.loader import PairedClipLoader\n"  # the loader opens LeRobot's metadata too
+        "batch = next(iter(PairedClipLoader('sim-h2r/tiny', batch_size=1, with_labels=True)))\n"
+        "print(len(ds), tuple(ds[0]['observation.images.robot'].shape), split.root.is_absolute())\n")
     env = {k: v for k, v in os.environ.items() if k != "HF_HUB_OFFLINE"}
     env["HF_ENDPOINT"] = "http://127.0.0.1:9"  # a closed port: any Hub request fails
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env,
