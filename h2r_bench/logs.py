@@ -4,17 +4,26 @@ only from WARNING unless ``-v``.
 FFmpeg writes to the terminal itself once its default log callback is back (lerobot restores it after each
 video it encodes or probes, from its encoder threads too), which lands its lines inside a progress bar.
 :func:`quiet_ffmpeg` routes them through Python's logging again, so they pass :class:`TqdmHandler` like every
-other line, and :func:`ffmpeg_kept_quiet` keeps them there while lerobot writes.
+other line, and :func:`ffmpeg_kept_quiet` keeps them there while lerobot writes. :func:`writers_kept_quiet` adds
+what an encoding run needs on top (SVT-AV1's banner, HF datasets' progress bars) for the length of the write only:
+importing h2r-bench changes no environment variable and no library setting.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+import re
 import sys
+import tempfile
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
 _verbose = False
+_silenced = 0  # how many ffmpeg_silenced blocks are open (decoder threads of the evaluator overlap)
+_silence_lock = threading.Lock()
+_libav_level = logging.NOTSET
 _QUIET = ("OpenGL", "matplotlib", "PIL")  # their INFO/DEBUG lines are never about the benchmark, even at -v
 
 
@@ -66,3 +75,91 @@ def ffmpeg_kept_quiet() -> Iterator[None]:
     finally:
         av.logging.restore_default_callback = original
         quiet_ffmpeg()
+
+
+@contextmanager
+def writers_kept_quiet() -> Iterator[None]:
+    """``with writers_kept_quiet():`` a LeRobot write without SVT-AV1's banner or HF datasets' progress bars.
+
+    For the length of the block only, then restored: ``SVT_LOG=1`` (SVT-AV1 errors only; read when an encoder
+    starts) unless the user set it, HF datasets' progress bars off (lerobot turns them back on after each of its
+    own reads), and FFmpeg kept quiet (:func:`ffmpeg_kept_quiet`).
+    """
+    user_svt = os.environ.get("SVT_LOG")
+    if user_svt is None:
+        os.environ["SVT_LOG"] = "1"
+    try:
+        with _datasets_bars_hidden(), ffmpeg_kept_quiet():
+            yield
+    finally:
+        if user_svt is None:
+            os.environ.pop("SVT_LOG", None)
+
+
+@contextmanager
+def _datasets_bars_hidden() -> Iterator[None]:
+    """HF datasets' progress bars hidden whatever lerobot enables meanwhile; the previous state afterwards."""
+    import importlib
+
+    try:  # the module itself: ``datasets.utils.tqdm`` as an attribute is its tqdm class
+        bars = importlib.import_module("datasets.utils.tqdm")
+    except ImportError:
+        yield
+        return
+    check, state = bars.are_progress_bars_disabled, bars._hf_datasets_progress_bars_disabled
+    bars.are_progress_bars_disabled = lambda: True  # what datasets' tqdm asks each time it draws a bar
+    try:
+        yield
+    finally:
+        bars.are_progress_bars_disabled = check
+        bars._hf_datasets_progress_bars_disabled = state
+
+
+@contextmanager
+def ffmpeg_silenced() -> Iterator[None]:
+    """``with ffmpeg_silenced():`` FFmpeg's log lines (``libav.*`` loggers) dropped while a file is probed or decoded.
+
+    The ``VideoError`` raised for a broken file already quotes FFmpeg's last error ("moov atom not found"), so the
+    raw line printed above it is noise. Blocks may overlap across threads: the level is restored when the last one
+    closes. With ``-v`` nothing is dropped.
+    """
+    global _silenced, _libav_level
+    if _verbose:
+        yield
+        return
+    logger = logging.getLogger("libav")
+    with _silence_lock:
+        if _silenced == 0:
+            _libav_level = logger.level
+            logger.setLevel(logging.CRITICAL + 1)
+        _silenced += 1
+    try:
+        yield
+    finally:
+        with _silence_lock:
+            _silenced -= 1
+            if _silenced == 0:
+                logger.setLevel(_libav_level)
+
+
+@contextmanager
+def native_stderr_filtered(drop: re.Pattern[str]) -> Iterator[None]:
+    """``with native_stderr_filtered(NOISE):`` what native code writes to file descriptor 2 (C++ logging that no
+    Python setting reaches: mediapipe's absl and TFLite lines) is held back, and at the end every line but those
+    ``drop`` matches is written to stderr. Python's own writes in the block are held back and kept too."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            text = held.read().decode("utf-8", errors="replace")
+            kept = "".join(line for line in text.splitlines(keepends=True) if not drop.search(line))
+            if kept:
+                sys.stderr.write(kept)
+                sys.stderr.flush()

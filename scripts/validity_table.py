@@ -183,8 +183,33 @@ def make_view_eval(row: Row, folder: Path, view: Path, clips: int | None) -> Pat
 # --- the panel ------------------------------------------------------------------------------------------------------
 
 
+# Candidate combinations, per clip, measured beside the registry's metrics (name -> (label, function of a row))
+DERIVED = {
+    "motion_x_embodiment": ("Motion sim. x Embodiment", lambda r: r["motion_similarity"] * r["embodiment"] / 100.0),
+    "motion_x_robot_frames": ("Motion sim. x frames with a robot",
+                              lambda r: r["motion_similarity"] * (1.0 - r["no_robot_frames"] / 41.0)
+                              if r.get("no_robot_frames") is not None else None),
+}
+
+
 def per_clip(folder: Path) -> dict[str, dict]:
-    return {r["clip_id"]: r for r in json.loads((folder / "metrics.json").read_text())["per_clip"]}
+    rows = {r["clip_id"]: r for r in json.loads((folder / "metrics.json").read_text())["per_clip"]}
+    for row in rows.values():
+        for name, (_, fn) in DERIVED.items():
+            try:
+                row[name] = fn(row)
+            except (KeyError, TypeError):
+                row[name] = None
+    return rows
+
+
+def info(name: str):
+    """The registry's MetricInfo of ``name``, or a stand-in for a derived candidate (higher is better, 3 decimals)."""
+    from h2r_bench.metrics.registry import METRICS, MetricInfo
+
+    if name in METRICS:
+        return METRICS[name]
+    return MetricInfo(name, DERIVED[name][0], True, "", 0.0, 1.0, 3, "clip", "motion", "candidate")
 
 
 def features(folder: Path) -> dict[str, np.ndarray]:
@@ -234,7 +259,8 @@ def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) ->
     ids = sorted(set.intersection(*(set(r) for _, r, _ in scored)))
     progress = {row.label: float(np.mean([s[c]["exec_progress"] for c in ids])) for row, s in sim}
     success = {row.label: np.array([s[c]["exec_sr"] == 100.0 for c in ids]) for row, s in sim}
-    names = [n for n in METRICS if METRICS[n].per_clip and METRICS[n].group not in ("execution", "study")
+    names = [n for n in [*METRICS, *DERIVED] if (n in DERIVED or (METRICS[n].per_clip and METRICS[n].group not in
+                                                                    ("execution", "study")))
              and all(r[ids[0]].get(n) is not None for _, r, _ in scored)]
     names = [n for n in names if n not in ("arm_similarity", "clip_similarity", "dreamsim_similarity", "human_score")]
     table: dict[str, dict] = {}
@@ -254,7 +280,7 @@ def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) ->
     taus, aurocs = {}, {}
     prog = [progress[row.label] for row, _ in ranked]
     for name in metric_names:
-        sign = 1.0 if METRICS[name].higher_is_better else -1.0
+        sign = 1.0 if info(name).higher_is_better else -1.0
         taus[name] = kendall([sign * v[name] for _, v in ranked], prog)
         if name != "fvd" and name != "exec_sr":
             pooled = np.concatenate([sign * np.array([r[c][name] for c in ids]) for row, r, _ in scored if not row.oracle])
@@ -343,19 +369,17 @@ def checks(result: dict) -> list[tuple[bool, str]]:
 
 
 def markdown(result: dict) -> str:
-    from h2r_bench.metrics.registry import METRICS
-
-    cols = [n for n in next(iter(result["table"].values())) if n in METRICS]
-    head = "| videos | rank | " + " | ".join(METRICS[c].header for c in cols) + " |"
+    cols = list(next(iter(result["table"].values())))
+    head = "| videos | rank | " + " | ".join(info(c).header for c in cols) + " |"
     lines = [f"#### {result['split']}{' — real-format view' if result['view'] else ''}, {result['mode']} "
-             f"({result['clips']} clips; ranked by {', then '.join(METRICS[k].label for k in result['keys'])})", "",
+             f"({result['clips']} clips; ranked by {', then '.join(info(k).label for k in result['keys'])})", "",
              head, "|---|---:|" + "---:|" * len(cols)]
     order = sorted(result["table"], key=lambda lab: result["rank"].get(lab, 0))
     for label in order:
         v = result["table"][label]
         lines.append(f"| {label} | {result['rank'].get(label, '–')} | "
-                     + " | ".join(METRICS[c].format(v.get(c)) for c in cols) + " |")
-    lines += ["", "| | " + " | ".join(METRICS[c].label if c in METRICS else c for c in result["tau"]) + " |",
+                     + " | ".join(info(c).format(v.get(c)) for c in cols) + " |")
+    lines += ["", "| | " + " | ".join(info(c).label if c != "board rule" else c for c in result["tau"]) + " |",
               "|---|" + "---:|" * len(result["tau"]),
               "| Kendall tau with exec progress | " + " | ".join(f"{t:.2f}" for t in result["tau"].values()) + " |",
               "| AUROC for exec success (per clip) | " + " | ".join(

@@ -118,10 +118,17 @@ def write_stamp(folder: Path, stamp: dict) -> None:
 
 
 def _call(cmd: list[str], log: Path) -> None:
+    """Run one stage's command, its output appended to ``log``. The board's entries are made offline (CLIP and
+    DreamSim n/a, arm judge only) unless the maintainer sets HF_HUB_OFFLINE otherwise: the same numbers on every
+    machine, whatever its caches hold."""
+    import os
+
+    env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1")}
+    log.parent.mkdir(parents=True, exist_ok=True)
     with open(log, "a") as out:
         out.write(f"$ {' '.join(cmd)}\n")
         out.flush()
-        done = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT)
+        done = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
     if done.returncode:
         raise SystemExit(f"failed ({done.returncode}): {' '.join(cmd)}; see {log}")
 
