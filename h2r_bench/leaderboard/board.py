@@ -11,7 +11,8 @@ from pathlib import Path
 
 from h2r_bench.errors import H2RError, SubmissionError
 from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, known_manifests, resolve_board
-from h2r_bench.leaderboard.table import Cell, Entry, SplitBoard, entry_from_submission, rank_board
+from h2r_bench.leaderboard.table import (Cell, Entry, SplitBoard, entry_from_submission, generalization_gaps,
+                                         rank_board)
 
 
 def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
@@ -66,7 +67,9 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
     for (split, digest), b in boards.items():
         rank_board(b)
         b.label = split if versions[split] == 1 else f"{split} ({digest[7:19]})"
-    return [boards[k] for k in sorted(boards)]
+    out = [boards[k] for k in sorted(boards)]
+    generalization_gaps([b for b in out if versions[b.split] == 1])  # only between single versions of a split
+    return out
 
 
 def build_board(

@@ -10,7 +10,8 @@ import re
 
 from h2r_bench.leaderboard.present import (MODE_TITLES, board_order, empty_columns, mode_tables, params_text,
                                            shown_tags)
-from h2r_bench.leaderboard.table import COLUMNS, NOTES, Entry, SplitBoard, arrow, fmt_cell, ranking_rule
+from h2r_bench.leaderboard.table import (COLUMNS, NOTES, Entry, SplitBoard, arrow, fmt_cell, fmt_signed,
+                                         ranking_rule)
 from h2r_bench.metrics.registry import METRICS
 
 _MD_SPECIAL = re.compile(r"([\\`*_{}\[\]<>|#!~])")
@@ -48,6 +49,19 @@ def _table(entries: list[Entry]) -> list[str]:
     return lines
 
 
+def _gaps(b: SplitBoard) -> list[str]:
+    """The generalization gap under an unseen split's tables: each method's unseen minus seen."""
+    seen = b.split.rsplit("/", 1)[0] + "/seen"
+    keys = list(b.rank_by)
+    lines = [f"### Generalization gap: {md_escape(b.split)} minus {md_escape(seen)}", "",
+             "| Method | Mode | " + " | ".join(f"Δ {METRICS[k].label}" for k in keys) + " |",
+             "|---|---|" + "---:|" * len(keys)]
+    for g in b.gaps:
+        cells = [fmt_signed(g.values[k], METRICS[k].decimals) for k in keys]
+        lines.append(f"| {md_escape(g.method)} | {g.mode} | " + " | ".join(cells) + " |")
+    return lines + ["", "Negative: the method does worse in kitchens it never saw in training.", ""]
+
+
 def render_markdown(boards: list[SplitBoard]) -> str:
     lines = [
         "# h2r-bench leaderboard",
@@ -71,6 +85,8 @@ def render_markdown(boards: list[SplitBoard]) -> str:
         ]
         for mode, entries in mode_tables(b):
             lines += [f"### {md_escape(MODE_TITLES.get(mode, mode))}", "", *_table(entries), ""]
+        if b.gaps:
+            lines += _gaps(b)
     lines += [
         "## Legend",
         "",

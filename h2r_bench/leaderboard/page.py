@@ -24,7 +24,7 @@ from html import escape
 from h2r_bench.leaderboard.plot import split_plot
 from h2r_bench.leaderboard.present import (MODE_TITLES, board_order, empty_columns, mode_tables, params_text,
                                            shown_tags)
-from h2r_bench.leaderboard.table import (COLUMNS, NOTES, Cell, Entry, SplitBoard, fmt_value, higher_is_better,
+from h2r_bench.leaderboard.table import (COLUMNS, NOTES, Cell, Entry, SplitBoard, fmt_signed, fmt_value, higher_is_better,
                                          ranking_rule)
 from h2r_bench.metrics.registry import METRICS
 
@@ -234,10 +234,27 @@ def _panel(b: SplitBoard, index: int) -> str:
         f'<p class="meta">{b.num_clips} clips, manifest <code>{escape(b.manifest_hash)}</code>. '
         f'<strong>{escape(ranking_rule(b.rank_by))}</strong> # is the rank within the mode.</p>\n'
         + tables
+        + _gaps(b)
         + "".join(f'<p class="note">{_md_to_html(n)}</p>\n' for n in b.notes)
         + split_plot(b) + "\n"
         "</section>"
     )
+
+
+def _gaps(b: SplitBoard) -> str:
+    """The generalization gap under an unseen split's tables (each method's unseen minus seen), or ""."""
+    if not b.gaps:
+        return ""
+    seen = b.split.rsplit("/", 1)[0] + "/seen"
+    keys = list(b.rank_by)
+    head = "".join(f"<th>Δ {escape(METRICS[k].label)}</th>" for k in keys)
+    rows = "".join(f"<tr><td>{escape(g.method)}</td><td>{escape(g.mode)}</td>"
+                   + "".join(f'<td class="num">{fmt_signed(g.values[k], METRICS[k].decimals)}</td>' for k in keys)
+                   + "</tr>" for g in b.gaps)
+    return (f'<h3>Generalization gap: {escape(b.split)} minus {escape(seen)}</h3>\n'
+            f'<div class="scroll"><table class="gaps"><thead><tr><th>Method</th><th>Mode</th>{head}</tr></thead>'
+            f"<tbody>{rows}</tbody></table></div>\n<p class=\"note\">Negative: the method does worse in kitchens it "
+            "never saw in training.</p>\n")
 
 
 def _md_to_html(note: str) -> str:

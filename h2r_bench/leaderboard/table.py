@@ -75,6 +75,15 @@ class Entry:
                 + ([self.unranked] if self.unranked else []))
 
 
+@dataclass(frozen=True)
+class Gap:
+    """One method's unseen-minus-seen difference (the generalization gap the EPIC test splits exist for)."""
+
+    method: str
+    mode: str
+    values: dict[str, float | None]  # metric -> unseen value - seen value (None where either is missing)
+
+
 @dataclass
 class SplitBoard:
     split: str
@@ -84,6 +93,7 @@ class SplitBoard:
     label: str = ""  # the split name, plus the manifest hash when several versions have entries
     rank_by: tuple[str, ...] = ()  # the ranking keys in use (`rank_keys`)
     notes: list[str] = field(default_factory=list)  # what a reader must know about this table's order
+    gaps: list[Gap] = field(default_factory=list)  # on an .../unseen split: each method's unseen - seen
 
 
 def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> Entry:
@@ -187,11 +197,41 @@ def rank_board(board: SplitBoard) -> SplitBoard:
     return board
 
 
+def generalization_gaps(boards: list[SplitBoard]) -> None:
+    """Set ``gaps`` of every ``<task>/unseen`` board that has a ``<task>/seen`` board: per (method, mode) on both,
+    unseen minus seen on the unseen board's ranking keys (the paper's seen / unseen kitchens comparison)."""
+    by_split = {b.split: b for b in boards}
+    for b in boards:
+        task, _, part = b.split.partition("/")
+        seen = by_split.get(f"{task}/seen")
+        if part != "unseen" or seen is None:
+            continue
+        before = {(e.method, e.mode): e for e in seen.entries}
+        b.gaps = []
+        for e in b.entries:
+            other = before.get((e.method, e.mode))
+            if other is None:
+                continue
+            values = {}
+            for name in b.rank_by:
+                u, v = e.cells[name].value, other.cells[name].value
+                values[name] = None if u is None or v is None else u - v
+            b.gaps.append(Gap(e.method, e.mode, values))
+
+
 def fmt_value(cell: Cell, decimals: int) -> str:
     if cell.value is None or not math.isfinite(cell.value):
         return "n/a"
     text = f"{cell.value:.{decimals}f}"
     return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
+def fmt_signed(value: float | None, decimals: int) -> str:
+    """``+1.5`` / ``-2.0`` / ``0.0`` / ``n/a``: a difference at a metric's precision."""
+    if value is None or not math.isfinite(value):
+        return "n/a"
+    text = f"{value:+.{decimals}f}"
+    return text[1:] if float(text) == 0 else text
 
 
 def fmt_cell(cell: Cell, decimals: int) -> str:

@@ -277,3 +277,26 @@ def test_schema_is_generated_from_the_metrics_registry():
         assert bounds.get("maximum", math.inf) == info.upper, name
         if info.per_clip:
             assert (row[name].get("minimum"), row[name].get("maximum", math.inf)) == (info.lower, info.upper), name
+
+def test_an_unseen_split_shows_each_methods_gap_to_seen(board, put, synth):
+    """issue 31: the EPIC splits exist for the seen / unseen kitchens comparison; the board prints it."""
+    from h2r_bench.leaderboard import register_manifest
+
+    for split in ("sim-epic/seen", "sim-epic/unseen"):
+        register_manifest(split, synth.fake_hash(split), synth.clip_ids(split, 4), board,
+                          features=synth.reference_features(split))
+    put(synth.submission("m", split="sim-epic/seen", seed=1, exec_sr=[100, 100, 0, 0], exec_progress=[100, 100, 50, 0]),
+        "m-seen.json")
+    put(synth.submission("m", split="sim-epic/unseen", seed=2, exec_sr=[100, 0, 0, 0], exec_progress=[100, 20, 10, 0]),
+        "m-unseen.json")
+    put(synth.submission("only-unseen", split="sim-epic/unseen", seed=3, exec_sr=[0] * 4), "other.json")
+    boards = {b.split: b for b in collect(board / "submissions", board_dir=board)}
+    (gap,) = boards["sim-epic/unseen"].gaps
+    assert (gap.method, gap.mode) == ("m", "h2r")
+    assert gap.values == {"exec_sr": pytest.approx(-25.0), "exec_progress": pytest.approx(-30.0)}
+    assert not boards["sim-epic/seen"].gaps
+    build_board(board_dir=board)
+    md = (board / "README.md").read_text()
+    assert "### Generalization gap: sim-epic/unseen minus sim-epic/seen" in md
+    assert "| m | h2r | -25.0 | -30.0 |" in md
+    assert "Generalization gap: sim-epic/unseen minus sim-epic/seen" in (board / "index.html").read_text()
