@@ -1,19 +1,22 @@
 """``make board``: regenerate, verify and rebuild the committed board, redoing only what changed.
 
-Each board entry (:data:`BOARD_RUNS`: a built-in model, a split, a mode) is made in three stages, each a
-command of the CLI: **run** (``h2r-bench run --execute``: generate, evaluate, execute), **verify** (``h2r-bench
-leaderboard verify --rerun --execute``: every number recomputed from the videos, the model rerun in its mode, exec
-SR executed again, the board's record written) and, once for the board, ``leaderboard build``. A stamp per entry
-(``<runs>/<entry>/stamp.json``) records what each stage's result depends on:
+Each board entry (:data:`BOARD_RUNS`: a built-in model, a split, a mode) is made in stages, each a command of the
+CLI, and a stamp per entry (``<runs>/<entry>/stamp.json``) records what each stage's result depends on:
 
-* ``run``: the model and its options, the split's manifest hash, the code and shipped weights of the model
-  adapters (``h2r_bench.baselines``, ``h2r_bench.models``) and of the metrics and the simulator
-  (``h2r_bench.metrics``, ``evaluate``, ``scoring``, ``probes``, ``policy``, ``envs``);
-* ``verify``: the run's prediction files (their sha256), its inputs above and the leaderboard's code.
+* **generate** (``h2r-bench run --execute``: generate, evaluate, execute): the model, its mode, the split's
+  manifest hash and the code and shipped weights that make the videos (``GENERATE_CODE``: the model adapters, the
+  dataset reader, the clip protocol);
+* **evaluate** (``h2r-bench run --resume --execute``: the same videos evaluated and executed again): the
+  prediction files (their sha256), the split, and the code and weights that score them (``EVALUATE_CODE``: the
+  metrics, the evaluator, the pose estimator and controller, the simulator);
+* **verify** (``h2r-bench leaderboard verify --rerun --execute``: every number recomputed from the videos, the
+  model rerun in its mode, exec SR executed again, the board's record written): all of the above and the
+  leaderboard's code.
 
 A stage is redone when one of its inputs differs from the stamp (the reason is printed: "metric code changed",
-"no stamp", ...) or when ``--force`` is given; an entry whose inputs are all unchanged is reported up to date and
-left alone. The stamps live with the runs (``runs/board``, a scratch folder), so a fresh clone redoes everything.
+"no stamp", ...), and every later stage with it; ``--force`` redoes all. An entry whose inputs are unchanged is
+reported up to date and left alone; the board is built at the end. The stamps live with the runs (``runs/board``,
+a scratch folder), so a fresh clone redoes everything.
 
     python -m h2r_bench.leaderboard.regenerate                   # what changed, then build
     python -m h2r_bench.leaderboard.regenerate --force           # everything (make board FORCE=1)
@@ -33,11 +36,13 @@ from pathlib import Path
 
 from h2r_bench.codehash import code_digest
 
-RUN_CODE = ("h2r_bench.baselines", "h2r_bench.models", "h2r_bench.metrics", "h2r_bench.evaluate", "h2r_bench.scoring",
-            "h2r_bench.probes", "h2r_bench.policy", "h2r_bench.envs", "h2r_bench.predictions", "h2r_bench.video",
-            "h2r_bench.protocol", "h2r_bench.runner")
+GENERATE_CODE = ("h2r_bench.baselines", "h2r_bench.models", "h2r_bench.dataset", "h2r_bench.protocol",
+                 "h2r_bench.calibration", "h2r_bench.runner")
+EVALUATE_CODE = ("h2r_bench.metrics", "h2r_bench.evaluate", "h2r_bench.scoring", "h2r_bench.policy", "h2r_bench.envs",
+                 "h2r_bench.predictions", "h2r_bench.video")
 VERIFY_CODE = ("h2r_bench.leaderboard",)
 STAMP = "stamp.json"
+STAGES = ("generate", "evaluate", "verify")
 TEST_SPLITS = ("sim-h2r/test", "sim-epic/seen", "sim-epic/unseen")
 TINY_SPLITS = ("sim-h2r/tiny", "sim-epic/tiny")
 
@@ -65,29 +70,26 @@ def _runs(splits: tuple[str, ...]) -> list[BoardRun]:
 BOARD_RUNS: tuple[BoardRun, ...] = tuple(_runs(TINY_SPLITS) + _runs(TEST_SPLITS))
 
 
-def run_inputs(entry: BoardRun) -> dict[str, str]:
-    """What the run stage's result depends on (compared with the stamp)."""
-    from h2r_bench.splits import resolve_split
-
-    return {"model": entry.model, "split": entry.split, "mode": entry.mode,
-            "manifest_hash": resolve_split(entry.split).manifest_hash, "run_code": code_digest(*RUN_CODE)}
-
-
-def verify_inputs(entry: BoardRun, folder: Path) -> dict[str, str]:
-    """What the verify stage's result depends on: the run's inputs, its prediction files and the leaderboard code."""
+def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
+    """What each stage's result depends on (compared with the stamp); a stage's inputs include the earlier ones'."""
     import hashlib
 
     from h2r_bench.predictions import finished_clips, prediction_hashes
+    from h2r_bench.splits import resolve_split
 
+    generate = {"model": entry.model, "split": entry.split, "mode": entry.mode,
+                "manifest_hash": resolve_split(entry.split).manifest_hash, "generate_code": code_digest(*GENERATE_CODE)}
     pred = folder / "predictions"
     hashes = prediction_hashes(pred, sorted(finished_clips(pred))) if pred.is_dir() else {}
-    digest = hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
-    return {**run_inputs(entry), "predictions": f"sha256:{digest}", "verify_code": code_digest(*VERIFY_CODE)}
+    files = "sha256:" + hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
+    evaluate = {**generate, "predictions": files, "evaluate_code": code_digest(*EVALUATE_CODE)}
+    return {"generate": generate, "evaluate": evaluate,
+            "verify": {**evaluate, "verify_code": code_digest(*VERIFY_CODE)}}
 
 
 # Names for the stamp's fields in the reasons printed
 WHAT = {"model": "model", "split": "split", "mode": "mode", "manifest_hash": "split manifest",
-        "run_code": "model, metric or simulator code", "predictions": "prediction files",
+        "generate_code": "model code", "predictions": "prediction files", "evaluate_code": "metric or simulator code",
         "verify_code": "leaderboard code"}
 
 
@@ -133,44 +135,64 @@ def _call(cmd: list[str], log: Path) -> None:
         raise SystemExit(f"failed ({done.returncode}): {' '.join(cmd)}; see {log}")
 
 
+def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False) -> dict[str, str | None]:
+    """Per stage, why it must be redone (None: up to date); a redone stage redoes every later one."""
+    stamp = load_stamp(folder) or {}
+    inputs = stage_inputs(entry, folder)
+    whys: dict[str, str | None] = {}
+    earlier = None
+    for stage in STAGES:
+        if force:
+            why = "forced"
+        elif earlier:
+            why = f"{earlier} redone"
+        elif stage == "generate" and not (folder / "execute.json").is_file():
+            why = "no run"
+        elif stage == "verify" and not record.is_file():
+            why = "no record"
+        else:
+            why = stale(stamp, stage, inputs[stage])
+        whys[stage] = why
+        earlier = earlier or (stage if why else None)
+    return whys
+
+
 def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool = False, dry_run: bool = False,
                verify_args: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
     """Bring every entry up to date; ``(entry, stage, reason or "up to date")`` per stage, in order."""
+    import shutil
+
     h2r = [sys.executable, "-m", "h2r_bench.cli"]
-    entries = [e for e in BOARD_RUNS if not only or re.search(only, e.name)]
     report = []
     runs.mkdir(parents=True, exist_ok=True)
-    for entry in entries:
-        folder = runs / entry.name
-        stamp = load_stamp(folder) or {}
-        inputs = run_inputs(entry)
-        if force:
-            why = "forced"
-        elif not (folder / "execute.json").is_file():
-            why = "no run"
-        else:
-            why = stale(stamp, "run", inputs)
-        report.append((entry.name, "run", why or "up to date"))
-        if why and not dry_run:
-            import shutil
-
-            shutil.rmtree(folder, ignore_errors=True)
-            t0 = time.monotonic()
-            _call([*h2r, "run", "--model", entry.model, "--split", entry.split, "--mode", entry.mode, "--out",
-                   str(folder), "--execute", "--no-progress"], runs / f"{entry.name}.log")
-            stamp = {"run": {**inputs, "seconds": round(time.monotonic() - t0, 1)}}
-            write_stamp(folder, stamp)
-        v_inputs = verify_inputs(entry, folder)
+    for entry in (e for e in BOARD_RUNS if not only or re.search(only, e.name)):
+        folder, log = runs / entry.name, runs / f"{entry.name}.log"
         record = board / "verified" / f"{entry.name}.json"
-        vwhy = "forced" if force else stale(stamp, "verify", v_inputs) or (None if record.is_file() else "no record")
-        report.append((entry.name, "verify", vwhy or "up to date"))
-        if vwhy and not dry_run:
-            t0 = time.monotonic()
-            _call([*h2r, "leaderboard", "verify", "--rerun", "--execute", "--board", str(board), "--pred",
-                   str(folder / "predictions"), str(folder / "submission.json"), "--out",
-                   str(board / "submissions" / f"{entry.name}.json"), *verify_args], runs / f"{entry.name}.log")
-            stamp["verify"] = {**v_inputs, "seconds": round(time.monotonic() - t0, 1)}
+        whys = plan(entry, folder, record, force)
+        report += [(entry.name, stage, whys[stage] or "up to date") for stage in STAGES]
+        if dry_run or not any(whys.values()):
+            continue
+        stamp = load_stamp(folder) or {}
+        run = [*h2r, "run", "--model", entry.model, "--split", entry.split, "--mode", entry.mode, "--out", str(folder),
+               "--execute", "--no-progress"]
+        t0 = time.monotonic()
+        if whys["generate"]:  # generates, evaluates and executes: the evaluate stage comes with it
+            shutil.rmtree(folder, ignore_errors=True)
+            _call(run, log)
+            inputs = stage_inputs(entry, folder)
+            stamp = {"generate": {**inputs["generate"], "seconds": round(time.monotonic() - t0, 1)},
+                     "evaluate": dict(inputs["evaluate"])}
             write_stamp(folder, stamp)
+        elif whys["evaluate"]:  # the same videos, scored and executed again
+            _call([*run, "--resume"], log)
+            stamp["evaluate"] = {**stage_inputs(entry, folder)["evaluate"], "seconds": round(time.monotonic() - t0, 1)}
+            write_stamp(folder, stamp)
+        t0 = time.monotonic()
+        _call([*h2r, "leaderboard", "verify", "--rerun", "--execute", "--board", str(board), "--pred",
+               str(folder / "predictions"), str(folder / "submission.json"), "--out",
+               str(board / "submissions" / f"{entry.name}.json"), *verify_args], log)
+        stamp["verify"] = {**stage_inputs(entry, folder)["verify"], "seconds": round(time.monotonic() - t0, 1)}
+        write_stamp(folder, stamp)
     return report
 
 

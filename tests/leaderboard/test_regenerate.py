@@ -19,51 +19,60 @@ def test_the_board_runs_every_baseline_in_its_modes_on_every_test_split():
 
 
 def test_stale_names_what_changed():
-    inputs = {"model": "copy-human", "manifest_hash": "sha256:a", "run_code": "sha256:b"}
-    assert stale(None, "run", inputs) == "no stamp"
-    assert stale({"run": dict(inputs)}, "verify", inputs) == "no verify since the last run"
-    assert stale({"run": dict(inputs, seconds=3.0)}, "run", inputs) is None
-    assert stale({"run": dict(inputs, run_code="sha256:old")}, "run", inputs) == "model, metric or simulator code changed"
-    assert stale({"run": dict(inputs, manifest_hash="x", run_code="y")}, "run", inputs) == \
-        "split manifest, model, metric or simulator code changed"
+    inputs = {"model": "copy-human", "manifest_hash": "sha256:a", "evaluate_code": "sha256:b"}
+    assert stale(None, "evaluate", inputs) == "no stamp"
+    assert stale({"generate": dict(inputs)}, "verify", inputs) == "no verify since the last run"
+    assert stale({"evaluate": dict(inputs, seconds=3.0)}, "evaluate", inputs) is None
+    assert stale({"evaluate": dict(inputs, evaluate_code="sha256:old")}, "evaluate", inputs) == \
+        "metric or simulator code changed"
+    assert stale({"evaluate": dict(inputs, manifest_hash="x", evaluate_code="y")}, "evaluate", inputs) == \
+        "split manifest, metric or simulator code changed"
 
 
-def test_an_unchanged_entry_is_up_to_date_and_a_code_change_redoes_it(tmp_path, monkeypatch):
+def test_an_unchanged_entry_is_up_to_date_and_a_change_redoes_what_it_touches(tmp_path, monkeypatch):
     """The stamp logic on a tiny split, with the stages' commands recorded instead of run."""
     entry = BoardRun("copy-human", "sim-h2r/tiny", "h2r")
     monkeypatch.setattr(regenerate, "BOARD_RUNS", (entry,))
+    runs, board = tmp_path / "runs", tmp_path / "board"
     calls = []
 
     def fake_call(cmd, log):
-        calls.append(cmd[3])
-        if cmd[3] == "run":  # what `h2r-bench run --execute` leaves behind
-            out = tmp_path / "runs" / entry.name
+        verb = " ".join(cmd[3:5]) if cmd[3] == "leaderboard" else cmd[3] + (" --resume" if "--resume" in cmd else "")
+        calls.append(verb)
+        if verb == "run":  # what `h2r-bench run --execute` leaves behind
+            out = runs / entry.name
             (out / "predictions").mkdir(parents=True)
             (out / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"video")
             (out / "execute.json").write_text("{}")
-        else:  # verify writes the board's record
-            record = tmp_path / "board" / "verified" / f"{entry.name}.json"
+        elif verb == "leaderboard verify":  # the board's record
+            record = board / "verified" / f"{entry.name}.json"
             record.parent.mkdir(parents=True, exist_ok=True)
             record.write_text("{}")
 
     monkeypatch.setattr(regenerate, "_call", fake_call)
-    runs, board = tmp_path / "runs", tmp_path / "board"
     first = regenerate.regenerate(runs, board)
-    assert first == [(entry.name, "run", "no run"), (entry.name, "verify", "no verify since the last run")]
-    assert calls == ["run", "leaderboard"]
+    assert [why for *_, why in first] == ["no run", "generate redone", "generate redone"]
+    assert calls == ["run", "leaderboard verify"]
     second = regenerate.regenerate(runs, board)
-    assert second == [(entry.name, "run", "up to date"), (entry.name, "verify", "up to date")] and len(calls) == 2
-    # a changed prediction file (e.g. copied in by hand) is verified again; the run stands
+    assert [why for *_, why in second] == ["up to date"] * 3 and len(calls) == 2
+    # a changed prediction file (e.g. copied in by hand) is evaluated and verified again; nothing is regenerated
     (runs / entry.name / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"other video")
     assert [why for *_, why in regenerate.regenerate(runs, board, dry_run=True)] == \
-        ["up to date", "prediction files changed"]
-    # new metric code: both stages again
+        ["up to date", "prediction files changed", "evaluate redone"]
+    regenerate.regenerate(runs, board)
+    assert calls[2:] == ["run --resume", "leaderboard verify"]
+    # new metric code: evaluated again, not regenerated; new model code: generated again
     stamp = load_stamp(runs / entry.name)
-    stamp["run"]["run_code"] = "sha256:older"
+    stamp["evaluate"]["evaluate_code"] = "sha256:older"
     write_stamp(runs / entry.name, stamp)
-    assert [why for *_, why in regenerate.regenerate(runs, board, dry_run=True)][0] == \
-        "model, metric or simulator code changed"
-    assert [why for *_, why in regenerate.regenerate(runs, board, force=True, dry_run=True)] == ["forced", "forced"]
+    assert [why for *_, why in regenerate.regenerate(runs, board, dry_run=True)] == \
+        ["up to date", "metric or simulator code changed", "evaluate redone"]
+    stamp["generate"]["generate_code"] = "sha256:older"
+    write_stamp(runs / entry.name, stamp)
+    assert regenerate.regenerate(runs, board, dry_run=True)[0][2] == "model code changed"
+    (board / "verified" / f"{entry.name}.json").unlink()
+    stamp = load_stamp(runs / entry.name)
+    assert [why for *_, why in regenerate.regenerate(runs, board, force=True, dry_run=True)] == ["forced"] * 3
 
 
 @pytest.mark.parametrize("name", ["stamp.json"])
