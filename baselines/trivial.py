@@ -41,7 +41,7 @@ class GroundTruth(VideoModel):
     uses_reference = True
     ALTERATIONS = ("none", *PROBES)
     options = {"alter": Option("break the reference on purpose to probe the metrics (default none)", str,
-                               choices=ALTERATIONS)}
+                               choices=ALTERATIONS, from_record=True)}
 
     def __init__(self, device: str = "cpu", **config):
         super().__init__(device=device, **config)

@@ -237,15 +237,20 @@ class Calibration:
                    defaults, str(raw.get("source", Path(where).name)))
 
 
+MAX_CAMERA_BYTES = 16 * 2**20  # per-frame poses of a long source video fit many times over
+
+
 def load_camera(path: str | Path) -> Calibration:
     """Read a ``cam.json``; a missing or malformed file raises :class:`SourceError` naming it."""
     path = Path(path)
     if not path.is_file():
         raise SourceError(path, "camera file does not exist (pass --camera cam.json; format in h2r_bench/calibration.py)")
+    from h2r_bench import safejson
+
     try:
-        raw = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise SourceError(path, f"not valid JSON ({err})") from err
+        raw = safejson.loads(safejson.read_capped(path, MAX_CAMERA_BYTES))  # a user's file: bounded before it is read
+    except safejson.JSONProblems as err:
+        raise SourceError(path, err.problems[0].removeprefix("(file): ")) from None
     return Calibration.from_dict(raw, path)
 
 

@@ -79,6 +79,12 @@ class SubmissionError(H2RError):
         super().__init__(f"{path}: submission rejected:\n  - {listing}")
 
 
+class SigningKeyError(H2RError):
+    """The board's signing key (private, for ``leaderboard verify``; public, committed with the board) cannot be used.
+
+    Messages name the file, flag or environment variable, never the key's contents."""
+
+
 class WeightsUnavailableError(H2RError):
     """Model weights are not present at the local path; nothing is downloaded at run time."""
 

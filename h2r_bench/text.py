@@ -6,9 +6,12 @@
 * :func:`check_name`: a person's or method's name (a rater, a study label): format characters (bidi such as
   U+202E, zero-width) are dropped; control characters (ESC), the other :func:`bad_text` categories and
   HTML's ``< > & " '`` and the backtick are refused; returns the cleaned name.
-* :func:`name_key`: the identity of a name: NFKC, case-folded, format characters dropped, and Cyrillic and
-  Greek letters that look like Latin ones mapped to them, so ``ana``, ``Ana``, ``ana`` + U+200B and
-  Cyrillic ``аna`` are one rater.
+* :func:`name_key`: the identity of a name, the one key for raters and method names: NFKC, case-folded,
+  format and invisible characters dropped (U+200B, U+2060, U+FEFF, Hangul fillers), Cyrillic, Greek and
+  Armenian letters that look like Latin ones mapped to them, and every run of spaces (U+00A0 included),
+  dashes (U+2010, U+2011, U+2212, en and em dashes, fullwidth) and underscores made one ``-``; so ``Ana``,
+  ``ana`` + U+200B and Cyrillic ``аna`` are one rater, and ``copy human``, ``copy‐human`` (U+2010) and
+  ``Copy-Human`` one method.
 * :func:`printable`: foreign text (a server's ``error`` field) safe to print or store: every character
   :func:`bad_text` refuses is shown as an escape (``\\x1b``), and the text is cut to ``limit``.
 * :func:`redact_urls`: every URL in a text without its userinfo (``user:token@``) and query (``?token=``),
@@ -31,8 +34,11 @@ _CONFUSABLE = str.maketrans({
     "а": "a", "в": "b", "е": "e", "ё": "e", "һ": "h", "н": "h", "і": "i", "ї": "i", "ј": "j", "к": "k", "ӏ": "l",
     "м": "m", "о": "o", "р": "p", "ԛ": "q", "ѕ": "s", "т": "t", "у": "y", "х": "x", "ԝ": "w", "ԁ": "d",
     "с": "c", "ь": "b", "α": "a", "β": "b", "ε": "e", "η": "n", "ι": "i", "κ": "k", "ν": "v", "ο": "o", "ρ": "p",
-    "τ": "t", "υ": "u", "χ": "x", "γ": "y", "ω": "w",
+    "τ": "t", "υ": "u", "χ": "x", "γ": "y", "ω": "w", "ı": "i", "ɡ": "g", "օ": "o", "ս": "u", "հ": "h", "ո": "n",
 })
+# Characters drawn as nothing that are not format characters (a combining joiner, Hangul and Braille blanks).
+_INVISIBLE = frozenset("\u034f\u115f\u1160\u17b4\u17b5\u2800\u3164\uffa0")
+_SEPARATORS = re.compile(r"[\s_\-\u2010-\u2015\u2212\u2e3a\u2e3b\ufe58\ufe63\uff0d]+")
 
 
 def bad_text(text: str, limit: int = 1_000) -> str | None:
@@ -62,8 +68,10 @@ def check_name(name: object, what: str = "name") -> str:
 def name_key(name: str) -> str:
     """The identity two spellings of one name share (see the module docstring)."""
     text = unicodedata.normalize("NFKC", name)
-    text = "".join(ch for ch in text if unicodedata.category(ch) not in BAD_CATEGORIES)
-    return " ".join(text.casefold().translate(_CONFUSABLE).split())
+    text = "".join(ch for ch in text if unicodedata.category(ch) not in BAD_CATEGORIES and ch not in _INVISIBLE)
+    text = unicodedata.normalize("NFKC", text.casefold()).translate(_CONFUSABLE)
+    text = "".join(ch if unicodedata.category(ch) != "Pd" else "-" for ch in text)
+    return _SEPARATORS.sub("-", text).strip("-")
 
 
 def printable(text: object, limit: int = 300) -> str:

@@ -220,8 +220,9 @@ def _pick_lossless_codec() -> tuple[str, str, dict[str, str]]:
     raise RuntimeError("PyAV has none of libx264rgb, libx264, ffv1 encoders")
 
 
-def write_video(path: str | Path, frames: np.ndarray, fps: int, lossless: bool = True) -> Path:
-    """Write (T, H, W, 3) uint8 RGB frames to ``path`` atomically (temporary name, then rename)."""
+def write_video(path: str | Path, frames: np.ndarray, fps: int, lossless: bool = True, crf: int = 18) -> Path:
+    """Write (T, H, W, 3) uint8 RGB frames to ``path`` atomically (temporary name, then rename); ``crf``: the
+    libx264 quality of a lossy (yuv420p) file."""
     path = Path(path)
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
@@ -229,7 +230,7 @@ def write_video(path: str | Path, frames: np.ndarray, fps: int, lossless: bool =
     if lossless:
         codec, pix_fmt, options = _pick_lossless_codec()
     else:
-        codec, pix_fmt, options = "libx264", "yuv420p", {"crf": "18", "preset": "veryfast"}
+        codec, pix_fmt, options = "libx264", "yuv420p", {"crf": str(int(crf)), "preset": "veryfast"}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     quiet_ffmpeg()

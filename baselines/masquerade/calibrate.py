@@ -137,17 +137,24 @@ def _profile(raw: dict | None) -> dict[int, np.ndarray] | None:
     return None if raw is None else {int(k): np.asarray(v, float) for k, v in raw.items()}
 
 
+MAX_CALIBRATION_BYTES = 4 * 2**20  # the shipped file is 22 KB
+
+
 def load_calibration(path: str | Path | None = None) -> Calibration:
     """The calibration of ``path`` (default: the shipped file); a clear error for a corrupt file or another rig."""
     path = Path(path) if path else SHIPPED
     if not path.is_file():
         raise ModelError(f"masquerade: calibration {path}: no such file (fit one with `python -m "
                          "h2r_bench.baselines.masquerade.calibrate`, or pass --model-arg retarget=rule)")
+    from h2r_bench import safejson
+
     try:
-        raw = path.read_bytes()
-        data = json.loads(raw)
-    except (OSError, ValueError) as err:
-        raise ModelError(f"masquerade: calibration {path}: not valid JSON ({err})") from None
+        raw = safejson.read_capped(path, MAX_CALIBRATION_BYTES)  # a user's file: bounded before it is read
+        data = safejson.loads(raw)
+    except safejson.JSONProblems as err:
+        raise ModelError(f"masquerade: calibration {path}: {err.problems[0].removeprefix('(file): ')}") from None
+    except OSError as err:
+        raise ModelError(f"masquerade: calibration {path}: cannot read it ({err.strerror})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise ModelError(f"masquerade: calibration {path}: format {got!r}, expected {FORMAT!r}")

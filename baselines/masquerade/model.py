@@ -17,23 +17,28 @@ from h2r_bench.models.base import ModelInput, VideoModel
 from h2r_bench.models.options import Option
 
 OPTIONS = {
-    "hands": Option("hand keypoint stage: mediapipe (default for masquerade), gt, or module:Class (HaMeR, WiLoR hooks)"),
-    "segment": Option("hand mask stage: keypoints (default), gt, or module:Class (SAM2 hook)"),
+    "hands": Option("hand keypoint stage: mediapipe (default for masquerade), gt, or module:Class (HaMeR, WiLoR hooks)",
+                    from_record=True, record_choices=("mediapipe", "gt")),
+    "segment": Option("hand mask stage: keypoints (default), gt, or module:Class (SAM2 hook)", from_record=True,
+                      record_choices=("keypoints", "gt")),
     "light": Option("lighting of the pasted arm: default (the sim's neutral light), hand (fit to the hand; needs its "
-                    "pose) or module:Class"),
-    "inpaint": Option("inpainting stage: temporal (default) or module:Class (E2FGVI / ProPainter hook)"),
+                    "pose) or module:Class", from_record=True, record_choices=("default", "hand")),
+    "inpaint": Option("inpainting stage: temporal (default) or module:Class (E2FGVI / ProPainter hook)", from_record=True,
+                      record_choices=("temporal",)),
     "down": Option("lean of the gripper's approach toward straight down (default 1: top-down, as the sim robot grasps)",
-                   float, minimum=0, maximum=1),
-    "smooth": Option("moving-average window of the gripper targets, frames (default 3)", int, minimum=1),
+                   float, minimum=0, maximum=1, from_record=True),
+    "smooth": Option("moving-average window of the gripper targets, frames (default 3)", int, minimum=1, from_record=True),
     "carry": Option("frames a lost hand's last target is carried forward before it counts as held (default 4)", int,
-                    minimum=0),
-    "physics": Option("track with the torque controller (true, default) or kinematic IK per frame (false)", bool),
+                    minimum=0, from_record=True),
+    "physics": Option("track with the torque controller (true, default) or kinematic IK per frame (false)", bool,
+                      from_record=True),
     "retarget": Option("hand -> gripper mapping: calibrated (default: fitted on sim train splits, calibration.json) or "
-                       "rule", choices=("calibrated", "rule")),
+                       "rule", choices=("calibrated", "rule"), from_record=True),
     "calibration": Option("a calibration file for retarget=calibrated (default: the shipped one)"),
-    "pedestal": Option("draw the sim's pedestal under the arm (default: when the split gives the robot base)", bool),
+    "pedestal": Option("draw the sim's pedestal under the arm (default: when the split gives the robot base)", bool,
+                       from_record=True),
     "occlude": Option("let the sim kitchen's counter hide the arm's base (default: when the clip is filmed in the sim "
-                      "world)", bool),
+                      "world)", bool, from_record=True),
 }
 
 

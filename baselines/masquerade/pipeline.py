@@ -33,17 +33,31 @@ BUILTIN_STAGES: dict[str, dict[str, Any]] = {
 
 
 def resolve_stage(kind: str, spec: str) -> Any:
-    """A stage object from a built-in name or ``module:Class`` (constructed without arguments)."""
+    """A stage object from a built-in name or ``module:Class`` (a class, constructed without arguments); every way a
+    ``module:Class`` can fail (import, not a class, its constructor) is one ``ModelError`` line. Only the user's own
+    command line names a ``module:Class`` (a run record may not: ``Option.record_choices``)."""
     if spec in BUILTIN_STAGES[kind]:
         return BUILTIN_STAGES[kind][spec]()
     module, sep, attr = spec.partition(":")
-    if not sep:
-        raise ModelError(f"masquerade: {kind}={spec!r} is neither a built-in ({', '.join(BUILTIN_STAGES[kind])}) "
-                         "nor module:Class")
+    fix = f"give a built-in ({', '.join(BUILTIN_STAGES[kind])}) or module:Class of a class whose instances are called"
+    if not sep or not module or not attr:
+        raise ModelError(f"masquerade: {kind}={spec!r} is neither a built-in nor module:Class; {fix}")
     try:
-        return getattr(importlib.import_module(module), attr)()
-    except (ImportError, AttributeError) as err:
-        raise ModelError(f"masquerade: cannot load the {kind} stage {spec!r} ({err})") from err
+        target = getattr(importlib.import_module(module), attr)
+    except Exception as err:  # the module's own code ran: any error it raises is the stage's failure to load
+        raise ModelError(f"masquerade: cannot load the {kind} stage {spec!r} ({type(err).__name__}: {err}); "
+                         f"{fix}") from None
+    if not isinstance(target, type):
+        raise ModelError(f"masquerade: {kind}={spec!r} names a {type(target).__name__}, not a class; {fix}")
+    try:
+        stage = target()
+    except Exception as err:
+        raise ModelError(f"masquerade: the {kind} stage {spec!r} cannot be constructed without arguments "
+                         f"({type(err).__name__}: {err}); {fix}") from None
+    if not callable(stage):
+        raise ModelError(f"masquerade: the {kind} stage {spec!r} makes {type(stage).__name__} objects, which cannot be "
+                         f"called; {fix}")
+    return stage
 
 
 @dataclass

@@ -30,16 +30,16 @@ class Mitty(VideoModel):
                           "checkpoint)"),
         "base": Option("diffusers Wan 2.2 directory for a LoRA weights dir (overrides its mitty.json 'base')"),
         "steps": Option("UniPC sampling steps (default: the checkpoint's, 10 for the tiny one; the paper uses 50)", int,
-                        minimum=1),
+                        minimum=1, from_record=True),
         "guidance": Option("classifier-free guidance on the text (default: the checkpoint's, 1 = off for the tiny one; "
-                           "the paper uses 5)", float, minimum=0),
-        "shift": Option("the sampler's flow shift (default: the checkpoint's flow_shift, 5)", float, minimum=0),
+                           "the paper uses 5)", float, minimum=0, from_record=True),
+        "shift": Option("the sampler's flow shift (default: the checkpoint's flow_shift, 5)", float, minimum=0, from_record=True),
         "attention": Option("self-attention mask: mitty (conditions see only themselves) or full (bidirectional)",
-                            choices=("mitty", "full")),
+                            choices=("mitty", "full"), from_record=True),
         "use_human": Option("false = the paper's 'w/o human video' ablation (only meaningful with weights trained so)",
-                            bool),
-        "use_text": Option("false = the paper's 'w/o text' ablation", bool),
-        "dtype": Option("default float32 on CPU, bfloat16 on CUDA", choices=tuple(DTYPES)),
+                            bool, from_record=True),
+        "use_text": Option("false = the paper's 'w/o text' ablation", bool, from_record=True),
+        "dtype": Option("default float32 on CPU, bfloat16 on CUDA", choices=tuple(DTYPES), from_record=True),
     }
 
     def __init__(self, device: str = "cpu", **config: Any):

@@ -114,14 +114,27 @@ class TrainConfig:
         return cfg
 
 
+MAX_CONFIG_BYTES = 2**20  # a config is a few hundred bytes
+
+
+def read_config_json(path: Path, what: str) -> Any:
+    """A user's JSON config file, bounded in size and depth (``h2r_bench.safejson``); ``MittyConfigError`` naming
+    ``what`` otherwise."""
+    from h2r_bench import safejson
+
+    try:
+        return safejson.loads(safejson.read_capped(path, MAX_CONFIG_BYTES))
+    except safejson.JSONProblems as err:
+        raise MittyConfigError(f"{what}: {err.problems[0].removeprefix('(file): ')}") from None
+    except OSError as err:
+        raise MittyConfigError(f"{what}: cannot read it ({err.strerror})") from None
+
+
 def load_train_file(path: str | Path) -> tuple[ModelConfig, TrainConfig]:
     path = Path(path)
     if not path.is_file():
         raise MittyConfigError(f"--config {path}: no such file (examples: h2r_bench/baselines/mitty/configs/*.json)")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise MittyConfigError(f"--config {path}: not valid JSON ({err})") from err
+    data = read_config_json(path, f"--config {path}")
     if not isinstance(data, dict) or set(data) - {"model", "train", "comment"}:
         raise MittyConfigError(f"--config {path}: expected an object with keys 'model' and 'train'")
     return (ModelConfig.from_dict(data.get("model", {}), str(path)),

@@ -25,7 +25,7 @@ from pathlib import Path
 import torch
 
 from h2r_bench.atomic import write_json_atomic
-from h2r_bench.baselines.mitty.config import CONFIG_FILE, ModelConfig, MittyConfigError
+from h2r_bench.baselines.mitty.config import CONFIG_FILE, ModelConfig, MittyConfigError, read_config_json
 
 EXTRAS_FILE = "extras.safetensors"
 ADAPTER_CONFIG = "adapter_config.json"
@@ -192,10 +192,8 @@ def load_components(folder: str | Path, base: str | Path | None = None, dtype: t
         comps = build_wan(ModelConfig(kind="wan", lora=None), folder, dtype)
         comps.source = f"{folder} (base Wan 2.2 weights, no Mitty LoRA: untrained)"
         return comps
-    try:
-        config = ModelConfig.from_dict(json.loads((folder / CONFIG_FILE).read_text()), str(folder / CONFIG_FILE))
-    except json.JSONDecodeError as err:
-        raise MittyConfigError(f"{folder / CONFIG_FILE}: not valid JSON ({err})") from err
+    config = ModelConfig.from_dict(read_config_json(folder / CONFIG_FILE, str(folder / CONFIG_FILE)),
+                                   str(folder / CONFIG_FILE))
     if config.kind == "tiny":
         from diffusers import WanTransformer3DModel
 

@@ -1,7 +1,8 @@
 r"""``h2r-bench leaderboard``: validate submissions, register split manifests, build the board.
 
     h2r-bench leaderboard validate runs/copy-human/submission.json
-    h2r-bench leaderboard verify --pred runs/sim-h2r_tiny/copy-human-h2r/predictions \
+    H2R_BOARD_SIGNING_KEY=../shared/board-signing/ed25519-private.pem \
+    h2r-bench leaderboard verify --rerun --pred runs/sim-h2r_tiny/copy-human-h2r/predictions \
         runs/sim-h2r_tiny/copy-human-h2r/submission.json --out leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json
     h2r-bench leaderboard add-manifest --split sim-h2r/tiny     # with the reference videos' I3D features
     h2r-bench leaderboard build                # writes leaderboard/README.md and leaderboard/index.html
@@ -12,9 +13,11 @@ r"""``h2r-bench leaderboard``: validate submissions, register split manifests, b
 default is the repository's ``leaderboard/`` in a clone, else the copy installed with the package.
 ``validate`` checks a submission against itself and the board (rows, intervals, FVD from the
 features, oracles from the data): tier *self-reported*. ``verify`` recomputes every number from the
-prediction videos (exec SR by executing them again) and writes the board's record of it,
-``<board>/verified/<entry>.json`` with their sha256: tier *verified*. Nothing inside a submission
-gives that tier.
+prediction videos (exec SR by executing them on sim splits) and writes the board's record of it,
+``<board>/verified/<entry>.json`` with their sha256, signed with the maintainers' Ed25519 key
+(``--signing-key PATH`` or ``$H2R_BOARD_SIGNING_KEY``; the public key is ``<board>/signing-key.pub``): tier
+*verified*. Without the key the record is an unsigned report: everything is checked, no tier is given.
+Nothing inside a submission gives that tier.
 """
 
 from __future__ import annotations
@@ -45,10 +48,16 @@ def register(subparsers) -> None:
     p.add_argument("--name", help="the method's name on the board, replacing the submission's (e.g. a second entry "
                    "of one model: mitty-20-steps)")
     p.add_argument("--rerun", action="store_true",
-                   help="also run the run record's registered model again in the claimed mode (proves the mode)")
+                   help="also run the run record's model again in the claimed mode (proves the mode); only built-in "
+                   "deterministic models, with the options a run record may set (`h2r-bench models`)")
+    p.add_argument("--model-arg", action="append", default=[], metavar="KEY=VALUE", dest="model_args",
+                   help="an option of the rerun given by you (never taken from run.json: paths, module:Class stages)")
     p.add_argument("--execute", action=argparse.BooleanOptionalAction, default=None,
-                   help="run the predictions again in the simulator and require the submission's exec SR (default: "
-                   "when it has one); --no-execute leaves exec SR self-reported")
+                   help="execute the predictions in the simulator and require any submitted exec SR (default: on sim "
+                   "splits); --no-execute: the entry shows exec SR as not executed by verify")
+    p.add_argument("--signing-key", type=Path, metavar="PATH",
+                   help="the maintainers' Ed25519 private key (PEM) that signs the record (default: "
+                   "$H2R_BOARD_SIGNING_KEY); without one the record is an unsigned report that gives no tier")
     p.add_argument("--device", default="cpu", help="torch device for I3D (default cpu)")
     p.add_argument("--clip-weights", metavar="ID_OR_DIR", help="CLIP hub id or local directory, as the submission's "
                    "evaluation used (default openai/clip-vit-base-patch32; `off` when it has no CLIP similarity)")
@@ -92,6 +101,8 @@ def run_validate(args) -> int:
         m = sub["metrics"]
         print(f"{path}: ok ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, "
               f"{facts.tier})")
+        if facts.unverified_because:
+            print(f"  not verified: {facts.unverified_because}")
     if len(failures) == 1:
         raise failures[0]
     if failures:
@@ -100,31 +111,67 @@ def run_validate(args) -> int:
     return 0
 
 
+def signing_key(flag: Path | None, board: Path):
+    """The private key that signs verify's records (``--signing-key``, else ``$H2R_BOARD_SIGNING_KEY``), checked
+    against the board's public key before any work; None without one."""
+    from h2r_bench.errors import SigningKeyError
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE, fingerprint, load_private_key, load_public_key
+    from h2r_bench.leaderboard.signing import private_key_source
+
+    source = private_key_source(flag)
+    if source is None:
+        return None
+    key = load_private_key(*source)
+    public = load_public_key(board)
+    if fingerprint(key.public_key()) != fingerprint(public):
+        raise SigningKeyError(f"{source[1]} {source[0]}: not the private half of {board / PUBLIC_KEY_FILE} (its key is "
+                              f"{fingerprint(key.public_key())}, the board's {fingerprint(public)}); give the board's "
+                              f"key, or rotate: commit the new public key as {PUBLIC_KEY_FILE} and verify every entry "
+                              "again")
+    return key
+
+
 def run_verify(args) -> int:
     from h2r_bench.checks import writable_folder
     from h2r_bench.leaderboard.manifests import default_board_dir
+    from h2r_bench.leaderboard.signing import KEY_ENV, KEY_FLAG
     from h2r_bench.leaderboard.submission import write_submission
-    from h2r_bench.leaderboard.verified import record_path, write_record
+    from h2r_bench.leaderboard.verified import make_record, record_path, write_record
     from h2r_bench.leaderboard.verify import verify_submission
     from h2r_bench.metrics.registry import METRICS
+    from h2r_bench.models.options import parse_model_args
 
     out = args.out or args.submission
     board = args.board or default_board_dir()
     writable_folder(out.parent, "--out")
     writable_folder(record_path(board, out).parent, "--board")
-    sub, record = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board,
+    key = signing_key(args.signing_key, board)  # a wrong key is refused before hours of work
+    model_args = parse_model_args(args.model_args)
+    if model_args and not args.rerun:
+        from h2r_bench.errors import ArgumentError
+
+        raise ArgumentError("--model-arg: options of a rerun; give --rerun too")
+    sub, fields = verify_submission(args.submission, args.pred, split=args.split, board_dir=args.board,
                                     rerun=args.rerun, execute=args.execute, device=args.device,
                                     clip_weights=args.clip_weights, dreamsim_weights=args.dreamsim_weights,
-                                    name=args.name)
+                                    name=args.name, model_args=model_args)
     write_submission(sub, out)
+    record = make_record(out, fields, key)
     where = write_record(board, out, record)
     m = sub["metrics"]
-    print(f"{out}: verified ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, "
+    state = "verified and signed" if key else "checked (unsigned report)"
+    print(f"{out}: {state} ({sub['method']['name']} on {m['split']}, mode {m['mode']}, {m['num_clips']} clips, "
           f"{len(record['predictions'])} prediction hashes); record {where}")
     for line in record["mode"]["evidence"]:
         print(f"  mode evidence: {line}")
     ex = record["exec_sr"]
-    print(f"  exec SR: {'re-executed, ' + METRICS['exec_sr'].format(ex['value']) if ex['re_executed'] else ex['reason']}")
+    shown = ", ".join(f"{METRICS[n].label} {METRICS[n].format(ex[n])}" for n in METRICS if n in ex)
+    print(f"  exec SR: {'executed by verify, ' + shown if ex['executed'] else ex['reason']}")
+    tags = [t for t in ("baseline", "privileged") if record["model"][t]]
+    print(f"  board tags from the run record's model ({record['model']['name'] or 'none'}): {', '.join(tags) or 'none'}")
+    if key is None:
+        print(f"  unsigned: no signing key ({KEY_FLAG} PATH or ${KEY_ENV}); this report gives no tier: the entry "
+              "shows as self-reported until a maintainer verifies it with the board's key")
     return 0
 
 

@@ -23,16 +23,33 @@ INPUTS_FILE = "inputs.json"
 FORMAT = "h2r-bench.inputs"
 
 
-def _is_export(path: Path) -> bool:
-    import json
+def _listing(path: Path) -> dict:
+    """The export's inputs.json (bounded: the folder is the user's), or {} when it cannot be read."""
+    from h2r_bench import safejson
 
     try:
-        return json.loads((path / INPUTS_FILE).read_text()).get("format") == FORMAT
-    except (OSError, ValueError, AttributeError):
-        return False
+        listing = safejson.load_path(path / INPUTS_FILE)
+    except (OSError, ValueError):  # safejson.JSONProblems is a ValueError
+        return {}
+    return listing if isinstance(listing, dict) else {}
 
 
-EXPORT = Kind("a clips export", _is_export, f"no {INPUTS_FILE} of `h2r-bench data clips --export`")
+def _is_export(path: Path) -> bool:
+    return _listing(path).get("format") == FORMAT
+
+
+def _written(path: Path) -> set[str]:
+    """The files an export wrote: inputs.json and the files it lists (an unreadable listing lists nothing)."""
+    clips = _listing(path).get("clips") or []
+    files = {INPUTS_FILE}
+    for clip in clips if isinstance(clips, list) else []:
+        clip_id = clip.get("clip_id") if isinstance(clip, dict) else None
+        if isinstance(clip_id, str) and "/" not in clip_id and clip_id not in (".", ".."):
+            files |= {f"human/{clip_id}.mp4", f"first_frame/{clip_id}.png"} & {clip.get("human"), clip.get("first_frame")}
+    return files
+
+
+EXPORT = Kind("a clips export", _is_export, f"no {INPUTS_FILE} of `h2r-bench data clips --export`", written=_written)
 
 
 def clip_rows(split) -> list[dict[str, Any]]:

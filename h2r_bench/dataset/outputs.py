@@ -6,7 +6,9 @@ Every verb that writes a folder (``data convert``, ``data build-sim``, ``data me
 * an output that is, or holds, one of the inputs is refused (writing there would replace the sources);
 * an existing, non-empty folder is refused without ``overwrite``;
 * with ``overwrite``, only a folder of the writer's own kind (:data:`SPLIT`, :data:`QC`) is replaced,
-  never a folder a person made; a kind without ``replaceable`` (:data:`STUDY`) is never replaced.
+  never a folder a person made; a kind without ``replaceable`` (:data:`STUDY`) is never replaced; a kind
+  that knows every file it writes (``written``, e.g. a clips export) refuses a folder holding anything else
+  (a file the user added there would be deleted).
 
 :func:`staged` builds the output under ``.<name>.tmp-<pid>`` beside it (swept by
 ``atomic.clean_stale`` when the writer is killed) and swaps it into place only when complete.
@@ -31,6 +33,22 @@ class Kind:
     owns: Callable[[Path], bool]  # is this folder one the writer made (so --overwrite may replace it)?
     mark: str  # what ``owns`` looks for, for the message
     replaceable: bool = True
+    written: Callable[[Path], set[str]] | None = None  # the relative paths the writer made in a folder of its kind
+
+
+def strangers(root: Path, written: set[str], limit: int = 5) -> list[str]:
+    """Up to ``limit`` relative paths under ``root`` that are not in ``written`` nor a folder leading to one."""
+    folders = {str(q) for p in written for q in Path(p).parents}
+    found: list[str] = []
+    for path in sorted(root.rglob("*")):
+        rel = str(path.relative_to(root))
+        if (path.is_dir() and not path.is_symlink() and rel in folders) or (rel in written and path.is_file()
+                                                                             and not path.is_symlink()):
+            continue
+        found.append(rel + ("/" if path.is_dir() else ""))
+        if len(found) >= limit:
+            break
+    return found
 
 
 def _is_split(path: Path) -> bool:
@@ -77,6 +95,10 @@ def check_out(root: str | Path, *, overwrite: bool = False, inputs: Iterable[str
     if root.is_symlink() or not root.is_dir() or not kind.owns(root):
         raise DatasetError(f"{root}: is not {kind.what} ({kind.mark}); --overwrite only replaces {kind.what}, never "
                            f"another folder; choose another {name}")
+    foreign = strangers(root, kind.written(root)) if kind.written else []
+    if foreign:
+        raise DatasetError(f"{root}: holds files {kind.what} did not write ({', '.join(foreign)}); --overwrite would "
+                           f"delete them: move them out, or choose another {name}")
     return root
 
 

@@ -12,14 +12,17 @@ from pathlib import Path
 from h2r_bench.errors import H2RError, SubmissionError
 from h2r_bench.leaderboard.manifests import SUBMISSIONS_DIR, default_board_dir, known_manifests
 from h2r_bench.leaderboard.table import Cell, Entry, SplitBoard, entry_from_submission, rank_board
+from h2r_bench.leaderboard.verified import rows_digest
 
 
 def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
             human_scores: list[str | Path] | None = None) -> list[SplitBoard]:
     """Validate every ``*.json`` under ``submissions_dir`` and group them by split.
 
-    Raises ``SubmissionError`` (listing every bad file) when any submission is rejected, or when two
-    submissions claim the same (method, split version, mode).
+    Raises ``SubmissionError`` (listing every bad file) when any submission is rejected, when two submissions claim
+    the same (method, split version, mode), when a method's name is a look-alike of another entry's (one
+    ``text.name_key``: case, confusable letters, dashes, spaces, invisible characters), or when two verified records
+    list one set of prediction files with different numbers.
     """
     from h2r_bench.leaderboard.validate import validate_entry
 
@@ -27,6 +30,7 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
     manifests = known_manifests(board_dir)
     entries: list[Entry] = []
     problems: list[str] = []
+    verified_rows: dict[str, tuple[str, str]] = {}  # entry source -> (its prediction hashes, its per-clip numbers)
     for path in sorted(submissions_dir.rglob("*.json")):
         try:
             sub, facts = validate_entry(path, board_dir=board_dir, manifests=manifests)
@@ -47,13 +51,10 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
             entry.cells[name] = Cell(value, ci, reason)
         if facts.tier == "verified" and entry.cells["exec_sr"].value is not None and not facts.exec_sr_verified:
             entry.self_reported = ("exec SR",)
+        if facts.tier == "verified":
+            verified_rows[entry.source] = (_hashes_key(facts.predictions), rows_digest(sub))
         entries.append(entry)
-    seen: dict[tuple[str, str, str, str], str] = {}
-    for e in entries:
-        key = (e.method, e.split, e.manifest_hash, e.mode)
-        if key in seen:
-            problems.append(f"{e.source}: method.name: {e.method!r} on {e.split} ({e.mode}) is also in {seen[key]}")
-        seen.setdefault(key, e.source)
+    problems += _name_problems(entries) + _shared_video_problems(verified_rows)
     if problems:
         raise SubmissionError(submissions_dir, problems)
     boards: dict[tuple[str, str], SplitBoard] = {}
@@ -67,6 +68,42 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
         rank_board(b)
         b.label = split if versions[split] == 1 else f"{split} ({digest[7:19]})"
     return [boards[k] for k in sorted(boards)]
+
+
+def _name_problems(entries: list[Entry]) -> list[str]:
+    """One entry per (method, split version, mode); no name a look-alike of another's (``text.name_key``)."""
+    from h2r_bench.text import name_key
+
+    problems: list[str] = []
+    seen: dict[tuple[str, str, str, str], str] = {}
+    names: dict[str, Entry] = {}
+    for e in entries:
+        key = (name_key(e.method), e.split, e.manifest_hash, e.mode)
+        first = names.setdefault(key[0], e)
+        if first.method != e.method:
+            problems.append(f"{e.source}: method.name: {e.method!r} looks like {first.method!r} of {first.source} "
+                            f"(one name once case, look-alike letters, dashes, spaces and invisible characters are "
+                            f"set aside); use that entry's exact name, or a name of its own")
+        elif key in seen:
+            problems.append(f"{e.source}: method.name: {e.method!r} on {e.split} ({e.mode}) is also in {seen[key]}")
+        seen.setdefault(key, e.source)
+    return problems
+
+
+def _hashes_key(predictions: dict[str, str] | None) -> str:
+    return "\n".join(f"{c} {h}" for c, h in sorted((predictions or {}).items()))
+
+
+def _shared_video_problems(verified_rows: dict[str, tuple[str, str]]) -> list[str]:
+    """Two verified records of one set of prediction files must carry the same per-clip numbers."""
+    problems: list[str] = []
+    first: dict[str, tuple[str, str]] = {}
+    for source, (videos, numbers) in sorted(verified_rows.items()):
+        other = first.setdefault(videos, (source, numbers))
+        if other[1] != numbers:
+            problems.append(f"{source}: its verified record lists the same prediction files as {other[0]}'s, with "
+                            "different per-clip numbers; one set of videos has one set of numbers: verify both again")
+    return problems
 
 
 def build_board(

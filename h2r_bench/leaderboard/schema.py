@@ -33,6 +33,13 @@ def _bounds(info) -> dict[str, float]:
     return out
 
 
+def _clip_value(info) -> dict[str, Any]:
+    """One clip's value: its range, and its values (exec SR 0 or 100) or whole numbers (counts) where declared."""
+    if info.values:
+        return {"type": "number", "enum": [_number(v) for v in info.values]}
+    return {"type": "number", **_bounds(info), **({"multipleOf": 1} if info.whole else {})}
+
+
 def required_aggregates() -> list[str]:
     """Aggregates every evaluation writes (a value, or null with the reason): all but exec SR, which
     `h2r-bench execute` adds, and preference, which only a preference study gives; SR is present as null."""
@@ -46,12 +53,13 @@ def apply_registry(schema: dict[str, Any]) -> dict[str, Any]:
     row = defs["clip_row"]["properties"]
     kept = {k: v for k, v in row.items() if k in ("clip_id", "diagnostics")}
     defs["clip_row"]["properties"] = {"clip_id": kept["clip_id"],
-                                      **{n: {"type": "number", **_bounds(m)} for n, m in METRICS.items() if m.per_clip},
+                                      **{n: _clip_value(m) for n, m in METRICS.items() if m.per_clip},
                                       "diagnostics": kept["diagnostics"]}
     aggregates = defs["metrics"]["properties"]["aggregates"]
     props = {}
     for name, info in METRICS.items():
-        ref = {"$ref": "#/$defs/aggregate", "properties": {"value": _bounds(info)}}
+        ref = {"$ref": "#/$defs/aggregate", "properties": {"value": _bounds(info),
+                                                           "floor": {"properties": {"value": _bounds(info)}}}}
         props[name] = {"anyOf": [{"type": "null"}, ref]} if info.level == "study" else ref
     aggregates["properties"] = props
     aggregates["required"] = required_aggregates()

@@ -82,7 +82,8 @@ class SplitBoard:
 
 
 def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> Entry:
-    """The board's row of a validated submission; ``facts`` (``validate.Facts``) say oracle and tier."""
+    """The board's row of a validated submission; ``facts`` (``validate.Facts``) say oracle, tier, baseline and
+    privileged (the board's side: the submission's own ``method.baseline`` is never read)."""
     m = sub["metrics"]
     cells = {}
     for name, _, _ in COLUMNS:
@@ -96,9 +97,10 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
     meth = sub["method"]
     floors = {n: float(m["aggregates"][n]["floor"]["value"]) for n in FLOORS
               if ((m["aggregates"].get(n) or {}).get("floor") or {}).get("value") is not None}
-    return Entry(meth["name"], meth["url"], meth["baseline"], m["mode"], m["split"], m["manifest_hash"],
+    return Entry(meth["name"], meth["url"], bool(facts and facts.baseline), m["mode"], m["split"], m["manifest_hash"],
                  m["num_clips"], cells, source, oracle=bool(facts and facts.oracle),
-                 privileged=m["model"].get("privileged") is True, tier=facts.tier if facts else "self-reported",
+                 privileged=bool(facts.privileged) if facts else m["model"].get("privileged") is True,
+                 tier=facts.tier if facts else "self-reported",
                  floors=floors, paper=meth.get("paper"), params=meth.get("params"), notes=meth.get("notes"))
 
 
@@ -158,15 +160,25 @@ def rank_board(board: SplitBoard) -> SplitBoard:
                 rest = ", then ".join(METRICS[k].label for k in board.rank_by[board.rank_by.index(name) + 1:])
                 board.notes.append(f"{mode}: every ranked entry has {METRICS[name].label} 0, so it orders nothing "
                                    f"here; the order comes from {rest}.")
-    floors = {}
-    for e in board.entries:
-        for name, value in e.floors.items():
-            floors.setdefault(name, value)
+    floors = board_floors(board.entries)
     if floors:
         shown = ", ".join(f"{METRICS[n].label} {METRICS[n].format(v)}" for n, v in floors.items())
-        board.notes.append(f"Floor of the trajectory metrics (the reference videos read by the same pose estimator): "
-                           f"{shown}.")
+        board.notes.append(f"Floor of the trajectory metrics (the reference videos read by the same pose estimator, "
+                           f"from the split's verified oracle entry): {shown}.")
     return board
+
+
+def board_floors(entries: list[Entry]) -> dict[str, float]:
+    """The floors of one table: the trajectory metrics of its *verified oracle* entry (verify recomputed them from
+    the reference videos), each inside its metric's range; {} without one. Never from whichever entry sorts first."""
+    oracles = sorted((e for e in entries if e.oracle and e.tier == "verified"), key=lambda e: e.source)
+    floors: dict[str, float] = {}
+    for e in oracles[:1]:
+        for name in FLOORS:
+            value, info = e.floors.get(name), METRICS[name]
+            if value is not None and math.isfinite(value) and info.lower <= value <= info.upper:
+                floors[name] = value
+    return floors
 
 
 def fmt_value(cell: Cell, decimals: int) -> str:

@@ -66,9 +66,12 @@ class Facts:
     """What a valid submission's data shows and what the board's own records say, whatever it says about itself."""
 
     oracle: bool
-    tier: str  # "verified" (a matching record in <board>/verified/, see ``verified``) or "self-reported"
+    tier: str  # "verified" (a signed, matching record in <board>/verified/, see ``verified``) or "self-reported"
     predictions: dict[str, str] | None = None  # the verified sha256 of each clip's prediction file
-    exec_sr_verified: bool = False  # verify ran the predictions again in the simulator
+    exec_sr_verified: bool = False  # verify executed the predictions in the simulator itself
+    baseline: bool = False  # a model shipped with h2r-bench, as verify saw it (the run record's model, the registry)
+    privileged: bool = False  # read the split's labels: the verified record's model, or the submission's own claim
+    unverified_because: str | None = None  # why a record on the board gives no tier (None: verified, or no record)
 
 
 def _fmt(x: float) -> str:
@@ -246,6 +249,26 @@ def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: lis
     for i in bad[:_LIST_AT_MOST]:
         problems.append(f"metrics.per_clip[{i}].embodiment: {_fmt(columns['embodiment'][i])} is not 100 x the mean "
                         f"of {', '.join(components)} ({_fmt(expected[i])})")
+
+
+def _check_domains(m: dict[str, Any], problems: list[str]) -> None:
+    """Every per-clip value in its metric's domain (range; exec SR exactly 0 or 100; counts whole), and every floor
+    within its metric's range (the registry's declarations)."""
+    bad = 0
+    for i, row in enumerate(m["per_clip"]):
+        for name in ROW_METRICS:
+            value = row.get(name)
+            why = METRICS[name].domain_problem(float(value)) if isinstance(value, (int, float)) else None
+            if why:
+                bad += 1
+                if bad <= _LIST_AT_MOST:
+                    problems.append(f"metrics.per_clip[{i}].{name}: {why}")
+    for name, agg in m["aggregates"].items():
+        floor = ((agg or {}).get("floor") or {}).get("value") if isinstance(agg, dict) else None
+        info = METRICS.get(name)
+        if info and isinstance(floor, (int, float)) and not (math.isfinite(floor) and info.lower <= floor <= info.upper):
+            problems.append(f"metrics.aggregates.{name}.floor.value: {floor!r} is outside the metric's range "
+                            f"[{info.lower:g}, {info.upper:g}]")
 
 
 def _bad_text(text: str) -> str | None:
@@ -440,9 +463,11 @@ def _check_verification(sub: dict[str, Any], problems: list[str]) -> None:
         problems.append(f"verification.mode.claimed: {v['mode']['claimed']!r} but metrics.mode is {sub['metrics']['mode']!r}")
 
 
-def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: dict[str, Any] | None = None) -> Facts:
-    """Oracle (from the data) and tier (from the board's verification ``record``, never from the submission's
-    own ``verification`` block) of a submission that ``check_submission`` accepted."""
+def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: dict[str, Any] | None = None,
+                     public_key=None, entry: str | Path = "") -> Facts:
+    """Oracle (from the data) and tier (from the board's verification ``record`` of the file ``entry``, signed and
+    checked against the board's ``public_key``; never from the submission's own ``verification`` block) of a
+    submission that ``check_submission`` accepted."""
     from h2r_bench.leaderboard import verified
 
     m = sub["metrics"]
@@ -452,10 +477,15 @@ def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: di
     fake, _ = decode_features(sub.get("features"), len(ids), "features")
     real = _ordered_reference(manifests[m["manifest_hash"]], ids)
     equal = fake is not None and real is not None and bool(np.allclose(fake, real, rtol=0, atol=ORACLE_ATOL))
-    if not verified.matches(record, sub):
-        return Facts(oracle=capped or equal, tier="self-reported")
+    claimed_privileged = m["model"].get("privileged") is True  # a claim against oneself stands
+    why = verified.record_problem(record, sub, public_key, entry)
+    if why:
+        return Facts(oracle=capped or equal, tier="self-reported", privileged=claimed_privileged,
+                     unverified_because=why if record is not None else None)
+    model = verified.model_facts(record)
     return Facts(oracle=capped or equal, tier="verified", predictions=dict(record["predictions"]),
-                 exec_sr_verified=verified.exec_sr_verified(record))
+                 exec_sr_verified=verified.exec_sr_verified(record), baseline=model["baseline"],
+                 privileged=model["privileged"] or claimed_privileged)
 
 
 def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[str]:
@@ -470,6 +500,7 @@ def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[st
     _aggregate_integers(m, problems)
     _check_clip_ids(m, manifests, problems)
     _check_protocol(m, problems)
+    _check_domains(m, problems)
     problems += check_study_claims(sub)
     columns = _row_metric_values(m, problems)
     complete = {k: v for k, v in columns.items() if v is not None}
@@ -516,4 +547,17 @@ def validate_entry(
         raise SubmissionError(path, problems)
     from h2r_bench.leaderboard.verified import load_record
 
-    return sub, submission_facts(sub, manifests, load_record(board_dir, path))
+    record = load_record(board_dir, path)
+    return sub, submission_facts(sub, manifests, record, board_public_key(board_dir) if record else None, path)
+
+
+def board_public_key(board_dir: str | Path | None):
+    """The board's committed public signing key, or None when it has none (then no record verifies)."""
+    from h2r_bench.errors import SigningKeyError
+    from h2r_bench.leaderboard.manifests import default_board_dir
+    from h2r_bench.leaderboard.signing import load_public_key
+
+    try:
+        return load_public_key(board_dir or default_board_dir())
+    except SigningKeyError:
+        return None

@@ -1,25 +1,24 @@
-"""``h2r-bench leaderboard verify``: recompute a submission from its prediction videos, then record it.
+"""``h2r-bench leaderboard verify``: recompute a submission from its prediction videos, then record and sign it.
 
 What ``verify`` proves, and what it cannot:
 
 * **numbers and clip set**: the predictions folder, evaluated against the split (present locally,
   same manifest hash), gives the submission's per-clip rows, aggregates, intervals, I3D features and
   FVD; the sha256 of every prediction file is recorded, so anyone holding the videos can check again.
-* **mode**: a video cannot show which inputs made it. ``verify`` checks what data can show:
-  the run record (``run.json`` beside the predictions, written by ``h2r-bench run``) must name the
-  same mode, split and manifest; an ``h2r`` claim is refused when every generated first frame
-  reproduces the reference's first frame (>= ``FIRST_FRAME_DB``), which is ``hi2r``'s input; and
-  with ``--rerun`` a registered deterministic model is run again in the claimed mode and must
-  regenerate the same frames -- the only proof of mode, for models that can be rerun. Without
-  ``--rerun`` the mode of an outside model rests on its run record.
-
-* **exec SR**: the predictions are executed again in H2R-Kitchen-v0 (``h2r_bench.policy.execute``) and must
-  give the submission's per-clip successes; with ``execute=False`` the record says exec SR was not
-  re-executed, and the board shows it as self-reported.
+* **mode** (``mode_check``): a video cannot show which inputs made it. The run record (``run.json`` beside the
+  predictions) must name the same mode, split and manifest; an ``h2r`` claim is refused when generated first
+  frames reproduce the reference's first frame (hi2r's input), lossy re-encodes included; and with ``--rerun``
+  a built-in deterministic model is run again in the claimed mode and must regenerate the same frames
+  (``rerun``: never a model, endpoint, path or ``module:Class`` that the submitter's files name).
+* **exec SR** (sim splits): verify executes the predictions in H2R-Kitchen-v0 itself (``h2r_bench.policy.execute``),
+  whether the submission carries exec SR or not; a submitted per-clip exec SR or progress that differs is refused,
+  and the verified submission carries the numbers verify computed. ``execute=False`` leaves the entry not
+  executed by verify (self-reported exec SR, or none).
 
 The result is a record for the board's side (``verified``: ``<board>/verified/<entry>.json``, written by
 the CLI), never a block inside the submission: its digest binds it to the method, metrics and features
-it saw, and editing any of them afterwards drops the entry back to *self-reported*.
+it saw, and the maintainers' Ed25519 signature (``signing``) makes it the board's; without the private
+key it is an unsigned report that gives no tier.
 """
 
 from __future__ import annotations
@@ -36,10 +35,10 @@ from h2r_bench.errors import SubmissionError
 from h2r_bench.metrics.registry import METRICS
 
 log = logging.getLogger(__name__)
-FIRST_FRAME_DB = 50.0  # a first frame this close to the reference's was given, not generated
 ROW_REL_TOL = 1e-5
 FEATURE_ATOL = 1e-3
 TOOL = "h2r-bench leaderboard verify"
+EXECUTION = tuple(n for n, m in METRICS.items() if m.group == "execution")
 
 
 def _close(a: float | None, b: float | None, rel: float, abs_: float = 1e-9) -> bool:
@@ -49,7 +48,7 @@ def _close(a: float | None, b: float | None, rel: float, abs_: float = 1e-9) -> 
 
 
 # Not recomputed from the videos: a model's own diagnostics (unscored) and what the metrics registry says the
-# evaluator does not compute (exec SR needs the simulator, `h2r-bench execute`; SR and preference come from
+# evaluator does not compute (exec SR needs the simulator: `reexecute` below; SR and preference come from
 # studies); the validator still checks exec SR against its per-clip rows.
 NOT_RECOMPUTED = frozenset({"diagnostics"} | {n for n, m in METRICS.items() if not m.recomputed_by_verify})
 
@@ -88,110 +87,71 @@ def compare_results(sub: dict[str, Any], result: dict[str, Any], features: np.nd
     return problems
 
 
-def _psnr(a: np.ndarray, b: np.ndarray) -> float:
-    mse = float(np.mean((a.astype(np.float64) / 255 - b.astype(np.float64) / 255) ** 2))
-    return 100.0 if mse <= 1e-10 else 10 * math.log10(1.0 / mse)
+def sim_split(local) -> bool:
+    """Whether exec SR can be measured on ``local`` (a sim split H2R-Kitchen-v0 rebuilds)."""
+    from h2r_bench.errors import EnvOptionError
+    from h2r_bench.policy.execute import check_executable
 
-
-def mode_evidence(sub: dict[str, Any], pred_dir: Path, split, oracle: bool) -> tuple[list[str], list[str]]:
-    """(evidence lines, problems) about the claimed mode, from the run record and the first frames."""
-    import json
-
-    from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.predictions import load_prediction
-
-    m = sub["metrics"]
-    mode = m["mode"]
-    evidence: list[str] = []
-    problems: list[str] = []
-    record_path = Path(pred_dir).resolve().parent / "run.json"
-    if record_path.is_file():
-        record = json.loads(record_path.read_text())
-        differs = [k for k in ("mode", "split", "manifest_hash") if record.get(k) != m[k]]
-        if differs:
-            problems += [f"mode: the run record {record_path} says {k} {record.get(k)!r}, the submission {m[k]!r}"
-                         for k in differs]
-        else:
-            evidence.append(f"run record: `h2r-bench run --model {record.get('model')}` in mode {record.get('mode')} "
-                            f"on {record.get('split')} (seed {record.get('seed')})")
-    else:
-        evidence.append("no run record beside the predictions: the mode is as submitted")
-    dataset = PairedClipDataset(split.root)
-    first = [_psnr(load_prediction(pred_dir, row["clip_id"])[0], dataset.video(row["clip_id"])[0]) for row in m["per_clip"]]
-    median = float(np.median(first))
-    if oracle:
-        evidence.append(f"oracle: the predictions are the reference videos (median first-frame PSNR {median:.1f} dB); "
-                        "the mode is moot")
-    elif mode == "h2r":
-        if min(first) >= FIRST_FRAME_DB:
-            problems.append(f"mode: claims h2r, but every generated first frame reproduces the reference's first frame "
-                            f"(>= {FIRST_FRAME_DB:g} dB, median {median:.1f} dB): that is hi2r's input")
-        else:
-            evidence.append(f"h2r: generated first frames are not copies of the reference's (median PSNR {median:.1f} dB)")
-    else:
-        evidence.append(f"hi2r: the first robot frame is allowed; the data cannot show whether it was used "
-                        f"(median first-frame PSNR {median:.1f} dB)")
-    return evidence, problems
-
-
-def rerun_matches(sub: dict[str, Any], pred_dir: Path, split, device: str = "cpu") -> tuple[str | None, list[str]]:
-    """Regenerate with the registered model of the run record in the claimed mode; (evidence, problems)."""
-    import json
-
-    from h2r_bench.dataset.loader import PairedClipLoader
-    from h2r_bench.models import ModelInput, load_model
-    from h2r_bench.predictions import load_prediction
-    from h2r_bench.protocol import clip_seed
-
-    record_path = Path(pred_dir).resolve().parent / "run.json"
-    if not record_path.is_file():
-        return None, [f"--rerun: no run record at {record_path}; it names the model and its options"]
-    record = json.loads(record_path.read_text())
-    model = load_model(record["model"], device=device, **(record.get("model_args") or {}))
-    mode = sub["metrics"]["mode"]
-    ids = [row["clip_id"] for row in sub["metrics"]["per_clip"]]
-    differ = []
-    for batch in PairedClipLoader(split.root, batch_size=1, clip_ids=ids, with_labels=model.uses_privileged):
-        inputs = ModelInput.from_batch(batch, mode, [clip_seed(record.get("seed", 0), c) for c in batch.clip_ids],
-                                       with_reference=model.uses_reference, with_privileged=model.uses_privileged)
-        videos = model.check_output(model.generate(inputs), inputs).cpu().numpy()
-        for clip_id, video in zip(batch.clip_ids, videos, strict=True):
-            if not np.array_equal(video, load_prediction(pred_dir, clip_id)):
-                differ.append(clip_id)
-    if differ:
-        return None, [f"mode: --rerun of {record['model']} in mode {mode} does not regenerate {len(differ)} clip(s): "
-                      f"{', '.join(differ[:5])}"]
-    return f"rerun: {record['model']} in mode {mode} regenerates every prediction frame for frame", []
+    try:
+        check_executable(str(local.root))
+    except EnvOptionError:
+        return False
+    return True
 
 
 def reexecute(sub: dict[str, Any], pred_dir: Path, local) -> tuple[dict[str, Any], list[str]]:
-    """Run the predictions again in the simulator (``h2r-bench execute``); (exec_sr record, problems)."""
+    """Execute the predictions in the simulator (``h2r-bench execute``) and put the numbers into ``sub``'s metrics
+    (per-clip rows; aggregates with the submission's bootstrap settings); (exec_sr record, problems: a submitted
+    per-clip exec SR or progress that the simulator does not give)."""
     import json
     import tempfile
 
-    from h2r_bench.policy.execute import ROWS_FILE, execute
+    from h2r_bench.policy.execute import ROWS_FILE, add_execution, clip_values, execute
 
-    rows = sub["metrics"]["per_clip"]
+    m = sub["metrics"]
     with tempfile.TemporaryDirectory(prefix="h2r-verify-") as tmp:
-        summary = execute(pred_dir, str(local.root), Path(tmp), seed=sub["metrics"]["bootstrap"]["seed"], progress=False)
+        summary = execute(pred_dir, str(local.root), Path(tmp), seed=m["bootstrap"]["seed"], progress=False)
         done = {r["clip_id"]: r for r in map(json.loads, (Path(tmp) / ROWS_FILE).read_text().splitlines())}
-    problems = [f"metrics.per_clip[{i}].exec_sr: submitted {row['exec_sr']!r}, re-executed "
-                f"{100.0 if done[row['clip_id']]['success'] else 0.0}"
-                for i, row in enumerate(rows) if row["exec_sr"] != (100.0 if done[row["clip_id"]]["success"] else 0.0)]
-    return {"re_executed": True, "value": summary["exec_sr"]["value"], "estimator": summary["estimator"]}, problems
+    rows = [done[row["clip_id"]] for row in m["per_clip"]]
+    problems = []
+    for name, values in clip_values(rows).items():
+        for i, (row, value) in enumerate(zip(m["per_clip"], values, strict=True)):
+            if name in row and not _close(row[name], float(value), ROW_REL_TOL, 1e-6):
+                problems.append(f"metrics.per_clip[{i}].{name}: submitted {row[name]!r}, executed {float(value)!r}")
+    if not problems:
+        add_execution(m, rows, summary)
+    record = {"executed": True, **{n: summary[n]["value"] for n in EXECUTION}, "estimator": summary["estimator"]}
+    return record, problems
+
+
+def _execution(sub: dict[str, Any], pred_dir: Path, local, execute: bool | None) -> tuple[dict[str, Any], list[str]]:
+    """exec SR on the board's side: executed by verify on a sim split unless ``execute`` is False."""
+    has_exec = any("exec_sr" in row for row in sub["metrics"]["per_clip"])
+    if not sim_split(local):
+        if execute:
+            return {}, [f"--execute: exec SR is sim-only and {local.name} is not a sim split; leave --execute out"]
+        return {"executed": False, "reason": f"{local.name} is not a sim split: no exec SR"}, []
+    if execute is False:
+        shown = "the submission's exec SR shows as self-reported" if has_exec else "exec SR shows as not executed"
+        return {"executed": False, "reason": f"not executed (verify --no-execute): {shown}"}, []
+    return reexecute(sub, pred_dir, local)
 
 
 def verify_submission(
     path: str | Path, pred_dir: str | Path, *, split: str | None = None, board_dir: str | Path | None = None,
     rerun: bool = False, execute: bool | None = None, device: str = "cpu", clip_weights: Path | None = None,
-    dreamsim_weights: Path | None = None, name: str | None = None,
+    dreamsim_weights: Path | None = None, name: str | None = None, model_args: dict[str, str] | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Recompute ``path`` from ``pred_dir``; return ``(submission, record)`` (``verified.write_record`` stores the
-    record on the board's side), or raise ``SubmissionError`` listing every difference. ``execute``: re-execute
-    exec SR (default: when the submission has one); ``False`` records it as not re-executed. ``name``: the
-    method's name on the board, replacing the submission's (a second entry of one model needs its own)."""
+    """Recompute ``path`` from ``pred_dir``; return ``(submission, record fields)`` (``verified.make_record`` signs
+    them, ``verified.write_record`` stores them on the board's side), or raise ``SubmissionError`` listing every
+    difference. ``execute``: execute the predictions in the simulator (default: on sim splits); ``False``
+    records that verify did not. ``name``: the method's name on the board, replacing the submission's (a second
+    entry of one model needs its own). ``model_args``: the maintainer's own options for ``rerun`` (the only way a
+    ``module:Class`` or a path reaches a rerun)."""
     from h2r_bench import __version__
     from h2r_bench.evaluate import EvalConfig, evaluate
+    from h2r_bench.leaderboard.mode_check import load_run_record, mode_evidence
+    from h2r_bench.leaderboard.rerun import check_cli_options, model_facts, plan_rerun, rerun_matches
     from h2r_bench.leaderboard.validate import validate_entry
     from h2r_bench.leaderboard.verified import record_digest
     from h2r_bench.predictions import check_predictions, prediction_hashes
@@ -209,6 +169,8 @@ def verify_submission(
         raise SubmissionError(path, [f"metrics.manifest_hash: {m['manifest_hash']} but the local split {local.name} at "
                                      f"{local.root} has {local.manifest_hash}; pass --split with the right data"])
     pred_dir = Path(pred_dir)
+    run_record, record_problem = load_run_record(pred_dir)
+    cli_options = check_cli_options(run_record, model_args or {}) if rerun else {}
     ids = [row["clip_id"] for row in m["per_clip"]]
     check_predictions(pred_dir, ids)
     hashes = prediction_hashes(pred_dir, ids)
@@ -220,25 +182,29 @@ def verify_submission(
                         dreamsim_weights=dreamsim_weights if "dreamsim_similarity" in used else "off")
     result = evaluate(pred_dir, local, config=config, clip_ids=ids, model_info=m["model"], mode=m["mode"])
     problems = compare_results(sub, result, result["_features"]["generated"].astype(np.float64))
-    evidence, mode_problems = mode_evidence(sub, pred_dir, local, facts.oracle)
+    problems += [record_problem] if record_problem else []
+    evidence, mode_problems = mode_evidence(sub, pred_dir, local, facts.oracle, run_record)
     problems += mode_problems
-    if rerun and not mode_problems:
-        line, rerun_problems = rerun_matches(sub, pred_dir, local, device)
-        problems += rerun_problems
-        if line:
-            evidence.append(line)
-    has_exec = any("exec_sr" in row for row in m["per_clip"])
-    exec_sr: dict[str, Any] = {"re_executed": False, "reason": "no exec SR in the submission"}
-    if has_exec and execute is False:
-        exec_sr["reason"] = "not re-executed (verify --no-execute): exec SR is self-reported"
-    elif has_exec and not problems:
-        exec_sr, exec_problems = reexecute(sub, pred_dir, local)
+    reran = False
+    if rerun and not problems:  # never started when the recomputed numbers already disagree
+        plan = plan_rerun(run_record, cli_options)
+        if isinstance(plan, str):
+            evidence.append(plan)
+        else:
+            line, rerun_problems = rerun_matches(plan, m["mode"], ids, pred_dir, local, device)
+            problems += rerun_problems
+            reran = not rerun_problems and line.startswith("rerun:")
+            evidence += [line] if line else []
+    exec_sr: dict[str, Any] = {}
+    if not problems:
+        exec_sr, exec_problems = _execution(sub, pred_dir, local, execute)
         problems += exec_problems
     if problems:
         raise SubmissionError(path, problems)
-    record = {
+    fields = {
         "tool": TOOL, "h2r_bench": __version__, "verified_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "split": m["split"], "manifest_hash": m["manifest_hash"], "mode": {"claimed": m["mode"], "evidence": evidence},
-        "numbers_sha256": record_digest(sub), "predictions": hashes, "exec_sr": exec_sr,
+        "model": model_facts(run_record, sub, reran), "numbers_sha256": record_digest(sub), "predictions": hashes,
+        "exec_sr": exec_sr,
     }
-    return sub, record
+    return sub, fields

@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import importlib.util
+import io
 import json
 import math
 import os
@@ -337,28 +338,35 @@ def _dreamsim_installed() -> bool:
     return sys.modules.get("dreamsim") is not None or importlib.util.find_spec("dreamsim") is not None
 
 
+MAX_SCORES_BYTES = 16 * 2**20  # one score per clip: far more than any split needs
+
+
 def load_human_scores(path: str | Path) -> dict[str, float]:
     """``{clip_id: score}`` from a CSV (header ``clip_id,score``) or JSON object; scores finite in [0, 1]."""
     path = Path(path)
     if not path.is_file():
         raise ScoreFileError(path, "no such file; give a CSV (clip_id,score) or JSON {clip_id: score}")
     pairs: list[tuple[str, object]] = []
-    if path.suffix.lower() == ".json":
-        try:
-            data = json.loads(path.read_text())
-        except ValueError as err:
-            raise ScoreFileError(path, f"not valid JSON ({err})") from err
-        if not isinstance(data, dict):
-            raise ScoreFileError(path, f"expected a JSON object {{clip_id: score}}, got {type(data).__name__}")
-        pairs = list(data.items())
-    elif path.suffix.lower() == ".csv":
-        with path.open(newline="") as f:
-            reader = csv.DictReader(f)
+    if path.suffix.lower() not in (".json", ".csv"):
+        raise ScoreFileError(path, f"unknown suffix {path.suffix!r}: use .csv or .json")
+    from h2r_bench import safejson
+
+    try:
+        raw = safejson.read_capped(path, MAX_SCORES_BYTES)  # a user's file: bounded before it is read
+        if path.suffix.lower() == ".json":
+            data = safejson.loads(raw)
+            if not isinstance(data, dict):
+                raise ScoreFileError(path, f"expected a JSON object {{clip_id: score}}, got {type(data).__name__}")
+            pairs = list(data.items())
+        else:
+            reader = csv.DictReader(io.StringIO(raw.decode("utf-8"), newline=""))
             if not reader.fieldnames or not {"clip_id", "score"} <= set(reader.fieldnames):
                 raise ScoreFileError(path, f"the CSV header must name clip_id and score, got {reader.fieldnames}")
             pairs = [(row["clip_id"], row["score"]) for row in reader]
-    else:
-        raise ScoreFileError(path, f"unknown suffix {path.suffix!r}: use .csv or .json")
+    except safejson.JSONProblems as err:
+        raise ScoreFileError(path, err.problems[0].removeprefix("(file): ")) from None
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise ScoreFileError(path, f"cannot read it ({err})") from None
     scores: dict[str, float] = {}
     for clip_id, raw in pairs:
         try:

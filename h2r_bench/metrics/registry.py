@@ -67,6 +67,18 @@ class MetricInfo:
     description: str
     board: bool = True  # a column of the leaderboard
     sim_only: bool = False  # needs a sim split's recorded state (n/a with a reason elsewhere)
+    values: tuple[float, ...] = ()  # a per-clip value is one of these (exec SR: 0 or 100), when given
+    whole: bool = False  # a per-clip value is a whole number (a count of frames)
+
+    def domain_problem(self, value: float) -> str | None:
+        """Why ``value`` cannot be one clip's value of this metric (its range, its values, whole), else None."""
+        if not (math.isfinite(value) and self.lower <= value <= self.upper):
+            return f"{value!r} is outside [{self.lower:g}, {self.upper:g}]"
+        if self.values and value not in self.values:
+            return f"{value!r} is not one of {', '.join(f'{v:g}' for v in self.values)} (one clip's {self.label})"
+        if self.whole and not float(value).is_integer():
+            return f"{value!r} is not a whole number (a count of {self.unit})"
+        return None
 
     def __post_init__(self):
         if self.level not in LEVELS:
@@ -113,7 +125,8 @@ _ALL = (
                "share of preference-study items where raters chose this method"),
     MetricInfo("exec_sr", "exec SR (auto, sim)", True, "%", 0.0, 100.0, 1, "clip", "execution",
                "automatic, sim-only: 100 if a Panda following the video's estimated gripper trajectory in "
-               "H2R-Kitchen-v0 passes the task's success test, else 0 (`h2r-bench execute`)", sim_only=True),
+               "H2R-Kitchen-v0 passes the task's success test, else 0 (`h2r-bench execute`)", sim_only=True,
+               values=(0.0, 100.0)),
     MetricInfo("exec_progress", "exec progress", True, "%", 0.0, 100.0, 1, "clip", "execution",
                "automatic, sim-only: the same rollout graded, the task's continuous form of its success test "
                "(100 exactly when it passes, 0 when nothing the task moves has moved; docs/metrics.md)", sim_only=True),
@@ -127,7 +140,7 @@ _ALL = (
                "share of frames where a gripper is found and its read open/closed state matches the recorded one",
                sim_only=True),
     MetricInfo("no_robot_frames", "No-robot frames", False, "frames", 0.0, _FRAMES, 1, "clip", "trajectory",
-               "frames in which the pose estimator finds no gripper (counted, never dropped)", sim_only=True),
+               "frames in which the pose estimator finds no gripper (counted, never dropped)", sim_only=True, whole=True),
     MetricInfo("motion_similarity", "Motion sim.", True, "", 0.0, 1.0, 3, "clip", "motion",
                "1 - Σ‖F_gen - F_ref‖ / Σ(‖F_gen‖ + ‖F_ref‖) over the flow cells where either clip moves"),
     MetricInfo("dynamic_degree", "Dyn. degree", True, "", 0.0, 1.0, 3, "clip", "motion",

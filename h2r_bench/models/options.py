@@ -4,6 +4,11 @@ An adapter declares ``options = {"steps": Option("sampling steps", int, minimum=
 declaration parses a command-line string (``"20"`` -> 20), checks a Python value given to the model
 directly, prints in ``h2r-bench models`` and decides which options name a run's default folder
 (``changes_output``). A bad value is one line naming the option, what it takes and what it got.
+
+``from_record`` says whether a run record (``run.json``, written by whoever made the run) may set the option when
+``leaderboard verify --rerun`` runs the model again: never for an endpoint, a path, a key or a ``module:Class``
+(``record_choices`` narrows a free-text option to its built-in values); such an option comes only from the
+maintainer's own command line (:func:`record_options`).
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ class Option:
     minimum: float | None = None
     maximum: float | None = None
     changes_output: bool = True  # False for settings that only change how (timeouts, caches), not what, it makes
+    from_record: bool = False  # verify --rerun may take the value from a run record (see the module docstring)
+    record_choices: tuple[str, ...] = ()  # with from_record: the only values a run record may give (built-in names)
 
     def describe(self) -> str:
         """What the option takes, in words: ``an integer >= 1``, ``one of mitty, full``, ``true or false``."""
@@ -102,6 +109,31 @@ def check_options(model: str, options: dict[str, Option | str], config: dict[str
             raise ModelError(f"model {model}: {key} must be {option.describe()}, got {value!r} "
                              f"(--model-arg {key}=...: {option.help})") from None
     return out
+
+
+def record_options(model: str, options: dict[str, Option | str], config: object) -> tuple[dict[str, Any], list[str]]:
+    """Of a run record's ``model_args`` (``config``), the values ``verify --rerun`` may use, checked against the
+    declarations, and one line per option it may not take from a record (empty when all may)."""
+    if not isinstance(config, dict):
+        return {}, [f"model_args is a {type(config).__name__}, not an object of options"]
+    accepted: dict[str, Any] = {}
+    refused: list[str] = []
+    for key, value in config.items():
+        option = options.get(key) if isinstance(key, str) else None
+        shown = repr(value)[:60]
+        if option is None:
+            refused.append(f"{str(key)[:40]!r}: not an option of {model}")
+        elif not isinstance(option, Option) or not option.from_record:
+            refused.append(f"{key}={shown}: a run record may not set it (give it yourself with --model-arg {key}=...)")
+        elif option.record_choices and value not in option.record_choices:
+            refused.append(f"{key}={shown}: a run record may set only {', '.join(option.record_choices)} (give "
+                           f"anything else yourself with --model-arg {key}=...)")
+        else:
+            try:
+                accepted[key] = option.coerce(value)
+            except (TypeError, ValueError):
+                refused.append(f"{key}={shown}: must be {option.describe()}")
+    return accepted, refused
 
 
 def unknown_options_message(model: str, unknown: list[str], options: dict[str, Any]) -> str:

@@ -26,6 +26,12 @@ BUILTIN: dict[str, str] = {
     "masquerade-gt-pose": "h2r_bench.baselines.masquerade.model:MasqueradeGTPose",
 }
 
+# Built-in models that are deterministic given their options, the clip and its seed: the only ones `leaderboard verify
+# --rerun` runs again (with the options their declarations let a run record set, `options.record_options`). edit-api
+# calls a remote service; third-party entry points are code a submitter chose.
+RERUNNABLE: frozenset[str] = frozenset({"copy-human", "first-frame", "ground-truth", "masquerade", "masquerade-gt-pose",
+                                        "mitty"})
+
 
 def model_targets() -> dict[str, str]:
     """Every registered name -> ``module:attribute`` (built-ins win over entry points of the same name)."""

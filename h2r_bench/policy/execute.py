@@ -113,18 +113,15 @@ def clip_values(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
             "exec_progress": np.array([float(r["progress"]) for r in rows])}
 
 
-def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> bool:
-    """Add ``exec_sr`` to ``OUT/metrics.json`` (aggregate + per-clip rows) when it is there and matches."""
-    from h2r_bench.results import METRICS_FILE, load_metrics, write_metrics
-
-    if not (out / METRICS_FILE).is_file():
-        return False
-    result = load_metrics(out)
-    by_id = {r["clip_id"]: r for r in rows}
-    if result["split"] != summary["split"] or {r["clip_id"] for r in result["per_clip"]} != set(by_id):
-        raise H2RError(f"{out / METRICS_FILE}: its split/clips differ from the executed ones; use another --out")
+def add_execution(result: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any]) -> dict[str, Any]:
+    """``result`` (a metrics.json dict, changed in place and returned) with exec SR and exec progress: the per-clip
+    columns in its row order, the aggregates with intervals by its own bootstrap settings, the ``execution`` block.
+    ``H2RError`` when its split or clips are not the executed ones."""
     from h2r_bench.metrics.bootstrap import bootstrap_ci
 
+    by_id = {r["clip_id"]: r for r in rows}
+    if result["split"] != summary["split"] or {r["clip_id"] for r in result["per_clip"]} != set(by_id):
+        raise H2RError(f"{result['split']}: the metrics' split/clips differ from the executed ones")
     boot = result.get("bootstrap", {})
     ordered = clip_values([by_id[r["clip_id"]] for r in result["per_clip"]])  # the run's row order and bootstrap
     for name, values in ordered.items():
@@ -136,6 +133,19 @@ def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str,
             row[name] = float(value)
     result["execution"] = {k: summary[k] for k in ("per_task_sr", "per_task_progress", "tracking_error", "pose_error_m",
                                                    "automatic", "sim_only", "estimator")}
+    return result
+
+
+def merge_into_metrics(out: Path, rows: list[dict[str, Any]], summary: dict[str, Any]) -> bool:
+    """Add ``exec_sr`` to ``OUT/metrics.json`` (aggregate + per-clip rows) when it is there and matches."""
+    from h2r_bench.results import METRICS_FILE, load_metrics, write_metrics
+
+    if not (out / METRICS_FILE).is_file():
+        return False
+    try:
+        result = add_execution(load_metrics(out), rows, summary)
+    except H2RError:
+        raise H2RError(f"{out / METRICS_FILE}: its split/clips differ from the executed ones; use another --out") from None
     write_metrics(result, out)  # the run's submission.json follows in the CLI verb (h2r_bench.cli.execute)
     return True
 

@@ -145,13 +145,60 @@ def build_submission(name: str | None = None, *, baseline: bool = True, url: str
 
 @pytest.fixture
 def board(tmp_path) -> Path:
-    """A leaderboard folder with the repository's schema and manifests for two tiny splits."""
+    """A leaderboard folder with the repository's schema, manifests for two tiny splits and the public half of a
+    throw-away signing key (its private half: the ``board_key`` fixture, kept outside the board)."""
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE, new_key_pair
+
     root = tmp_path / "board"
     (root / "submissions").mkdir(parents=True)
     shutil.copy(default_board_dir() / SCHEMA_FILE, root / SCHEMA_FILE)
     for split in (SPLIT, "sim-epic/tiny"):
         register_manifest(split, fake_hash(split), clip_ids(split, 4), root, features=reference_features(split))
+    private, public = new_key_pair()
+    (root / PUBLIC_KEY_FILE).write_bytes(public)
+    (tmp_path / "keys").mkdir()
+    (tmp_path / "keys" / "board.pem").write_bytes(private)
     return root
+
+
+@pytest.fixture
+def board_key_path(board) -> Path:
+    """The private key file of the board's throw-away key pair (outside the board folder)."""
+    return board.parent / "keys" / "board.pem"
+
+
+@pytest.fixture
+def board_key(board_key_path):
+    from h2r_bench.leaderboard.signing import load_private_key
+
+    return load_private_key(board_key_path)
+
+
+def record_fields(sub: dict, tag: str = "a", executed: bool = False, **extra) -> dict:
+    """The fields of a verify record of ``sub`` (prediction hashes made of ``tag``), as verify would write them."""
+    from h2r_bench.leaderboard.verified import record_digest
+
+    m = sub["metrics"]
+    return {"split": m["split"], "manifest_hash": m["manifest_hash"],
+            "mode": {"claimed": m["mode"], "evidence": []},
+            "model": {"name": m["model"]["name"], "registered": True, "baseline": False, "privileged": False,
+                      "rerun": False},
+            "numbers_sha256": record_digest(sub),
+            "predictions": {r["clip_id"]: "sha256:" + (tag * 64)[:64] for r in m["per_clip"]},
+            "exec_sr": {"executed": executed, "reason": "test"}, **extra}
+
+
+@pytest.fixture
+def sign(board, board_key):
+    """sign(entry_path, fields, key=None) writes the board's record of ``entry_path``, signed with the board's key
+    (or ``key``; ``key=False``: unsigned)."""
+    from h2r_bench.leaderboard.verified import make_record, write_record
+
+    def _sign(entry: Path, fields: dict, key=None) -> Path:
+        key = board_key if key is None else (None if key is False else key)
+        return write_record(board, entry, make_record(entry, fields, key))
+
+    return _sign
 
 
 @pytest.fixture
@@ -184,5 +231,5 @@ def synth():
     from types import SimpleNamespace
 
     return SimpleNamespace(SPLIT=SPLIT, BOOT=BOOT, fake_hash=fake_hash, clip_ids=clip_ids, metrics=build_metrics,
-                           reference_features=reference_features,
+                           reference_features=reference_features, record_fields=record_fields,
                            submission=build_submission, write_raw=write_raw, dumps=dumps)

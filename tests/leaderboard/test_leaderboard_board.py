@@ -156,5 +156,10 @@ def test_schema_is_generated_from_the_metrics_registry():
         bounds = spec["properties"]["value"]
         assert bounds.get("minimum") == info.lower, name
         assert bounds.get("maximum", math.inf) == info.upper, name
-        if info.per_clip:
+        floor = spec["properties"]["floor"]["properties"]["value"]  # a floor stays inside its metric's range
+        assert (floor.get("minimum"), floor.get("maximum", math.inf)) == (info.lower, info.upper), name
+        if info.per_clip and info.values:  # exec SR: exactly 0 or 100 per clip
+            assert row[name]["enum"] == list(info.values), name
+        elif info.per_clip:
             assert (row[name].get("minimum"), row[name].get("maximum", math.inf)) == (info.lower, info.upper), name
+            assert row[name].get("multipleOf") == (1 if info.whole else None), name  # counts are whole

@@ -112,7 +112,7 @@ def test_a_manifest_mismatch_is_refused_before_any_bootstrap(board, put, synth, 
 def test_h2r_claim_with_copied_first_frames_is_refused(tmp_path):
     """The first-frame baseline's hi2r predictions submitted as h2r: verify's data check refuses them."""
     from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.leaderboard.verify import mode_evidence
+    from h2r_bench.leaderboard.mode_check import mode_evidence
     from h2r_bench.predictions import write_prediction
     from h2r_bench.splits import resolve_split
 

@@ -10,7 +10,7 @@ import pytest
 
 from h2r_bench.cli.main import main
 from h2r_bench.leaderboard.board import collect
-from h2r_bench.leaderboard.verified import record_digest, write_record
+from h2r_bench.leaderboard.verified import make_record, write_record
 from h2r_bench.study.scores import FORMAT, FORMAT_VERSION, board_cells
 
 
@@ -23,18 +23,18 @@ def scores_doc(synth, **methods) -> dict:
             "methods": methods}
 
 
-def verify(board, path, sub, tag):
-    ids = [r["clip_id"] for r in sub["metrics"]["per_clip"]]
-    hashes = {c: "sha256:" + tag * 64 for c in ids}
-    write_record(board, path, {"numbers_sha256": record_digest(sub), "predictions": hashes,
-                               "exec_sr": {"re_executed": False, "reason": "none"}})
-    return hashes
+def verify(synth, board, path, sub, tag):
+    from h2r_bench.leaderboard.signing import load_private_key
+
+    fields = synth.record_fields(sub, tag)
+    write_record(board, path, make_record(path, fields, load_private_key(board.parent / "keys" / "board.pem")))
+    return fields["predictions"]
 
 
 def test_board_takes_sr_preference_and_human_embodiment_from_the_scores_file(board, put, synth, tmp_path):
     copy_sub, first_sub = synth.submission("copy-human", seed=1), synth.submission("first-frame", seed=2, mode="hi2r")
-    copy_hashes = verify(board, put(copy_sub, "copy.json"), copy_sub, "1")
-    verify(board, put(first_sub, "first.json"), first_sub, "2")
+    copy_hashes = verify(synth, board, put(copy_sub, "copy.json"), copy_sub, "1")
+    verify(synth, board, put(first_sub, "first.json"), first_sub, "2")
     ids = synth.clip_ids(synth.SPLIT, 4)
     human = {c: 0.25 for c in ids}
     path = tmp_path / "scores.json"

@@ -17,12 +17,6 @@ from h2r_bench.study.scores import FORMAT, load_scores
 FORMAT_VERSION = 2  # of the scores file: the rated videos' sha256 (h2r_bench.study.scores)
 
 
-def write_record(board, entry, record):
-    from h2r_bench.leaderboard.verified import write_record
-
-    return write_record(board, entry, record)
-
-
 def hashes(ids, tag="a"):
     return {c: "sha256:" + (tag * 64)[:64] for c in ids}
 
@@ -31,12 +25,8 @@ def entries(board, scores=None):
     return {e.source: e for b in collect(board / "submissions", board_dir=board, human_scores=scores) for e in b.entries}
 
 
-def record_for(sub, ids, tag="a", re_executed=False):
-    from h2r_bench.leaderboard.verified import record_digest
-
-    return {"numbers_sha256": record_digest(sub), "predictions": hashes(ids, tag),
-            "mode": {"claimed": sub["metrics"]["mode"], "evidence": []},
-            "exec_sr": {"re_executed": re_executed, "reason": "test"}}
+def record_for(synth, sub, ids, tag="a", executed=False):
+    return synth.record_fields(sub, tag, executed, predictions=hashes(ids, tag))
 
 
 def test_a_hand_written_verification_block_gives_no_tier(board, put, synth, capsys):
@@ -53,22 +43,22 @@ def test_a_hand_written_verification_block_gives_no_tier(board, put, synth, caps
     assert e.tier == "self-reported" and "verified" not in e.tags
 
 
-def test_verified_only_with_a_matching_record_on_the_boards_side(board, put, synth):
+def test_verified_only_with_a_matching_record_on_the_boards_side(board, put, synth, sign):
     sub = synth.submission("m", seed=1, baseline=False, exec_sr=[100.0, 0.0, 100.0, 0.0])
     ids = [r["clip_id"] for r in sub["metrics"]["per_clip"]]
     path = put(sub, "m.json")
-    write_record(board, path, record_for(sub, ids))
+    sign(path, record_for(synth, sub, ids))
     (e,) = entries(board).values()
-    assert e.tier == "verified" and "exec SR self-reported" in e.tags  # not re-executed by verify
-    write_record(board, path, record_for(sub, ids, re_executed=True))
+    assert e.tier == "verified" and "exec SR self-reported" in e.tags  # not executed by verify
+    sign(path, record_for(synth, sub, ids, executed=True))
     (e,) = entries(board).values()
     assert e.tags[-1] == "verified"
     edited = copy.deepcopy(sub)
     edited["method"]["name"] = "renamed"  # any change after verify: the record no longer matches
     put(edited, "m.json")
     assert validate_entry(path, board_dir=board)[1].tier == "self-reported"
-    record = record_for(sub, ids[:3])  # a record that does not list every clip's prediction
-    write_record(board, put(sub, "m.json"), record)
+    record = record_for(synth, sub, ids[:3])  # a record that does not list every clip's prediction
+    sign(put(sub, "m.json"), record)
     assert validate_entry(path, board_dir=board)[1].tier == "self-reported"
 
 
@@ -86,15 +76,15 @@ def scores_doc(synth, rated, **method):
             "methods": {"copy-human": entry}}
 
 
-def test_study_scores_reach_only_the_verified_entry_whose_videos_were_rated(board, put, synth, tmp_path):
+def test_study_scores_reach_only_the_verified_entry_whose_videos_were_rated(board, put, synth, tmp_path, sign):
     ids = synth.clip_ids(synth.SPLIT, 4)
     sub = synth.submission("copy-human", seed=1)
-    write_record(board, put(sub, "copy.json"), record_for(sub, ids, "a"))
+    sign(put(sub, "copy.json"), record_for(synth, sub, ids, "a"))
     renamed = copy.deepcopy(sub)  # the same numbers under another name: self-reported, no record
     renamed["method"]["name"] = renamed["metrics"]["model"]["name"] = "ground-truth"
     put(renamed, "renamed.json")
     other = synth.submission("copy-human-2", seed=2)  # verified, but other videos than the study rated
-    write_record(board, put(other, "other.json"), record_for(other, ids, "b"))
+    sign(put(other, "other.json"), record_for(synth, other, ids, "b"))
     scores = tmp_path / "scores.json"
     scores.write_text(json.dumps(scores_doc(synth, hashes(ids, "a"))))
     got = entries(board, [scores])
@@ -106,7 +96,7 @@ def test_study_scores_reach_only_the_verified_entry_whose_videos_were_rated(boar
     claimed["metrics"]["aggregates"]["sr"] = {"value": 100.0, "ci95": [100.0, 100.0], "n": 4}
     claimed["study"] = {"format": FORMAT, "format_version": FORMAT_VERSION, "manifest_hash": synth.fake_hash(synth.SPLIT),
                         "model": "copy-human", "mode": "h2r", "scores": {"sr": {"value": 100.0, "ci95": [100.0, 100.0]}}}
-    write_record(board, put(claimed, "claims.json"), record_for(claimed, ids, "c"))
+    sign(put(claimed, "claims.json"), record_for(synth, claimed, ids, "c"))
     got = entries(board, [scores])
     assert got["claims.json"].tier == "verified" and got["claims.json"].cells["sr"].value is None
 
@@ -122,10 +112,11 @@ def test_study_scores_reach_only_the_verified_entry_whose_videos_were_rated(boar
      "no preference study of this file"),
     ({"predictions": {}}, "records the rated videos"),
 ])
-def test_a_scores_file_that_does_not_check_out_is_one_clear_error(board, put, synth, tmp_path, capsys, change, why):
+def test_a_scores_file_that_does_not_check_out_is_one_clear_error(board, put, synth, tmp_path, capsys, change, why,
+                                                                  sign):
     ids = synth.clip_ids(synth.SPLIT, 4)
     sub = synth.submission("copy-human", seed=1)
-    write_record(board, put(sub, "copy.json"), record_for(sub, ids))
+    sign(put(sub, "copy.json"), record_for(synth, sub, ids))
     scores = tmp_path / "scores.json"
     scores.write_text(json.dumps(scores_doc(synth, hashes(ids), **change)))
     with pytest.raises(H2RError, match=why):
