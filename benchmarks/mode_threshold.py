@@ -5,8 +5,9 @@ Two populations, per clip, against the reference's first robot frame (``hi2r``'s
 
 * **h2r**: frame 0 of the baselines' h2r videos (``h2r-bench run --mode h2r`` of copy-human, masquerade-gt-pose,
   masquerade and mitty on ``sim-h2r/tiny`` and ``sim-epic/tiny``; ground-truth and its probes are not h2r
-  methods, first-frame is hi2r only);
-* **copy**: the given first frame repeated 41 times, re-encoded with libx264 (yuv420p) at CRF 18, 23 and 28
+  methods, first-frame is hi2r only), and copy-human's output on the 50-clip splits present locally (its h2r
+  video is the human video itself: decoded, no run);
+* **copy**: the given first frame repeated 41 times, re-encoded with libx264 (yuv420p) at CRF 18, 23, 28 (and 35, 40)
   (and losslessly), decoded again: what a hi2r copy submitted as h2r looks like (the tiny splits and, where
   present, the 50-clip ``sim-h2r/test``; encode and decode only).
 
@@ -16,7 +17,7 @@ noise averages out, a different picture does not); and ``still``, how many leadi
 within ``STILL_DB``.
 
     MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python benchmarks/mode_threshold.py --json /tmp/mode.json
-    .venv/bin/python benchmarks/mode_threshold.py --copies-only        # no model runs: the copies alone
+    .venv/bin/python benchmarks/mode_threshold.py --copies-only        # no model runs
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ import numpy as np
 MODELS = ("copy-human", "masquerade-gt-pose", "masquerade", "mitty")
 SPLITS = ("sim-h2r/tiny", "sim-epic/tiny")
 COPY_SPLITS = ("sim-h2r/tiny", "sim-epic/tiny", "sim-h2r/test")
-CRFS = (18, 23, 28)
+HUMAN_SPLITS = ("sim-h2r/test", "sim-epic/seen", "sim-epic/unseen")  # copy-human's h2r video: the human video
+CRFS = (18, 23, 28, 35, 40)  # 35 and 40: beyond what a submitter would call a copy, to see the coarse check hold
 
 
 def run_h2r(model: str, split: str, runs: Path) -> Path:
@@ -65,6 +67,7 @@ def summary(values: list[float]) -> dict[str, float]:
 
 
 def measure(runs: Path, copies_only: bool) -> dict:
+    from h2r_bench.dataset.layout import HUMAN_KEY
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.leaderboard.mode_check import first_frame_evidence
     from h2r_bench.predictions import load_prediction
@@ -81,6 +84,17 @@ def measure(runs: Path, copies_only: bool) -> dict:
                 out["h2r"][f"{model} {split}"] = rows
                 print(f"h2r  {model:20s} {split:14s} " + "  ".join(
                     f"{k} {summary([r[k] for r in rows])['max']:.1f}" for k in rows[0]), flush=True)
+    for split in HUMAN_SPLITS:
+        try:
+            local = resolve_split(split)
+        except Exception as err:  # the 50-clip splits are optional
+            print(f"h2r  copy-human (human video) {split}: skipped ({err})")
+            continue
+        data = PairedClipDataset(local.root)
+        rows = [first_frame_evidence(data.video(c, HUMAN_KEY), data.video(c)[0]) for c in local.clip_ids]
+        out["h2r"][f"copy-human {split}"] = rows
+        print(f"h2r  copy-human (human video) {split:14s} " + "  ".join(
+            f"{k} {summary([r[k] for r in rows])['max']:.1f}" for k in rows[0]), flush=True)
     with tempfile.TemporaryDirectory(prefix="h2r-mode-") as tmp:
         for split in COPY_SPLITS:
             try:
@@ -122,7 +136,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=Path, default=Path(tempfile.gettempdir()) / "h2r-mode-threshold",
                         help="where the h2r runs go (reused when present)")
-    parser.add_argument("--copies-only", action="store_true", help="only the re-encoded first-frame copies")
+    parser.add_argument("--copies-only", action="store_true", help="no model runs: the human videos of the 50-clip "
+                        "splits and the re-encoded first-frame copies")
     parser.add_argument("--json", type=Path, help="write the per-clip numbers here")
     args = parser.parse_args()
     result = measure(args.runs, args.copies_only)

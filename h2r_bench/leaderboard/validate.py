@@ -253,21 +253,27 @@ def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: lis
 
 def _check_domains(m: dict[str, Any], problems: list[str]) -> None:
     """Every per-clip value in its metric's domain (range; exec SR exactly 0 or 100; counts whole), and every floor
-    within its metric's range (the registry's declarations)."""
+    within its metric's range (the registry's declarations). Defensive about types (runs before the schema)."""
+    rows = m.get("per_clip") if isinstance(m.get("per_clip"), list) else []
     bad = 0
-    for i, row in enumerate(m["per_clip"]):
+    for i, row in enumerate(rows):
         for name in ROW_METRICS:
-            value = row.get(name)
-            why = METRICS[name].domain_problem(float(value)) if isinstance(value, (int, float)) else None
+            value = row.get(name) if isinstance(row, dict) else None
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue  # the schema names what is not a number
+            why = METRICS[name].domain_problem(float(value))
             if why:
                 bad += 1
                 if bad <= _LIST_AT_MOST:
                     problems.append(f"metrics.per_clip[{i}].{name}: {why}")
-    for name, agg in m["aggregates"].items():
-        floor = ((agg or {}).get("floor") or {}).get("value") if isinstance(agg, dict) else None
+    aggregates = m.get("aggregates") if isinstance(m.get("aggregates"), dict) else {}
+    for name, agg in aggregates.items():
+        floor = agg.get("floor") if isinstance(agg, dict) else None
+        value = floor.get("value") if isinstance(floor, dict) else None
         info = METRICS.get(name)
-        if info and isinstance(floor, (int, float)) and not (math.isfinite(floor) and info.lower <= floor <= info.upper):
-            problems.append(f"metrics.aggregates.{name}.floor.value: {floor!r} is outside the metric's range "
+        if info and isinstance(value, (int, float)) and not isinstance(value, bool) and not (
+                math.isfinite(value) and info.lower <= value <= info.upper):
+            problems.append(f"metrics.aggregates.{name}.floor.value: {value!r} is outside the metric's range "
                             f"[{info.lower:g}, {info.upper:g}]")
 
 
@@ -303,7 +309,8 @@ def _is_int(x: Any) -> bool:
 
 def cheap_problems(sub: Any, manifests: dict[str, dict]) -> list[str]:
     """What can be refused before the schema and any bootstrap: format version, sizes, integers, the
-    manifest and clip ids, text. Defensive about types (runs on unchecked input)."""
+    manifest and clip ids, text, per-clip values outside their metric's domain. Defensive about types (runs on
+    unchecked input)."""
     if not isinstance(sub, dict) or not isinstance(sub.get("metrics"), dict):
         return []  # the schema names what is missing
     problems: list[str] = []
@@ -355,6 +362,7 @@ def cheap_problems(sub: Any, manifests: dict[str, dict]) -> list[str]:
         problems.append(f"metrics.per_clip: {len(missing)} clip ids of split {entry['split']} missing: {_ids(missing)}")
     if extra:
         problems.append(f"metrics.per_clip: {len(extra)} clip ids not in split {entry['split']}: {_ids(extra)}")
+    _check_domains(m, problems)
     return problems
 
 
@@ -500,7 +508,6 @@ def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[st
     _aggregate_integers(m, problems)
     _check_clip_ids(m, manifests, problems)
     _check_protocol(m, problems)
-    _check_domains(m, problems)
     problems += check_study_claims(sub)
     columns = _row_metric_values(m, problems)
     complete = {k: v for k, v in columns.items() if v is not None}
