@@ -12,6 +12,8 @@
 # double the board's hours on 2 cores; Masquerade's 50-clip entries are executed again (issue 19 asks exec SR
 # verified for them), the others say --no-reexecute.
 # STAGE=verify scripts/board_runs.sh [REGEX] verifies the runs already under $BOARD_RUNS without making them again.
+# verify signs each record with the maintainers' private key, named by $H2R_BOARD_SIGNING_KEY (kept outside the
+# repository; its public half is leaderboard/signing-key.pub): the script refuses to start without it.
 # Add yours there (the lead merges them); the submission lands in
 # leaderboard/submissions/<model>__<task>__<split>__<mode>.json.
 # Work happens under $BOARD_RUNS (default runs/board), a scratch folder this script owns and replaces.
@@ -50,6 +52,8 @@ RUNS=(
   "mitty sim-h2r/test h2r --execute --no-rerun --no-reexecute"
   "mitty sim-h2r/test hi2r --execute --no-rerun --no-reexecute"
 )
+
+: "${H2R_BOARD_SIGNING_KEY:?set H2R_BOARD_SIGNING_KEY to the private key of leaderboard/signing-key.pub (PEM): verify signs the records}"
 
 ONLY=${1:-}
 if [[ -n "$ONLY" ]]; then

@@ -52,6 +52,7 @@ def test_data_clips_lists_the_files_to_generate(capsys):
 @pytest.mark.slow
 def test_own_videos_to_a_verified_board_row(tmp_path, capsys):
     from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE, new_key_pair
     from h2r_bench.leaderboard.verified import load_record
 
     inputs, pred, out = tmp_path / "inputs", tmp_path / "mine" / "predictions", tmp_path / "mine"
@@ -74,12 +75,16 @@ def test_own_videos_to_a_verified_board_row(tmp_path, capsys):
     (board / "submissions").mkdir(parents=True)
     shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
     register_split("sim-h2r/tiny", board)
+    private, public = new_key_pair()  # the maintainers' key pair, throw-away: its private half stays outside the board
+    (board / PUBLIC_KEY_FILE).write_bytes(public)
+    (tmp_path / "maintainer.pem").write_bytes(private)
     assert main(["leaderboard", "validate", "--board", str(board), str(out / "submission.json")]) == 0
     assert "self-reported" in capsys.readouterr().out
     entry = board / "submissions" / "my-model-20-steps__sim-h2r__tiny__h2r.json"
     assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(pred), str(out / "submission.json"),
-                 "--out", str(entry), "--name", "my-model-20-steps"]) == 0  # the board's name for this entry
-    assert "verified (my-model-20-steps on sim-h2r/tiny" in capsys.readouterr().out
+                 "--out", str(entry), "--name", "my-model-20-steps",  # the board's name for this entry
+                 "--signing-key", str(tmp_path / "maintainer.pem")]) == 0
+    assert "verified and signed (my-model-20-steps on sim-h2r/tiny" in capsys.readouterr().out
     assert set(load_record(board, entry)["predictions"]) == set(ids)
     assert main(["leaderboard", "build", "--board", str(board)]) == 0
     row = next(line for line in (board / "README.md").read_text().splitlines() if "my-model-20-steps" in line)

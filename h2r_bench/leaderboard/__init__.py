@@ -5,7 +5,9 @@
 Modules (untrusted files are parsed by ``h2r_bench.safejson``, a layer below): ``manifests`` (the splits the board knows),
 ``submission`` (the file format and its schema), ``validate`` (recomputing the numbers),
 ``table`` (columns, entries, ranking), ``board`` (collecting and building), ``markdown`` and ``page``
-(rendering the table).
+(rendering the table); ``verify`` (recomputing a submission from its videos) with ``mode_check`` (what the data
+shows about the mode) and ``rerun`` (regenerating with an allow-listed built-in model), ``verified`` (the board's
+record of it) and ``signing`` (the maintainers' Ed25519 signature that makes a record the board's).
 """
 
 from h2r_bench.leaderboard.board import build_board

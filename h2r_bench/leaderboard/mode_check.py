@@ -16,9 +16,12 @@ from typing import Any
 
 import numpy as np
 
-FRAME0_DB = 50.0  # see docs/metrics.md
-COARSE_DB = 50.0
-STILL_DB = 45.0  # a frame this close to frame 0 counts as a repeat of it
+# Measured (docs/metrics.md, "The mode check"): the baselines' h2r first frames reach at most 25.1 dB (28.7 dB on
+# blocks) against the given frame, its copies re-encoded at CRF 18-28 at least 36.1 dB (CRF 40: 28.0 dB, but still
+# 37.4 dB on blocks). Each threshold sits about 4 dB inside the nearer population.
+FRAME0_DB = 32.0
+COARSE_DB = 33.0
+STILL_DB = 45.0  # a frame this close to frame 0 counts as a repeat of it (reported, not a refusal)
 BLOCK = 8
 
 

@@ -222,10 +222,11 @@ NOTES = (
     "n/a: the metric was not computed; the submission records why. *oracle*: recognised from the data "
     "(generated I3D features equal to the reference, or PSNR at its cap on every clip): a ceiling, shown unranked. "
     "*privileged*: the model read the split's labels (ground-truth keypoints, masks): the ceiling of its own method.",
-    "*verified*: the board's own record (`leaderboard/verified/`, written by `h2r-bench leaderboard verify`) says "
-    "every number was recomputed from the prediction videos whose sha256 it lists, exec SR by executing them again "
-    "(else tagged *exec SR self-reported*), and the run record's mode checked; nothing inside a submission gives this "
-    "tier. *self-reported*: consistent (aggregates, intervals and FVD recomputed from the rows and features), not "
+    "*verified*: the board's own record (`leaderboard/verified/`, written by `h2r-bench leaderboard verify` and signed "
+    "with the maintainers' Ed25519 key, checked against `signing-key.pub`) says every number was recomputed from the "
+    "prediction videos whose sha256 it lists, exec SR by executing them (else tagged *exec SR self-reported*), and the "
+    "run record's mode checked; nothing inside a submission gives this tier. *baseline* and *privileged* come from the "
+    "run record's model in the model registry, as verify saw it; the floor line from the table's verified oracle. *self-reported*: consistent (aggregates, intervals and FVD recomputed from the rows and features), not "
     "recomputed from videos. SR and preference come only from expert-study scores files given to the build, bound to "
     "a verified entry's prediction files by their sha256, never from a submission's own claim or its name.",
     "exec SR is **automatic and sim-only**: the share of clips whose video, read by h2r-bench's pose estimator "

@@ -13,6 +13,8 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
 * set-level metrics (FVD, SR): the interval brackets the value, ``n`` fits the split; the
   informational ``fvd`` report and ``run`` record agree with the numbers;
 * the clip protocol (frames, fps, size) is the benchmark's; PSNR rows do not exceed ``psnr_cap_db``;
+  every per-clip value is in its metric's domain (exec SR exactly 0 or 100, counts whole; checked with the cheap
+  refusals) and every floor inside its metric's range;
 * per-clip ``embodiment`` = 100 x mean of the aggregate's listed ``components``;
 * FVD and its bootstrap interval from the submission's I3D features against the manifest's reference
   features (``features``);
@@ -21,9 +23,10 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
 
 ``submission_facts`` then reads what the data shows: an *oracle* (features equal to the reference, or
 PSNR at its cap on every clip; whatever the submission says), and the tier: *verified* only when the
-board holds a record of ``h2r-bench leaderboard verify`` for the entry that matches its numbers
-(``leaderboard/verified/<entry>.json``, see ``verified``), else *self-reported*; a ``verification``
-block inside a submission gives no tier.
+board holds a record of ``h2r-bench leaderboard verify`` for the entry that matches its numbers and is signed
+with the maintainers' key (``leaderboard/verified/<entry>.json`` against ``leaderboard/signing-key.pub``, see
+``verified`` and ``signing``), else *self-reported*; a ``verification`` block inside a submission gives no tier.
+``baseline`` and ``privileged`` come from that record (the run record's model in the registry), not the claim.
 
     >>> validate_file("leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json")  # doctest: +SKIP
 """

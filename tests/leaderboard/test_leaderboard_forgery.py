@@ -361,7 +361,7 @@ def test_self_declared_baseline_and_privileged_do_not_reach_the_board(board, put
 # --- the mode check --------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("crf", [18, 23, 28])
+@pytest.mark.parametrize("crf", [18, 23, 28, 40])
 def test_lossy_first_frame_copies_are_not_h2r(tmp_path, crf):
     """Finding: hi2r videos copying the given frame, re-encoded and submitted as h2r, were verified h2r ("median
     PSNR 42.3 dB" against a 50 dB threshold that no lossy encoder reaches)."""

@@ -17,6 +17,21 @@ from h2r_bench.errors import SubmissionError
 REPO = Path(__file__).resolve().parents[2]
 
 
+def _board(tmp_path: Path) -> Path:
+    """A board folder with the schema, sim-h2r/tiny registered and a throw-away signing key (tmp_path/board.pem)."""
+    from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE, new_key_pair
+
+    board = tmp_path / "board"
+    (board / "submissions").mkdir(parents=True)
+    shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
+    register_split("sim-h2r/tiny", board)
+    private, public = new_key_pair()
+    (board / PUBLIC_KEY_FILE).write_bytes(public)
+    (tmp_path / "board.pem").write_bytes(private)
+    return board
+
+
 @pytest.mark.slow
 def test_verify_records_hashes_and_refuses_a_changed_video(tmp_path):
     from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
@@ -24,21 +39,22 @@ def test_verify_records_hashes_and_refuses_a_changed_video(tmp_path):
     from h2r_bench.leaderboard.verify import verify_submission
     from h2r_bench.runner import RunConfig, run
 
-    board = tmp_path / "board"
-    (board / "submissions").mkdir(parents=True)
-    shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
+    board = _board(tmp_path)
     out = tmp_path / "run"
     run(RunConfig(model="first-frame", split="sim-h2r/tiny", mode="hi2r", out=out, progress=False))
-    register_split("sim-h2r/tiny", board)
-    sub, record = verify_submission(out / "submission.json", out / "predictions", board_dir=board, rerun=True)
+    sub, record = verify_submission(out / "submission.json", out / "predictions", board_dir=board, rerun=True,
+                                    execute=False)
     assert set(record["predictions"]) == {r["clip_id"] for r in sub["metrics"]["per_clip"]}
     assert any(line.startswith("rerun: first-frame in mode hi2r") for line in record["mode"]["evidence"])
     path = board / "submissions" / "ff.json"
     path.write_text(json.dumps(sub))
     assert validate_entry(path, board_dir=board)[1].tier == "self-reported"  # no record on the board's side yet
-    from h2r_bench.leaderboard.verified import write_record
+    from h2r_bench.leaderboard.signing import load_private_key
+    from h2r_bench.leaderboard.verified import make_record, write_record
 
-    write_record(board, path, record)
+    write_record(board, path, make_record(path, record))  # unsigned: no tier
+    assert validate_entry(path, board_dir=board)[1].tier == "self-reported"
+    write_record(board, path, make_record(path, record, load_private_key(tmp_path / "board.pem")))
     assert validate_entry(path, board_dir=board)[1].tier == "verified"
     # the same videos claimed as h2r: the first frames give it away
     claim = json.loads((out / "submission.json").read_text())
@@ -72,24 +88,21 @@ def test_validate_works_from_an_installed_wheel(tmp_path):
 def test_verify_executes_exec_sr_again_and_writes_the_boards_record(tmp_path, capsys):
     """issue 23: exec SR is re-executed by verify; a submission whose exec SR the videos do not give is refused."""
     from h2r_bench.cli.main import main
-    from h2r_bench.leaderboard.manifests import SCHEMA_FILE, default_board_dir, register_split
     from h2r_bench.leaderboard.validate import validate_entry
     from h2r_bench.leaderboard.verified import load_record
     from h2r_bench.metrics.bootstrap import bootstrap_ci
 
-    board = tmp_path / "board"
-    (board / "submissions").mkdir(parents=True)
-    shutil.copy(default_board_dir() / SCHEMA_FILE, board / SCHEMA_FILE)
-    register_split("sim-h2r/tiny", board)
+    board = _board(tmp_path)
+    key = ["--signing-key", str(tmp_path / "board.pem")]
     out = tmp_path / "gt"
     assert main(["run", "--model", "ground-truth", "--split", "sim-h2r/tiny", "--out", str(out), "--execute",
                  "--no-progress"]) == 0
     entry = board / "submissions" / "gt.json"
     assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(out / "predictions"),
-                 str(out / "submission.json"), "--out", str(entry)]) == 0
-    assert "exec SR: re-executed" in capsys.readouterr().out
+                 str(out / "submission.json"), "--out", str(entry), *key]) == 0
+    assert "exec SR: executed by verify" in capsys.readouterr().out
     record = load_record(board, entry)
-    assert record["exec_sr"]["re_executed"] is True and len(record["predictions"]) == 4
+    assert record["exec_sr"]["executed"] is True and len(record["predictions"]) == 4
     assert validate_entry(entry, board_dir=board)[1].exec_sr_verified
     # every clip's outcome flipped, self-consistently (rows, aggregate, interval): the simulator disagrees
     import numpy as np
@@ -105,10 +118,11 @@ def test_verify_executes_exec_sr_again_and_writes_the_boards_record(tmp_path, ca
     forged = tmp_path / "forged.json"
     forged.write_text(json.dumps(sub))
     assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(out / "predictions"), str(forged),
-                 "--out", str(board / "submissions" / "forged.json")]) == 2
-    assert "re-executed" in capsys.readouterr().err
+                 "--out", str(board / "submissions" / "forged.json"), *key]) == 2
+    err = capsys.readouterr().err
+    assert "exec_sr: submitted" in err and ", executed " in err
     assert load_record(board, "forged.json") is None
     # without re-execution the record says so, and the board tags the entry
     assert main(["leaderboard", "verify", "--board", str(board), "--no-execute", "--pred", str(out / "predictions"),
-                 str(out / "submission.json"), "--out", str(entry)]) == 0
+                 str(out / "submission.json"), "--out", str(entry), *key]) == 0
     assert not validate_entry(entry, board_dir=board)[1].exec_sr_verified
