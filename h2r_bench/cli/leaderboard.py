@@ -1,9 +1,10 @@
 r"""``h2r-bench leaderboard``: validate submissions, register split manifests, build the board.
 
     h2r-bench leaderboard validate runs/copy-human/submission.json
-    H2R_BOARD_SIGNING_KEY=../shared/board-signing/ed25519-private.pem \
-    h2r-bench leaderboard verify --rerun --pred runs/sim-h2r_tiny/copy-human-h2r/predictions \
-        runs/sim-h2r_tiny/copy-human-h2r/submission.json --out leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json
+    export H2R_BOARD_SIGNING_KEY=PATH          # the maintainers' private key (PEM), outside the repository
+    h2r-bench leaderboard verify --pred runs/sim-h2r_tiny/copy-human-h2r/predictions \
+        runs/sim-h2r_tiny/copy-human-h2r/submission.json --out leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json \
+        --rerun                                # also regenerate with the built-in model (proves the mode)
     h2r-bench leaderboard add-manifest --split sim-h2r/tiny     # with the reference videos' I3D features
     h2r-bench leaderboard build                # writes leaderboard/README.md and leaderboard/index.html
     h2r-bench leaderboard build --check        # rebuild in memory, write nothing; exit 1 naming each board file that differs

@@ -72,8 +72,12 @@ class MetricInfo:
 
     def domain_problem(self, value: float) -> str | None:
         """Why ``value`` cannot be one clip's value of this metric (its range, its values, whole), else None."""
-        if not (math.isfinite(value) and self.lower <= value <= self.upper):
-            return f"{value!r} is outside [{self.lower:g}, {self.upper:g}]"
+        if not math.isfinite(value):
+            return f"{value!r} is not a finite number"
+        if value < self.lower:
+            return f"{value!r} is below the minimum {self.lower:g}"
+        if value > self.upper:
+            return f"{value!r} is above the maximum {self.upper:g}"
         if self.values and value not in self.values:
             return f"{value!r} is not one of {', '.join(f'{v:g}' for v in self.values)} (one clip's {self.label})"
         if self.whole and not float(value).is_integer():

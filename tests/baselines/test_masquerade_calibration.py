@@ -90,7 +90,8 @@ def test_the_shipped_calibration_loads_with_its_provenance():
     (lambda d: d["sources"]["gt"]["tasks"].pop("*"), "no '\\*' entry"),
     (lambda d: d["sources"]["gt"]["tasks"]["grab_cup"].update(offset_m=[1, 2]), "out-of-range"),
     (lambda d: d["sources"]["mediapipe"].update(depth_scale={"still": 40.0}), "depth scale"),
-    (lambda d: d["sources"]["mediapipe"]["tasks"]["pick_place"]["depth_prior"].update(floor_m=float("nan")), "out-of-range"),
+    (lambda d: d["sources"]["mediapipe"]["tasks"]["pick_place"]["depth_prior"].update(floor_m=float("nan")),
+     "floor_m: NaN is not a finite number"),  # refused as it is read (h2r_bench.safejson), before the range check
     (lambda d: d["sources"]["mediapipe"]["tasks"]["pick_place"]["depth_prior"].pop("close_below_m"), "malformed"),
 ])
 def test_a_file_for_another_rig_or_a_corrupt_one_is_a_clear_error(tmp_path, change, match):
