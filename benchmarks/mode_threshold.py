@@ -66,52 +66,47 @@ def summary(values: list[float]) -> dict[str, float]:
     return {"n": int(a.size), "min": float(a.min()), "median": float(np.median(a)), "max": float(a.max())}
 
 
-def measure(runs: Path, copies_only: bool) -> dict:
-    from h2r_bench.dataset.layout import HUMAN_KEY
+def _present(split: str):
+    """(local split, its dataset), or None with a line when the split is not on this machine (the 50-clip ones)."""
     from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.leaderboard.mode_check import first_frame_evidence
-    from h2r_bench.predictions import load_prediction
     from h2r_bench.splits import resolve_split
 
+    try:
+        local = resolve_split(split)
+    except Exception as err:
+        print(f"{split}: skipped ({err})")
+        return None
+    return local, PairedClipDataset(local.root)
+
+
+def _report(out: dict, kind: str, key: str, rows: list[dict]) -> None:
+    out[kind][key] = rows
+    pick = "max" if kind == "h2r" else "min"  # the row of each population nearest the other one
+    print(f"{kind:4s} {key:36s} " + "  ".join(f"{k} {summary([r[k] for r in rows])[pick]:.1f}" for k in rows[0]),
+          flush=True)
+
+
+def measure(runs: Path, copies_only: bool) -> dict:
+    from h2r_bench.dataset.layout import HUMAN_KEY
+    from h2r_bench.leaderboard.mode_check import first_frame_evidence
+    from h2r_bench.predictions import load_prediction
+
     out: dict = {"h2r": {}, "copy": {}}
-    if not copies_only:
-        for split in SPLITS:
-            local = resolve_split(split)
-            data = PairedClipDataset(local.root)
-            for model in MODELS:
-                pred = run_h2r(model, split, runs)
-                rows = [first_frame_evidence(load_prediction(pred, c), data.video(c)[0]) for c in local.clip_ids]
-                out["h2r"][f"{model} {split}"] = rows
-                print(f"h2r  {model:20s} {split:14s} " + "  ".join(
-                    f"{k} {summary([r[k] for r in rows])['max']:.1f}" for k in rows[0]), flush=True)
-    for split in HUMAN_SPLITS:
-        try:
-            local = resolve_split(split)
-        except Exception as err:  # the 50-clip splits are optional
-            print(f"h2r  copy-human (human video) {split}: skipped ({err})")
-            continue
-        data = PairedClipDataset(local.root)
-        rows = [first_frame_evidence(data.video(c, HUMAN_KEY), data.video(c)[0]) for c in local.clip_ids]
-        out["h2r"][f"copy-human {split}"] = rows
-        print(f"h2r  copy-human (human video) {split:14s} " + "  ".join(
-            f"{k} {summary([r[k] for r in rows])['max']:.1f}" for k in rows[0]), flush=True)
+    for split in () if copies_only else SPLITS:
+        local, data = _present(split)
+        for model in MODELS:
+            pred = run_h2r(model, split, runs)
+            _report(out, "h2r", f"{model} {split}",
+                    [first_frame_evidence(load_prediction(pred, c), data.video(c)[0]) for c in local.clip_ids])
+    for local, data in filter(None, map(_present, HUMAN_SPLITS)):
+        _report(out, "h2r", f"copy-human {local.name}",
+                [first_frame_evidence(data.video(c, HUMAN_KEY), data.video(c)[0]) for c in local.clip_ids])
     with tempfile.TemporaryDirectory(prefix="h2r-mode-") as tmp:
-        for split in COPY_SPLITS:
-            try:
-                local = resolve_split(split)
-            except Exception as err:  # the 50-clip split is optional
-                print(f"copy {split}: skipped ({err})")
-                continue
-            data = PairedClipDataset(local.root)
+        for local, data in filter(None, map(_present, COPY_SPLITS)):
             for crf in (None, *CRFS):
-                rows = []
-                for c in local.clip_ids:
-                    first = data.video(c)[0]
-                    rows.append(first_frame_evidence(copy_video(first, crf, Path(tmp)), first))
-                key = f"crf {crf} {split}" if crf is not None else f"lossless {split}"
-                out["copy"][key] = rows
-                print(f"copy {key:28s} " + "  ".join(f"{k} {summary([r[k] for r in rows])['min']:.1f}"
-                                                     for k in rows[0]), flush=True)
+                firsts = [data.video(c)[0] for c in local.clip_ids]
+                _report(out, "copy", f"crf {crf} {local.name}" if crf is not None else f"lossless {local.name}",
+                        [first_frame_evidence(copy_video(f, crf, Path(tmp)), f) for f in firsts])
     return out
 
 

@@ -28,7 +28,6 @@ recorded as such (``defaults``). Intrinsics are brought to the protocol frame (r
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path

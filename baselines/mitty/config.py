@@ -9,7 +9,6 @@ part of a training config file (``{"model": {...}, "train": {...}}``; see ``conf
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any

@@ -17,7 +17,6 @@ the condition embedding is a copy of the base patch embedding), recorded as such
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path

@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from h2r_bench.errors import ModelError
     from h2r_bench.models.options import as_option
-    from h2r_bench.models.registry import BUILTIN, model_class, model_targets
+    from h2r_bench.models.registry import BUILTIN, RERUNNABLE, model_class, model_targets
 
     print("modes: h2r = human video + task text; hi2r = also the first robot frame\n")
     listed: dict[int, str] = {}  # id of an options table -> the model it was printed under
@@ -40,5 +40,8 @@ def run(args: argparse.Namespace) -> int:
         listed[id(options)] = name
         for key, spec in options.items():
             option = as_option(spec)
-            print(f"{pad}--model-arg {key}=...  {option.describe()}: {option.help}")
+            rerun = ""  # what `leaderboard verify --rerun` takes from a run record (else only from its own --model-arg)
+            if option.from_record and name in RERUNNABLE:
+                rerun = f" [rerun: from run.json{' if ' + ', '.join(option.record_choices) if option.record_choices else ''}]"
+            print(f"{pad}--model-arg {key}=...  {option.describe()}: {option.help}{rerun}")
     return 0

@@ -427,9 +427,9 @@ def test_verify_executes_an_entry_that_came_without_exec_sr(real, monkeypatch):
                                                               "not executed"}
 
 
-@pytest.mark.slow
 def test_verify_executes_in_the_simulator(real):
-    """The same on the real simulator (about 7 s a clip): exec SR and progress land in the verified submission."""
+    """The same on the real simulator (about 7 s a clip, sim-h2r/tiny's 4 clips): exec SR and progress land in the
+    verified submission."""
     from h2r_bench.leaderboard.verify import verify_submission
 
     path = real.write()

@@ -99,3 +99,19 @@ def test_plugins_bare_help_strings_still_work():
         from h2r_bench.models.options import check_options
 
         check_options("plugin", {"steps": "sampling steps"}, {"step": 3})
+
+
+def test_a_run_record_sets_only_the_options_declared_for_it():
+    """issue 29: verify --rerun takes from run.json only what an option's declaration lets a record set."""
+    from h2r_bench.models.options import Option, record_options
+
+    options = {"steps": Option("steps", int, minimum=1, from_record=True), "path": Option("a file"),
+               "stage": Option("a stage", from_record=True, record_choices=("builtin",)), "plugin": "a bare help line"}
+    assert record_options("m", options, {"steps": "4", "stage": "builtin"}) == ({"steps": 4, "stage": "builtin"}, [])
+    accepted, refused = record_options("m", options, {"path": "/etc/passwd", "stage": "os:abort", "plugin": 1,
+                                                      "steps": 0, "other": 1})
+    assert accepted == {} and len(refused) == 5
+    assert refused[0].startswith("path='/etc/passwd': a run record may not set it")
+    assert "may set only builtin" in refused[1] and "may not set it" in refused[2]
+    assert "must be an integer >= 1" in refused[3] and "'other': not an option of m" in refused[4]
+    assert record_options("m", options, ["steps"])[1] == ["model_args is a list, not an object of options"]
