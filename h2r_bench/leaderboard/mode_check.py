@@ -117,7 +117,8 @@ def mode_evidence(sub: dict[str, Any], pred_dir: Path, split, oracle: bool,
         else:
             evidence.append(f"h2r: generated first frames are not copies of the reference's (median PSNR {median:.1f} "
                             f"dB, the most alike {max(r['frame0_db'] for r in rows):.1f} dB; a copy is >= "
-                            f"{FRAME0_DB:g} dB, or >= {COARSE_DB:g} dB on {BLOCK} x {BLOCK} blocks)")
+                            f"{FRAME0_DB:g} dB, or >= {COARSE_DB:g} dB on {BLOCK} x {BLOCK} blocks; at most "
+                            f"{max(r['still'] for r in rows):.0f} frames repeat frame 0)")
     else:
         evidence.append(f"hi2r: the first robot frame is allowed; the data cannot show whether it was used "
                         f"(median first-frame PSNR {median:.1f} dB)")
