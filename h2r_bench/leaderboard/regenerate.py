@@ -206,6 +206,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--manifests", action=argparse.BooleanOptionalAction, default=True,
                         help="register each split's manifest (with its reference features) before verifying")
     args = parser.parse_args(argv)
+    import os
+
+    from h2r_bench.leaderboard.signing import KEY_ENV
+
+    if not args.dry_run and not os.environ.get(KEY_ENV):
+        print(f"make board signs the board's records: set {KEY_ENV} to the maintainers' private key (never commit it; "
+              "see the README's Submitting section), or pass --dry-run to see what would be redone", file=sys.stderr)
+        return 2
     h2r = [sys.executable, "-m", "h2r_bench.cli"]
     t0 = time.monotonic()
     if args.manifests and not args.dry_run:

@@ -13,6 +13,8 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
 * set-level metrics (FVD, SR): the interval brackets the value, ``n`` fits the split; the
   informational ``fvd`` report and ``run`` record agree with the numbers;
 * the clip protocol (frames, fps, size) is the benchmark's; PSNR rows do not exceed ``psnr_cap_db``;
+  every per-clip value is in its metric's domain (exec SR exactly 0 or 100, counts whole; checked with the cheap
+  refusals) and every floor inside its metric's range;
 * per-clip ``embodiment`` = 100 x mean of the aggregate's listed ``components``;
 * FVD and its bootstrap interval from the submission's I3D features against the manifest's reference
   features (``features``);
@@ -21,9 +23,10 @@ After the schema (``submission.load_submission``), ``check_submission`` recomput
 
 ``submission_facts`` then reads what the data shows: an *oracle* (features equal to the reference, or
 PSNR at its cap on every clip; whatever the submission says), and the tier: *verified* only when the
-board holds a record of ``h2r-bench leaderboard verify`` for the entry that matches its numbers
-(``leaderboard/verified/<entry>.json``, see ``verified``), else *self-reported*; a ``verification``
-block inside a submission gives no tier.
+board holds a record of ``h2r-bench leaderboard verify`` for the entry that matches its numbers and is signed
+with the maintainers' key (``leaderboard/verified/<entry>.json`` against ``leaderboard/signing-key.pub``, see
+``verified`` and ``signing``), else *self-reported*; a ``verification`` block inside a submission gives no tier.
+``baseline`` and ``privileged`` come from that record (the run record's model in the registry), not the claim.
 
     >>> validate_file("leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json")  # doctest: +SKIP
 """
@@ -66,9 +69,12 @@ class Facts:
     """What a valid submission's data shows and what the board's own records say, whatever it says about itself."""
 
     oracle: bool
-    tier: str  # "verified" (a matching record in <board>/verified/, see ``verified``) or "self-reported"
+    tier: str  # "verified" (a signed, matching record in <board>/verified/, see ``verified``) or "self-reported"
     predictions: dict[str, str] | None = None  # the verified sha256 of each clip's prediction file
-    exec_sr_verified: bool = False  # verify ran the predictions again in the simulator
+    exec_sr_verified: bool = False  # verify executed the predictions in the simulator itself
+    baseline: bool = False  # a model shipped with h2r-bench, as verify saw it (the run record's model, the registry)
+    privileged: bool = False  # read the split's labels: the verified record's model, or the submission's own claim
+    unverified_because: str | None = None  # why a record on the board gives no tier (None: verified, or no record)
 
 
 def _fmt(x: float) -> str:
@@ -248,6 +254,32 @@ def _check_rows(m: dict[str, Any], columns: dict[str, np.ndarray], problems: lis
                         f"of {', '.join(components)} ({_fmt(expected[i])})")
 
 
+def _check_domains(m: dict[str, Any], problems: list[str]) -> None:
+    """Every per-clip value in its metric's domain (range; exec SR exactly 0 or 100; counts whole), and every floor
+    within its metric's range (the registry's declarations). Defensive about types (runs before the schema)."""
+    rows = m.get("per_clip") if isinstance(m.get("per_clip"), list) else []
+    bad = 0
+    for i, row in enumerate(rows):
+        for name in ROW_METRICS:
+            value = row.get(name) if isinstance(row, dict) else None
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue  # the schema names what is not a number
+            why = METRICS[name].domain_problem(float(value))
+            if why:
+                bad += 1
+                if bad <= _LIST_AT_MOST:
+                    problems.append(f"metrics.per_clip[{i}].{name}: {why}")
+    aggregates = m.get("aggregates") if isinstance(m.get("aggregates"), dict) else {}
+    for name, agg in aggregates.items():
+        floor = agg.get("floor") if isinstance(agg, dict) else None
+        value = floor.get("value") if isinstance(floor, dict) else None
+        info = METRICS.get(name)
+        if info and isinstance(value, (int, float)) and not isinstance(value, bool) and not (
+                math.isfinite(value) and info.lower <= value <= info.upper):
+            problems.append(f"metrics.aggregates.{name}.floor.value: {value!r} is outside the metric's range "
+                            f"[{info.lower:g}, {info.upper:g}]")
+
+
 def _bad_text(text: str) -> str | None:
     from h2r_bench.text import bad_text  # the one text rule (names, pages, files, terminals)
 
@@ -280,7 +312,8 @@ def _is_int(x: Any) -> bool:
 
 def cheap_problems(sub: Any, manifests: dict[str, dict]) -> list[str]:
     """What can be refused before the schema and any bootstrap: format version, sizes, integers, the
-    manifest and clip ids, text. Defensive about types (runs on unchecked input)."""
+    manifest and clip ids, text, per-clip values outside their metric's domain. Defensive about types (runs on
+    unchecked input)."""
     if not isinstance(sub, dict) or not isinstance(sub.get("metrics"), dict):
         return []  # the schema names what is missing
     problems: list[str] = []
@@ -332,6 +365,7 @@ def cheap_problems(sub: Any, manifests: dict[str, dict]) -> list[str]:
         problems.append(f"metrics.per_clip: {len(missing)} clip ids of split {entry['split']} missing: {_ids(missing)}")
     if extra:
         problems.append(f"metrics.per_clip: {len(extra)} clip ids not in split {entry['split']}: {_ids(extra)}")
+    _check_domains(m, problems)
     return problems
 
 
@@ -440,9 +474,11 @@ def _check_verification(sub: dict[str, Any], problems: list[str]) -> None:
         problems.append(f"verification.mode.claimed: {v['mode']['claimed']!r} but metrics.mode is {sub['metrics']['mode']!r}")
 
 
-def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: dict[str, Any] | None = None) -> Facts:
-    """Oracle (from the data) and tier (from the board's verification ``record``, never from the submission's
-    own ``verification`` block) of a submission that ``check_submission`` accepted."""
+def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: dict[str, Any] | None = None,
+                     public_key=None, entry: str | Path = "") -> Facts:
+    """Oracle (from the data) and tier (from the board's verification ``record`` of the file ``entry``, signed and
+    checked against the board's ``public_key``; never from the submission's own ``verification`` block) of a
+    submission that ``check_submission`` accepted."""
     from h2r_bench.leaderboard import verified
 
     m = sub["metrics"]
@@ -452,10 +488,15 @@ def submission_facts(sub: dict[str, Any], manifests: dict[str, dict], record: di
     fake, _ = decode_features(sub.get("features"), len(ids), "features")
     real = _ordered_reference(manifests[m["manifest_hash"]], ids)
     equal = fake is not None and real is not None and bool(np.allclose(fake, real, rtol=0, atol=ORACLE_ATOL))
-    if not verified.matches(record, sub):
-        return Facts(oracle=capped or equal, tier="self-reported")
+    claimed_privileged = m["model"].get("privileged") is True  # a claim against oneself stands
+    why = verified.record_problem(record, sub, public_key, entry)
+    if why:
+        return Facts(oracle=capped or equal, tier="self-reported", privileged=claimed_privileged,
+                     unverified_because=why if record is not None else None)
+    model = verified.model_facts(record)
     return Facts(oracle=capped or equal, tier="verified", predictions=dict(record["predictions"]),
-                 exec_sr_verified=verified.exec_sr_verified(record))
+                 exec_sr_verified=verified.exec_sr_verified(record), baseline=model["baseline"],
+                 privileged=model["privileged"] or claimed_privileged)
 
 
 def check_submission(sub: dict[str, Any], manifests: dict[str, dict]) -> list[str]:
@@ -516,4 +557,17 @@ def validate_entry(
         raise SubmissionError(path, problems)
     from h2r_bench.leaderboard.verified import load_record
 
-    return sub, submission_facts(sub, manifests, load_record(board_dir, path))
+    record = load_record(board_dir, path)
+    return sub, submission_facts(sub, manifests, record, board_public_key(board_dir) if record else None, path)
+
+
+def board_public_key(board_dir: str | Path | None):
+    """The board's committed public signing key, or None when it has none (then no record verifies)."""
+    from h2r_bench.errors import SigningKeyError
+    from h2r_bench.leaderboard.manifests import default_board_dir
+    from h2r_bench.leaderboard.signing import load_public_key
+
+    try:
+        return load_public_key(board_dir or default_board_dir())
+    except SigningKeyError:
+        return None

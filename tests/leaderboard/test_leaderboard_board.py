@@ -86,7 +86,7 @@ def test_an_entry_that_was_not_executed_is_shown_unranked(board, put, synth):
                                                                     (None, "never-executed", NOT_EXECUTED)]
     assert any("1 entry was not executed" in note for note in b.notes)
     build_board(board_dir=board)
-    assert "| – | never-executed *(baseline, self-reported, not executed)*" in (board / "README.md").read_text()
+    assert "| – | never-executed *(self-reported, not executed)*" in (board / "README.md").read_text()
 
 
 def test_the_rules_never_rank_a_still_or_robotless_video_above_a_moving_one():
@@ -130,12 +130,12 @@ def test_readme_tables_intervals_and_header(filled):
     assert md.count("n/a on every row, not shown: SR, Preference, exec SR (auto, sim), exec progress, Traj. error "
                     "(cm), Traj. nDTW, Gripper agr. (%), No-robot frames.") == 2
     gt = next(line for line in md.splitlines() if line.startswith("|") and "ground-truth" in line)
-    assert gt.startswith("| – | ground-truth *(baseline, oracle, self-reported)* | 1.000 [1.000, 1.000] | "
+    assert gt.startswith("| – | ground-truth *(oracle, self-reported)* | 1.000 [1.000, 1.000] | "
                          "1.000 [1.000, 1.000] | 0.0 [0.0, 0.0] | 100.00 [100.00, 100.00] |")
-    assert re.search(r"\| \d \| copy-human \*\(baseline, self-reported\)\* \| 0\.\d{3} \[0\.\d{3}, "
+    assert re.search(r"\| \d \| copy-human \*\(self-reported\)\* \| 0\.\d{3} \[0\.\d{3}, "
                      r"0\.\d{3}\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 812\.4 \[812\.4, 812\.4\] \| 19\.00 "
                      r"\[19\.00, 19\.00\] \| 0\.\d{3} \[0\.\d{3}, 0\.\d{3}\] \| 0\.\d{4} \[", md)
-    assert re.search(r"\| \d \| worse-fvd \*\(baseline, self-reported\)\* \|", md)
+    assert re.search(r"\| \d \| worse-fvd \*\(self-reported\)\* \|", md)
     # the legend after every table
     assert md.index("## sim-epic/tiny") < md.index("## Legend") < md.index("Ranking follows the primary metric")
     assert md.index("## h2r/test") < md.index("## Legend")
@@ -183,7 +183,7 @@ def test_a_methods_label_is_its_name_then_its_size(board, put, synth):
     put(other, "big.json")
     build_board(board_dir=board)
     md, html = (board / "README.md").read_text(), (board / "index.html").read_text()
-    assert "| mitty (4.04M, tiny, sim-trained) *(baseline, self-reported)* |" in md
+    assert "| mitty (4.04M, tiny, sim-trained) *(self-reported)* |" in md
     assert "[big](<https://example.org/big>) (5B) *(" in md
     assert 'mitty <span class="params">(4.04M, tiny, sim-trained)</span>' in html
     assert 'big</a> <span class="params">(5B)</span>' in html
@@ -203,7 +203,7 @@ def test_an_unranked_entry_that_is_not_an_oracle_shows_a_dash_and_a_tag(board, p
     left = next(e for e in b.entries if e.method == "left-out")
     left.rank = None
     md, html = render_markdown([b]), render_html([b])
-    assert "| – | left-out *(baseline, self-reported, unranked)* |" in md
+    assert "| – | left-out *(self-reported, unranked)* |" in md
     assert re.search(r'<td data-value="">–</td><td data-value="left-out"[^>]*>left-out .*?<span class="tag">unranked'
                      r"</span>", html)
     ranked = next(e for e in b.entries if e.method == "ranked")
@@ -275,8 +275,13 @@ def test_schema_is_generated_from_the_metrics_registry():
         bounds = spec["properties"]["value"]
         assert bounds.get("minimum") == info.lower, name
         assert bounds.get("maximum", math.inf) == info.upper, name
-        if info.per_clip:
+        floor = spec["properties"]["floor"]["properties"]["value"]  # a floor stays inside its metric's range
+        assert (floor.get("minimum"), floor.get("maximum", math.inf)) == (info.lower, info.upper), name
+        if info.per_clip and info.values:  # exec SR: exactly 0 or 100 per clip
+            assert row[name]["enum"] == list(info.values), name
+        elif info.per_clip:
             assert (row[name].get("minimum"), row[name].get("maximum", math.inf)) == (info.lower, info.upper), name
+            assert row[name].get("multipleOf") == (1 if info.whole else None), name  # counts are whole
 
 def test_an_unseen_split_shows_each_methods_gap_to_seen(board, put, synth):
     """issue 31: the EPIC splits exist for the seen / unseen kitchens comparison; the board prints it."""
