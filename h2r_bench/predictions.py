@@ -136,12 +136,12 @@ def check_predictions(
         except VideoError as err:
             problems.append(str(err))
             continue
-        if resample:
-            duration = info.num_frames / info.fps if info.fps else 0.0
-            if duration < spec.num_frames / spec.fps - 0.5 / spec.fps:
-                problems.append(f"{path.name}: lasts {duration:.2f} s ({info.num_frames} frames at {info.fps:g} fps), "
-                                f"too short for {spec.num_frames} frames at {spec.fps} fps "
-                                f"({spec.num_frames / spec.fps:.2f} s)")
+        if resample:  # the protocol's own rule on the probed frame count and rate (what conforming will apply)
+            try:
+                clip_starts(np.arange(info.num_frames) / info.fps if info.fps else np.zeros(1), spec, max_clips=1,
+                            source=path)
+            except TooShortError as err:
+                problems.append(f"{path.name}: {err.reason}")
             continue
         wrong = []
         if info.num_frames != spec.num_frames:
@@ -151,7 +151,12 @@ def check_predictions(
         if (info.width, info.height) != (spec.width, spec.height):
             wrong.append(f"{info.width}x{info.height} (expected {spec.width}x{spec.height})")
         if wrong:
-            fixable = True
+            try:  # --resample can conform it only where its frames span the clip
+                clip_starts(np.arange(info.num_frames) / info.fps if info.fps else np.zeros(1), spec, max_clips=1,
+                            source=path)
+                fixable = True
+            except TooShortError as err:
+                wrong.append(f"and --resample cannot conform it: {err.reason}")
             problems.append(f"{path.name}: {', '.join(wrong)}")
     if problems:
         raise PredictionError(pred_dir, problems, hint=RESAMPLE_HINT if fixable else None)

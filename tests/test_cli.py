@@ -148,3 +148,30 @@ def test_build_hint_of_h2r_test_names_the_folder_above_the_split():
 
     command = SPLITS["h2r/test"].build_command()
     assert "/.." not in command and command.endswith("--out " + str(SPLITS["h2r/test"].default_root().parent))
+
+
+def test_a_run_whose_videos_show_no_robot_says_so():
+    """issue 28/30: the tiny Mitty's summary printed embodiment 79.8 and nothing said that no gripper was found in
+    41 of 41 frames; a run without a robot in most frames now gets one line that says so."""
+    from h2r_bench.cli.run import summary
+
+    def result(frames):
+        return {"model": {"name": "m"}, "split": "s/t", "mode": "h2r", "num_clips": 2,
+                "manifest_hash": "sha256:" + "0" * 64,
+                "aggregates": {"no_robot_frames": {"value": float(np.mean(frames)), "ci95": [0.0, 41.0], "n": 2},
+                               "embodiment": {"value": 79.8, "ci95": [70.0, 85.0], "n": 2}},
+                "per_clip": [{"clip_id": f"c{i}", "no_robot_frames": float(f)} for i, f in enumerate(frames)]}
+
+    text = summary(result([41, 41]))
+    assert "NO ROBOT: the pose estimator finds no gripper in 41.0 of 41 frames" in text and "2 of 2 clips" in text
+    assert "NO ROBOT" not in summary(result([0, 3]))
+
+
+def test_execute_has_no_progress_and_limit(capsys):
+    """issue 30: `execute` had no --no-progress (every other long verb has)."""
+    from h2r_bench.cli.main import main as cli
+
+    with pytest.raises(SystemExit):
+        cli(["execute", "--help"])
+    out = capsys.readouterr().out
+    assert "--no-progress" in out and "--limit" in out

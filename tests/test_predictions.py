@@ -59,3 +59,30 @@ def test_a_misnamed_file_is_matched_to_the_missing_clip(tmp_path):
     write_prediction(tmp_path, "sim-h2r-tiny-00000", good)
     with pytest.raises(PredictionError, match=r"sim-h2r-tiny-00000\.mp4: did you mean sim-h2r-tiny-000000\.mp4\?"):
         check_predictions(tmp_path, ids)
+
+
+def test_resample_limits_and_messages_follow_the_protocol(tmp_path):
+    """issue 30: a wrong frame count sent the user to --resample, which then refused 30 frames at 8 FPS and 41 at
+    30 FPS as "too short (5.12 s)" while the help says 5 s. Both say the protocol's rule; what it accepts it conforms."""
+    import numpy as np
+
+    from h2r_bench.errors import PredictionError
+    from h2r_bench.predictions import check_predictions, load_prediction
+    from h2r_bench.video import write_video
+
+    frames = lambda n: np.zeros((n, 224, 416, 3), np.uint8)  # noqa: E731
+    short = tmp_path / "short"
+    write_video(short / "a.mp4", frames(30), fps=8)
+    write_video(short / "b.mp4", frames(41), fps=30)
+    for resample in (False, True):
+        with pytest.raises(PredictionError) as info:
+            check_predictions(short, ["a", "b"], resample=resample)
+        text = str(info.value)
+        assert "a clip needs 5.00 s (41 frames at 8 FPS)" in text and "5.12" not in text
+        assert "pass --resample" not in text  # it could not help
+    five = tmp_path / "five"
+    write_video(five / "c.mp4", frames(151), fps=30)  # 151 frames at 30 fps span 5 s: accepted and conformed
+    with pytest.raises(PredictionError, match="pass --resample"):
+        check_predictions(five, ["c"])
+    check_predictions(five, ["c"], resample=True)
+    assert load_prediction(five, "c", resample=True).shape == (41, 224, 416, 3)

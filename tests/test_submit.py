@@ -126,3 +126,96 @@ def test_make_demo_succeeds_twice(tmp_path, monkeypatch):
     for _ in range(2):
         assert main([*argv, "--limit", "1", "--no-progress"]) == 0
     assert (tmp_path / "runs" / "sim-h2r_tiny" / "copy-human-h2r" / "submission.json").is_file()
+
+
+def _tree(root: Path) -> dict[str, float]:
+    return {str(p.relative_to(root)): p.stat().st_mtime for p in root.rglob("*") if p.is_file()}
+
+
+def test_submit_turns_a_folder_of_640x360_videos_into_an_executed_verified_row(tmp_path, monkeypatch, capsys):
+    """issue 30: from an empty folder outside the checkout, one command: conformed once, evaluated, executed,
+    verified and signed into ./leaderboard, nothing written anywhere else, and the page shows the row at once."""
+    import cv2
+
+    import h2r_bench
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE, new_key_pair
+    from h2r_bench.leaderboard.validate import validate_entry
+    from h2r_bench.splits import resolve_split
+
+    here = tmp_path / "work"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    monkeypatch.setenv("H2R_BENCH_CACHE", str(tmp_path / "cache"))  # caches are this test's too
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    package = Path(h2r_bench.__file__).resolve().parents[1]
+    before = _tree(package / "leaderboard")
+    split = resolve_split("sim-h2r/tiny")
+    dataset = PairedClipDataset(split.root)
+    (here / "mine").mkdir()
+    for cid in split.clip_ids:  # a hi2r 'model' that renders the reference at 640 x 360 (what a researcher's code writes)
+        video = np.stack([cv2.resize(f, (640, 360), interpolation=cv2.INTER_LINEAR) for f in dataset.video(cid)])
+        _write_mp4(here / "mine" / f"{cid}.mp4", video)
+    assert main(["leaderboard", "init"]) == 0
+    private, public = new_key_pair()
+    (here / "leaderboard" / PUBLIC_KEY_FILE).write_bytes(public)
+    key = tmp_path / "maintainers.pem"
+    key.write_bytes(private)
+    capsys.readouterr()
+    assert main(["submit", "--pred", "mine", "--split", "sim-h2r/tiny", "--mode", "hi2r", "--name", "my-model",
+                 "--resample", "--signing-key", str(key), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    entry = here / "leaderboard" / "submissions" / "my-model__sim-h2r__tiny__hi2r.json"
+    assert f"the board's entry: {entry}" in out and "the board's record (signed)" in out
+    conformed = here / "h2r-submit" / "my-model__sim-h2r__tiny__hi2r" / "predictions"
+    assert f"conformed videos (used by every step below): {conformed}" in out
+    assert sorted(p.name for p in conformed.iterdir()) == [f"{c}.mp4" for c in split.clip_ids]
+    sub, facts = validate_entry(entry, board_dir=here / "leaderboard")
+    assert facts.tier == "verified" and facts.exec_sr_verified
+    rows = sub["metrics"]["per_clip"]
+    assert all(r["exec_sr"] in (0.0, 100.0) and 0 <= r["exec_progress"] <= 100 for r in rows)
+    assert sub["metrics"]["aggregates"]["exec_progress"]["value"] > 0  # the reference, rescaled: the task gets done
+    assert "my-model" in (here / "leaderboard" / "README.md").read_text()
+    assert _tree(package / "leaderboard") == before  # nothing written to the installed (or the repository's) board
+    written = {p.relative_to(tmp_path).parts[0] for p in tmp_path.rglob("*") if p.is_file()}
+    assert written <= {"work", "cache", "maintainers.pem"}
+    # the page opens on this split with the row in the first screen
+    from chromium_page import dump
+
+    probe = here / "leaderboard" / "probe.html"
+    probe.write_text((here / "leaderboard" / "index.html").read_text().replace("</body>", _ROW_BOX + "</body>"))
+    html = dump(probe, "", tmp_path, (1280, 800))
+    import re
+
+    box = json.loads(re.search(r'data-row="([^"]*)"', html)[1].replace("&quot;", '"'))
+    assert box["split"] == "sim-h2r/tiny" and 0 < box["bottom"] <= 800, box
+
+
+_ROW_BOX = """<script>(function () {
+  const p = Array.from(document.querySelectorAll("section[data-split]")).find(s => !s.hidden);
+  const row = p.querySelector('tr[data-method="my-model"]').getBoundingClientRect();
+  document.body.dataset.row = JSON.stringify({split: p.dataset.split, bottom: row.bottom});
+})();</script>"""
+
+
+def test_eval_execute_adds_exec_sr_and_progress_to_the_run(tmp_path, monkeypatch):
+    """issue 30: `eval --execute` was refused, without a suggestion; the sim boards rank by exec SR first."""
+    from h2r_bench.dataset.layout import HUMAN_KEY
+    from h2r_bench.dataset.loader import PairedClipDataset
+    from h2r_bench.leaderboard.validate import validate_entry
+    from h2r_bench.splits import resolve_split
+
+    monkeypatch.setenv("H2R_BENCH_CACHE", str(tmp_path / "cache"))
+    split = resolve_split("sim-h2r/tiny")
+    dataset = PairedClipDataset(split.root)
+    pred = tmp_path / "mine" / "predictions"
+    pred.mkdir(parents=True)
+    for cid in split.clip_ids:
+        _write_mp4(pred / f"{cid}.mp4", dataset.video(cid, key=HUMAN_KEY))
+    assert main(["eval", "--pred", str(pred), "--split", "sim-h2r/tiny", "--name", "copy", "--execute",
+                 "--no-progress"]) == 0
+    metrics = json.loads((tmp_path / "mine" / "metrics.json").read_text())
+    assert {"exec_sr", "exec_progress"} <= set(metrics["aggregates"])
+    assert all({"exec_sr", "exec_progress"} <= set(row) for row in metrics["per_clip"])
+    sub, _ = validate_entry(tmp_path / "mine" / "submission.json")
+    assert sub["metrics"]["aggregates"]["exec_progress"]["value"] == metrics["aggregates"]["exec_progress"]["value"]

@@ -7,6 +7,8 @@ r"""`h2r-bench eval`: score a folder of <clip_id>.mp4 predictions against a spli
     $ HF_HUB_OFFLINE=1 h2r-bench eval --pred preds/ --split sim-h2r/tiny    # CLIP from the HF cache only
     $ h2r-bench eval --pred preds12/ --split sim-h2r/test --limit 12                 # only the first 12 clips
 
+    $ h2r-bench eval --pred mine/predictions --split sim-h2r/test --name my-model --execute   # + exec SR (sim)
+
 Writes OUT/metrics.json, OUT/per_clip.jsonl and OUT/submission.json (the method from --name, --url, --paper,
 --params, --notes; the clips' I3D features), which `h2r-bench leaderboard validate` accepts and
 `h2r-bench leaderboard verify --pred` recomputes. `h2r-bench data clips SPLIT` lists the clip ids to generate.
@@ -33,8 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--limit", type=int, help="only the first N clips of the split (as `run --limit`; FVD is n/a "
                         "with 1)")
     parser.add_argument("--resample", action="store_true",
-                        help="conform predictions of another length, fps or size (by timestamps: a video must last "
-                        "the clip's 5 s)")
+                        help="conform predictions of another length, fps or size (by timestamps: a video's frames "
+                        "must span the clip's 5 s, e.g. 41 frames at 8 fps or 151 at 30 fps)")
     parser.add_argument("--clip-weights", metavar="ID_OR_DIR",
                         help="CLIP for embodiment consistency: a Hugging Face hub id (default openai/clip-vit-base-patch32, "
                         "fetched into the HF cache on first use) or a local directory; `off` leaves CLIP out")
@@ -49,6 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     parser.add_argument("--device", default="cpu", help="torch device for I3D and CLIP (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--execute", action="store_true",
+                        help="also execute the predictions in H2R-Kitchen-v0 (sim splits): exec SR and exec progress in "
+                        "metrics.json and submission.json (`h2r-bench execute`)")
+    from h2r_bench.cli.execute import add_options
+
+    add_options(parser)
     parser.set_defaults(func=run)
 
 
@@ -105,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
     method = method_from(args, args.name or args.pred.resolve().parent.name)
     split = resolve_split(args.split)
     split.require_robot("evaluate against")
+    if args.execute:  # fail before evaluating anything
+        from h2r_bench.policy.execute import prepare
+
+        prepare(args.split, args.estimator)
     clip_ids = split.clip_ids[: args.limit] if args.limit else None
     config = EvalConfig(resample=args.resample, cache_dir=args.cache_dir, clip_weights=args.clip_weights,
                         dreamsim_weights=args.dreamsim_weights, human_scores=args.human_scores,
@@ -114,10 +126,22 @@ def run(args: argparse.Namespace) -> int:
                       model_info={"name": method["name"], "description": method["description"], "weights": None})
     result["run"] = {"tool": "h2r-bench eval", "model": method["name"], "split": split.name,
                      "manifest_hash": split.manifest_hash, "mode": args.mode, "seed": args.seed, "limit": args.limit}
+    done = None
+    if args.execute:  # the same videos in the simulator; their numbers join this evaluation before anything is written
+        from h2r_bench.policy.execute import add_execution, execute
+
+        done = execute(args.pred, args.split, out, estimator_path=args.estimator,
+                       resample=args.resample or args.exec_resample, limit=args.limit, seed=args.seed,
+                       progress=not args.no_progress, merge=False)
+        add_execution(result, done["rows"], done)
     path = write_metrics(result, out)
     submission = write_submission(make_submission(result, method), out / SUBMISSION_FILE)
     print(summary(result))
-    print(f"\nwrote {path} and {submission}")
+    if done is not None:
+        from h2r_bench.cli.execute import summary_line
+
+        print(summary_line(done))
+    print(f"\nwrote {path} and {submission}" + (" (with exec SR and exec progress)" if done else ""))
     if args.limit and args.limit < len(split.clip_ids):
         print(f"(--limit {args.limit}: the board takes only all {len(split.clip_ids)} clips of {split.name})")
     else:

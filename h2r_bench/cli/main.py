@@ -23,6 +23,7 @@ VERBS = (
     "run",
     "eval",
     "execute",
+    "submit",
     "leaderboard",
     "synth",
     "edit_api",

@@ -69,7 +69,8 @@ def resolve_board(board: str | Path | None, *, writes: bool, option: str = "--bo
 
 
 def init_board(folder: str | Path) -> Path:
-    """Start a board at ``folder``: the installed schema and every registered manifest, and empty ``submissions/``.
+    """Start a board at ``folder``: the installed schema, every registered manifest, the maintainers' public key and
+    an empty ``submissions/``.
 
     Refuses a folder that is already a board or holds anything (nothing of yours is overwritten)."""
     import shutil
@@ -84,6 +85,10 @@ def init_board(folder: str | Path) -> Path:
     (folder / SUBMISSIONS_DIR).mkdir(exist_ok=True)
     for path in sorted((source / MANIFESTS_DIR).glob("*.json")):
         shutil.copyfile(path, folder / MANIFESTS_DIR / path.name)
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE
+
+    if (source / PUBLIC_KEY_FILE).is_file():  # the maintainers' public key: whose signatures make a row verified
+        shutil.copyfile(source / PUBLIC_KEY_FILE, folder / PUBLIC_KEY_FILE)
     shutil.copyfile(source / SCHEMA_FILE, folder / SCHEMA_FILE)  # last: a folder with the schema is a board
     return folder
 

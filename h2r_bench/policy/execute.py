@@ -251,8 +251,10 @@ def check_merge_target(out: Path, pred_dir: Path, clip_ids: list[str]) -> None:
 
 
 def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_path: Path | None = None,
-            resample: bool = False, limit: int | None = None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
-    """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary."""
+            resample: bool = False, limit: int | None = None, seed: int = 0, progress: bool = True,
+            merge: bool = True) -> dict[str, Any]:
+    """Execute every prediction of ``pred_dir`` (checked against ``split``); write and return the summary. ``merge``:
+    add exec SR and progress to ``OUT/metrics.json`` when it is there (else the summary carries the ``rows``)."""
     from tqdm import tqdm
 
     from h2r_bench.policy.estimator import LabelPoses
@@ -264,7 +266,8 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     from h2r_bench.policy.reading import TrajectoryCache, default_cache_dir
 
     out = Path(out) if out else Path(pred_dir).resolve().parent
-    check_merge_target(out, Path(pred_dir), clip_ids)
+    if merge:
+        check_merge_target(out, Path(pred_dir), clip_ids)
     env = None
     cache = TrajectoryCache(default_cache_dir(), estimator) if getattr(estimator, "path", None) else None
     done = ExecutionCache(default_execution_cache_dir(), local.manifest_hash, estimator) if cache else None
@@ -294,6 +297,8 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     write_text_atomic(out / (LABELS_ROWS_FILE if labels else ROWS_FILE), "".join(json.dumps(r) + "\n" for r in rows))
     write_json_atomic(out / (LABELS_SUMMARY_FILE if labels else SUMMARY_FILE), summary)
     # the labels estimator measures the controller on the recorded poses, not the video: never a run's number
-    summary["merged_into_metrics"] = False if labels else merge_into_metrics(out, rows, summary)
+    summary["merged_into_metrics"] = False if labels or not merge else merge_into_metrics(out, rows, summary)
     summary["files"] = [LABELS_SUMMARY_FILE, LABELS_ROWS_FILE] if labels else [SUMMARY_FILE, ROWS_FILE]
+    if not merge:
+        summary["rows"] = rows  # for a caller that adds them itself (`add_execution`), as `eval --execute` does
     return summary

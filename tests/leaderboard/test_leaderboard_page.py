@@ -9,17 +9,11 @@ from pathlib import Path
 
 import pytest
 
+from chromium_page import chromium as _chromium
+from chromium_page import dump as _dump
 from h2r_bench.leaderboard import build_board, write_submission
 
 pytestmark = pytest.mark.chromium
-
-
-def _chromium() -> str:
-    exe = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
-    if exe is None:
-        pytest.fail("Chromium is not installed; the leaderboard page test needs it. Run scripts/system-deps.sh "
-                    "(installs Debian's chromium package).")
-    return exe
 
 
 class _Dom(HTMLParser):
@@ -45,18 +39,6 @@ class _Dom(HTMLParser):
     def handle_endtag(self, tag):
         if tag == "section":
             self.current = None
-
-
-def _dump(page: Path, fragment: str, tmp_path: Path, window: tuple[int, int] | None = None) -> str:
-    cmd = [
-        _chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-extensions",
-        f"--user-data-dir={tmp_path / 'chromium-profile'}", "--virtual-time-budget=2000", "--dump-dom",
-        *([f"--window-size={window[0]},{window[1]}"] if window else []), page.resolve().as_uri() + fragment,
-    ]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=90)
-    assert out.returncode == 0, f"chromium failed ({out.returncode}): {out.stderr[-2000:]}"
-    return out.stdout
 
 
 def render(page: Path, fragment: str, tmp_path: Path) -> _Dom:
