@@ -107,10 +107,10 @@ def make(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
     """Generate, evaluate and execute ``row`` on ``split`` into ``folder`` unless it is there."""
     if (folder / "metrics.json").is_file() and (folder / "execute.json").is_file():
         return
-    if row.kind == "board":
-        run_cmd([*H2R, "run", "--model", row.model, "--split", split, "--mode", row.board_mode, "--out", str(folder),
-                 "--execute", "--no-progress"])
-    elif row.kind == "run":
+    if row.kind == "board":  # the board's own runs are `make board`'s: never made twice
+        raise SystemExit(f"{folder}: the board's run of {row.model} ({row.board_mode}) on {split} is missing or not "
+                         "executed; make it with `make board` (or pass --board to the folder that holds it)")
+    if row.kind == "run":
         run_cmd([*H2R, "run", "--model", row.model, "--split", split, "--mode", "h2r", "--out", str(folder),
                  "--limit", str(clips), "--execute", "--no-progress", *row.args])
     else:
@@ -394,16 +394,20 @@ def main() -> int:
     parser.add_argument("--runs", type=Path, default=Path("runs/validity"), help="where the probes are made")
     parser.add_argument("--board", type=Path, default=Path("runs/board"), help="the board's runs (`make board`)")
     parser.add_argument("--make-only", action="store_true", help="make what is missing, print no tables")
+    parser.add_argument("--probes-only", action="store_true", help="with --make-only: the probes, not the board's rows")
     parser.add_argument("--no-view", action="store_true", help="skip the real-format views")
     parser.add_argument("--markdown", type=Path, help="also write the tables and checks to this file")
     args = parser.parse_args()
     results, all_checks = [], []
     for split in args.split or SPLITS:
         made = []
-        for row in rows():
+        for row in sorted(rows(), key=lambda r: r.kind == "board"):  # the probes first: the board's runs may still come
             folder = folder_of(row, split, args.runs, args.board)
+            if row.kind == "board" and args.probes_only:
+                continue
             make(row, split, folder, args.clips, args.board)
             made.append((row, folder))
+        made.sort(key=lambda rf: [r.label for r in rows()].index(rf[0].label))  # the table's order
         view = None if args.no_view else make_view(split, args.runs)
         if view is not None:
             for row, folder in made:
