@@ -30,9 +30,12 @@ SMOKE: dict[str, list[str]] = {
     "controller_tolerance.py": [*TINY, "--tasks", "pick_place", "--clips", "1", "--offsets", "0,0,0"],
     "env_consistency.py": ["--clips", "1"],
     "estimator_parts.py": [*TINY, "--clips", "1", "--tasks", "pick_place", "--variants", "NNN"],
+    "lossy_upload.py": ["--entry", "copy-human__sim-h2r__tiny__h2r", "--board", "{tmp}/board", "--out", "{tmp}/out",
+                        "--clips", "2", "--crf", "28"],
     "masquerade_depth.py": [*TINY, "--limit", "1"],
     "masquerade_stages.py": [*TINY, "--limit", "1"],
     "mitty_denoiser.py": ["--steps", "1"],
+    "mode_threshold.py": ["--copies-only", "--runs", "{tmp}"],
     "mitty_sampler.py": ["--weights", "baselines/mitty/weights", "--split", "sim-h2r/tiny", "--limit", "2", "--steps", "1",
                          "--modes", "h2r", "--out", "{tmp}"],
 }
