@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from h2r_bench.codehash import code_digest
+from h2r_bench.errors import H2RError
 
 GENERATE_CODE = ("h2r_bench.baselines", "h2r_bench.models", "h2r_bench.dataset", "h2r_bench.protocol",
                  "h2r_bench.calibration", "h2r_bench.runner")
@@ -135,6 +136,23 @@ def _call(cmd: list[str], log: Path) -> None:
         raise SystemExit(f"failed ({done.returncode}): {' '.join(cmd)}; see {log}")
 
 
+def record_fails(record: Path) -> str | None:
+    """Why the board's record of an entry does not make it verified (a rotated key, an edited entry), or None."""
+    from h2r_bench import safejson
+    from h2r_bench.leaderboard.signing import load_public_key
+    from h2r_bench.leaderboard.verified import load_record, record_problem
+
+    board = record.parent.parent
+    entry = board / "submissions" / record.name
+    try:
+        sub = safejson.load_path(entry)
+        public = load_public_key(board)
+    except (OSError, safejson.JSONProblems, H2RError):
+        return "the entry or the board's key cannot be read"
+    why = record_problem(load_record(board, entry), sub, public, entry)
+    return f"the record does not check ({why})" if why else None
+
+
 def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False) -> dict[str, str | None]:
     """Per stage, why it must be redone (None: up to date); a redone stage redoes every later one."""
     stamp = load_stamp(folder) or {}
@@ -150,6 +168,8 @@ def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False) -> di
             why = "no run"
         elif stage == "verify" and not record.is_file():
             why = "no record"
+        elif stage == "verify" and record_fails(record):
+            why = record_fails(record)
         else:
             why = stale(stamp, stage, inputs[stage])
         whys[stage] = why

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from h2r_bench.leaderboard import regenerate
-from h2r_bench.leaderboard.regenerate import BOARD_RUNS, BoardRun, load_stamp, stale, write_stamp
+from h2r_bench.leaderboard.regenerate import BOARD_RUNS, BoardRun, load_stamp, stage_inputs, stale, write_stamp
 
 
 def test_the_board_runs_every_baseline_in_its_modes_on_every_test_split():
@@ -50,6 +50,8 @@ def test_an_unchanged_entry_is_up_to_date_and_a_change_redoes_what_it_touches(tm
             record.write_text("{}")
 
     monkeypatch.setattr(regenerate, "_call", fake_call)
+    # a record signed by the board's key checks (tests/leaderboard/test_leaderboard_forgery.py); here: its text says
+    monkeypatch.setattr(regenerate, "record_fails", lambda record: None if record.read_text() == "{}" else "rotated key")
     first = regenerate.regenerate(runs, board)
     assert [why for *_, why in first] == ["no run", "generate redone", "generate redone"]
     assert calls == ["run", "leaderboard verify"]
@@ -70,6 +72,13 @@ def test_an_unchanged_entry_is_up_to_date_and_a_change_redoes_what_it_touches(tm
     stamp["generate"]["generate_code"] = "sha256:older"
     write_stamp(runs / entry.name, stamp)
     assert regenerate.regenerate(runs, board, dry_run=True)[0][2] == "model code changed"
+    # a record that no longer checks (e.g. after a key rotation) is verified again, nothing else
+    stamp["generate"]["generate_code"] = stage_inputs(entry, runs / entry.name)["generate"]["generate_code"]
+    stamp["evaluate"]["evaluate_code"] = stage_inputs(entry, runs / entry.name)["evaluate"]["evaluate_code"]
+    write_stamp(runs / entry.name, stamp)
+    (board / "verified" / f"{entry.name}.json").write_text("signed by the old key")
+    assert [why for *_, why in regenerate.regenerate(runs, board, dry_run=True)] == ["up to date", "up to date",
+                                                                                     "rotated key"]
     (board / "verified" / f"{entry.name}.json").unlink()
     stamp = load_stamp(runs / entry.name)
     assert [why for *_, why in regenerate.regenerate(runs, board, force=True, dry_run=True)] == ["forced"] * 3
