@@ -29,7 +29,8 @@ class Mitty(VideoModel):
         "weights": Option("trainer output / Mitty weights dir / diffusers Wan 2.2 dir (default: the shipped tiny "
                           "checkpoint)"),
         "base": Option("diffusers Wan 2.2 directory for a LoRA weights dir (overrides its mitty.json 'base')"),
-        "steps": Option("UniPC sampling steps (default: the checkpoint's, 10 for the tiny one; the paper uses 50)", int,
+        "steps": Option("UniPC sampling steps (default: the checkpoint's sample_steps, 4 for the shipped tiny one; the "
+                        "paper uses 50)", int,
                         minimum=1, from_record=True),
         "guidance": Option("classifier-free guidance on the text (default: the checkpoint's, 1 = off for the tiny one; "
                            "the paper uses 5)", float, minimum=0, from_record=True),

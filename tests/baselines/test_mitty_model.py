@@ -227,3 +227,14 @@ def test_weights_that_are_not_mittys_name_the_file_and_the_keys(tmp_path, capsys
     errors = [line for line in err.strip().splitlines() if not line.startswith("INFO ")]  # the run folder's line
     assert str(f) in err and "Traceback" not in err and len(errors) == 1, err
     assert __import__("re").search(why, err), err
+
+
+def test_the_steps_help_names_the_shipped_checkpoints_default():
+    """issue 30: `models` said Mitty's steps default is 10; the shipped checkpoint samples with its own sample_steps."""
+    import json
+
+    from h2r_bench.baselines.mitty.adapter import Mitty
+    from h2r_bench.baselines.mitty.weights import SHIPPED
+
+    steps = json.loads((SHIPPED / "mitty.json").read_text())["sample_steps"]
+    assert f"{steps} for the shipped tiny one" in Mitty.options["steps"].help
