@@ -387,6 +387,21 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+def write_agreement(results: list[dict], board: Path, clips: int) -> Path:
+    """``BOARD/rule-agreement.json``: per kind of split (sim; real-format views), the rule and its Kendall tau with
+    exec progress per split and mode, the number of entries, how it was measured."""
+    from h2r_bench.atomic import write_json_atomic
+    from h2r_bench.leaderboard.table import AGREEMENT_FILE
+
+    out: dict = {"command": "scripts/validity_table.py --write-agreement leaderboard", "clips_of_each_probe": clips}
+    for kind, view in (("sim", False), ("real", True)):
+        mine = [r for r in results if r["view"] == view]
+        if mine:
+            out[kind] = {"keys": list(mine[0]["keys"]), "entries": len(mine[0]["rows"]),
+                         "tau": {f"{r['split']} {r['mode']}": round(r["tau"]["board rule"], 3) for r in mine}}
+    return write_json_atomic(board / AGREEMENT_FILE, out)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--split", action="append", help=f"a sim split (repeatable; default {', '.join(SPLITS)})")
@@ -397,6 +412,8 @@ def main() -> int:
     parser.add_argument("--probes-only", action="store_true", help="with --make-only: the probes, not the board's rows")
     parser.add_argument("--no-view", action="store_true", help="skip the real-format views")
     parser.add_argument("--markdown", type=Path, help="also write the tables and checks to this file")
+    parser.add_argument("--write-agreement", type=Path, metavar="BOARD",
+                        help="write each rule's measured tau into BOARD/rule-agreement.json (the board prints it)")
     args = parser.parse_args()
     results, all_checks = [], []
     for split in args.split or SPLITS:
@@ -441,6 +458,8 @@ def main() -> int:
                          f"split (mask boxes): Kendall tau {tau:.2f}\n")
     text += "\n" + "\n".join(f"- {'PASS' if ok else 'FAIL'}: {what}" for ok, what in all_checks) + "\n"
     print(text)
+    if args.write_agreement:
+        write_agreement(results, args.write_agreement, args.clips)
     if args.markdown:
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
         args.markdown.write_text(text)

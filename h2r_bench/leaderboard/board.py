@@ -65,8 +65,9 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
     versions: dict[str, int] = {}
     for split, _ in boards:
         versions[split] = versions.get(split, 0) + 1
+    agreement = load_agreement(board_dir)
     for (split, digest), b in boards.items():
-        rank_board(b)
+        rank_board(b, agreement)
         b.label = split if versions[split] == 1 else f"{split} ({digest[7:19]})"
     out = [boards[k] for k in sorted(boards)]
     generalization_gaps([b for b in out if versions[b.split] == 1])  # only between single versions of a split
@@ -107,6 +108,21 @@ def _shared_video_problems(verified_rows: dict[str, tuple[str, str]]) -> list[st
             problems.append(f"{source}: its verified record lists the same prediction files as {other[0]}'s, with "
                             "different per-clip numbers; one set of videos has one set of numbers: verify both again")
     return problems
+
+
+def load_agreement(board_dir: str | Path | None) -> dict | None:
+    """The board's ``rule-agreement.json`` (the validity panel's measurement), or None when it has none."""
+    from h2r_bench import safejson
+    from h2r_bench.leaderboard.table import AGREEMENT_FILE
+
+    path = Path(board_dir or resolve_board(None, writes=False)) / AGREEMENT_FILE
+    if not path.is_file():
+        return None
+    try:
+        record = safejson.load_path(path)
+    except safejson.JSONProblems as err:
+        raise SubmissionError(path, err.problems) from None
+    return record if isinstance(record, dict) else None
 
 
 def build_board(

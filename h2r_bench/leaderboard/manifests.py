@@ -87,8 +87,11 @@ def init_board(folder: str | Path) -> Path:
         shutil.copyfile(path, folder / MANIFESTS_DIR / path.name)
     from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE
 
-    if (source / PUBLIC_KEY_FILE).is_file():  # the maintainers' public key: whose signatures make a row verified
-        shutil.copyfile(source / PUBLIC_KEY_FILE, folder / PUBLIC_KEY_FILE)
+    from h2r_bench.leaderboard.table import AGREEMENT_FILE
+
+    for name in (PUBLIC_KEY_FILE, AGREEMENT_FILE):  # whose signatures make a row verified; how well the rules agree
+        if (source / name).is_file():
+            shutil.copyfile(source / name, folder / name)
     shutil.copyfile(source / SCHEMA_FILE, folder / SCHEMA_FILE)  # last: a folder with the schema is a board
     return folder
 

@@ -169,12 +169,43 @@ def is_simulated(split: str) -> bool:
     return bool(spec and spec.simulated)
 
 
-def rank_board(board: SplitBoard) -> SplitBoard:
-    """Rank a table by its keys and write the notes its order needs (a key no ranked entry scores above 0)."""
+AGREEMENT_FILE = "rule-agreement.json"  # in the board folder: the validity panel's measured agreement of each rule
+
+
+def agreement_note(agreement: dict | None, simulated: bool) -> str | None:
+    """The measured agreement of the table's rule with the simulator's exec progress, printed above the table
+    (``rule-agreement.json``, written by ``scripts/validity_table.py --write-agreement``), or None where unmeasured.
+    A record of another rule than the one ranking is an error: the printed number would be about something else."""
+    from h2r_bench.errors import H2RError
+
+    kind = "sim" if simulated else "real"
+    record = (agreement or {}).get(kind)
+    if not record:
+        return None
+    rule = tuple(record.get("keys") or ())
+    if rule != (SIM_RULE if simulated else REAL_RULE):
+        raise H2RError(f"{AGREEMENT_FILE}: the {kind} rule measured is {list(rule)}, the board ranks by "
+                       f"{list(SIM_RULE if simulated else REAL_RULE)}; run scripts/validity_table.py --write-agreement")
+    taus = [float(v) for v in (record.get("tau") or {}).values()]
+    if not taus:
+        return None
+    where = "the sim splits' real-format views (mp4 and task text only)" if not simulated else "the sim splits"
+    spread = f"{min(taus):.2f}" if min(taus) == max(taus) else f"{min(taus):.2f} to {max(taus):.2f}"
+    return (f"This rule's order of {record.get('entries', 'the')} entries (baselines and broken videos) agrees with "
+            f"the simulator's exec progress at Kendall tau {spread} on {where}, per split and mode "
+            "(docs/metrics.md, `scripts/validity_table.py`).")
+
+
+def rank_board(board: SplitBoard, agreement: dict | None = None) -> SplitBoard:
+    """Rank a table by its keys and write the notes its order needs (a key no ranked entry scores above 0, the
+    rule's measured agreement with the simulator where ``agreement`` holds it)."""
     simulated = is_simulated(board.split)
     board.rank_by = rank_keys(board.entries, simulated)
     board.entries = rank_entries(board.entries, board.rank_by, simulated)
     board.notes = []
+    note = agreement_note(agreement, simulated)
+    if note:
+        board.notes.append(note)
     for mode in sorted({e.mode for e in board.entries}, key=lambda m: (MODES.index(m) if m in MODES else 9, m)):
         ranked = [e for e in board.entries if e.mode == mode and e.rank is not None]
         unranked = sum(1 for e in board.entries if e.mode == mode and e.unranked)  # a count: names are submitters'

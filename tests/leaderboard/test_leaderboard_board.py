@@ -305,3 +305,24 @@ def test_an_unseen_split_shows_each_methods_gap_to_seen(board, put, synth):
     assert "### Generalization gap: sim-epic/unseen minus sim-epic/seen" in md
     assert "| m | h2r | -25.0 | -30.0 |" in md
     assert "Generalization gap: sim-epic/unseen minus sim-epic/seen" in (board / "index.html").read_text()
+
+
+def test_the_rules_measured_agreement_is_printed_above_the_table(filled):
+    """issue 28: a split without a simulator prints how well its rule agrees with exec progress (the validity panel's
+    rule-agreement.json); a measurement of another rule than the one ranking is refused."""
+    import json
+
+    from h2r_bench.errors import H2RError
+    from h2r_bench.leaderboard.table import AGREEMENT_FILE, SIM_RULE
+
+    record = {"real": {"keys": list(REAL_RULE), "entries": 22, "tau": {"sim-h2r/test h2r": 0.74, "sim-epic/seen h2r": 0.81}},
+              "sim": {"keys": list(SIM_RULE), "entries": 22, "tau": {"sim-h2r/test h2r": 0.93}}}
+    (filled / AGREEMENT_FILE).write_text(json.dumps(record))
+    boards = {b.split: b for b in collect(filled / "submissions", board_dir=filled)}
+    assert any("agrees with the simulator's exec progress at Kendall tau 0.74 to 0.81 on the sim splits' real-format "
+               "views" in n for n in boards["h2r/test"].notes)
+    assert any("Kendall tau 0.93 on the sim splits" in n for n in boards["sim-epic/tiny"].notes)
+    record["real"]["keys"] = ["fvd"]
+    (filled / AGREEMENT_FILE).write_text(json.dumps(record))
+    with pytest.raises(H2RError, match="the real rule measured is \\['fvd'\\]"):
+        collect(filled / "submissions", board_dir=filled)
