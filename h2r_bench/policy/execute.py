@@ -10,14 +10,17 @@ this estimator and this controller (their ceiling is the ground-truth video's ex
 
 ``exec_progress`` (0-100) is the same rollout graded: the task's continuous form of its success test
 (``h2r_bench.envs.tasks``, ``Task.graded``: 100 exactly when the test passes, 0 when nothing the task moves
-has moved), as RoboArena scores progress rather than pass/fail.
+has moved), as RoboArena scores progress rather than pass/fail. Both count a rollout only where the Panda
+*followed* the video (``FOLLOW_TOLERANCE_M``): a video that asks for motion the robot cannot make, such as a
+gripper jumping about in frames played in a random order, scores 0 whatever the rollout knocked into place.
 
 Output (``OUT``)::
 
     execute.json     summary: exec_sr and exec_progress (value, ci95, n), per-task SR and progress, estimator,
                      labels (automatic, sim-only)
-    execute.jsonl    one row per clip: success, progress, pose_error_m (mean distance between the grip site read
-                     from the video and the one the Panda reached: how well the controller followed)
+    execute.jsonl    one row per clip: success and progress (the simulator's test and its graded form), pose_error_m
+                     and lag_p90_m (mean and 90th-percentile distance between the grip site read from the video and
+                     the one the Panda reached), followed (lag_p90_m within FOLLOW_TOLERANCE_M)
     metrics.json     if present (from `run` / `eval`): aggregates.exec_sr / exec_progress and the per-clip columns
 
 With ``--estimator labels`` (the split's recorded poses instead of the video: the controller's own ceiling) the
@@ -46,7 +49,13 @@ ROWS_FILE = "execute.jsonl"
 # `--estimator labels` (the controller's ceiling on the recorded poses): its own files, never merged into metrics.json
 LABELS_SUMMARY_FILE = "execute-labels.json"
 LABELS_ROWS_FILE = "execute-labels.jsonl"
-LABEL = "automatic, sim-only: simulator success of a Panda following the video's estimated gripper trajectory"
+LABEL = ("automatic, sim-only: simulator success of a Panda following the video's estimated gripper trajectory, "
+         "where it could follow it")
+# The Panda followed a video when, at the 90th percentile of the 40 steps, the grip site it reached is within this of
+# the one read from the video: 3 x the largest such lag of the train splits' ground-truth videos (scripted robot
+# motion, as fast as the sim data moves), measured by benchmarks/follow_tolerance.py. A video that asks for motion the
+# Panda cannot make (frames in a random order: the gripper jumps about) is not followed, whatever the rollout knocks.
+FOLLOW_TOLERANCE_M = 0.03
 
 
 def make_env(split: str):
@@ -82,9 +91,11 @@ def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray, ca
     steps = follow(env, traj)
     info = steps[-1][1]
     reached = np.stack([o["state"][:3].astype(np.float64) for o, _ in steps])
-    pose_error = np.linalg.norm(reached - traj.pos[1:], axis=1)
+    lag = np.linalg.norm(reached - traj.pos[1:], axis=1)  # per step: where the Panda is, against where the video is
+    lag_p90 = float(np.percentile(lag, 90))
     return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
-            "progress": float(info["progress"]), "pose_error_m": float(pose_error.mean())}
+            "progress": float(info["progress"]), "pose_error_m": float(lag.mean()), "lag_p90_m": lag_p90,
+            "followed": lag_p90 <= FOLLOW_TOLERANCE_M}
 
 
 class ExecutionCache:
@@ -115,7 +126,7 @@ class ExecutionCache:
             row = safejson.load_path(path)
         except (OSError, safejson.JSONProblems):
             return None
-        return row if isinstance(row, dict) and {"success", "progress", "clip_id"} <= set(row) else None
+        return row if isinstance(row, dict) and {"success", "progress", "followed", "clip_id"} <= set(row) else None
 
     def put(self, key: str, row: dict[str, Any]) -> None:
         write_json_atomic(self.root / f"{key}.json", row)
@@ -132,23 +143,28 @@ def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed
     from h2r_bench.metrics.bootstrap import bootstrap_ci
 
     tasks = sorted({r["task"] for r in rows})
-    per_task = {t: float(np.mean([100.0 * r["success"] for r in rows if r["task"] == t])) for t in tasks}
-    per_task_progress = {t: float(np.mean([r["progress"] for r in rows if r["task"] == t])) for t in tasks}
+    values = clip_values(rows)
+    per_task = {t: float(np.mean([v for r, v in zip(rows, values["exec_sr"]) if r["task"] == t])) for t in tasks}
+    per_task_progress = {t: float(np.mean([v for r, v in zip(rows, values["exec_progress"]) if r["task"] == t]))
+                         for t in tasks}
     aggregates = {}
-    for name, values in clip_values(rows).items():
-        lo, hi = bootstrap_ci(values, num_samples=num_samples, seed=seed)
-        aggregates[name] = {"value": float(values.mean()), "ci95": [lo, hi], "n": len(rows)}
+    for name, column in values.items():
+        lo, hi = bootstrap_ci(column, num_samples=num_samples, seed=seed)
+        aggregates[name] = {"value": float(column.mean()), "ci95": [lo, hi], "n": len(rows)}
     return {"split": split, **aggregates, "per_task_sr": per_task, "per_task_progress": per_task_progress,
-            "pose_error_m": float(np.mean([r["pose_error_m"] for r in rows])), "label": LABEL,
+            "pose_error_m": float(np.mean([r["pose_error_m"] for r in rows])),
+            "not_followed": int(sum(not r["followed"] for r in rows)),
+            "successes_not_followed": int(sum(r["success"] and not r["followed"] for r in rows)), "label": LABEL,
             "automatic": True, "sim_only": True, "estimator": estimator_info,
             "bootstrap": {"num_samples": num_samples, "seed": seed, "level": 0.95, "method": "percentile"}}
 
 
 def clip_values(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """The execution group's per-clip metrics (the registry's ``exec_sr`` 0 / 100 and ``exec_progress`` 0-100) in
-    row order: the one place an execution row becomes metric values."""
-    return {"exec_sr": np.array([100.0 if r["success"] else 0.0 for r in rows]),
-            "exec_progress": np.array([float(r["progress"]) for r in rows])}
+    row order: the one place an execution row becomes metric values. A rollout in which the Panda did not follow
+    the video (``followed``) scores 0 on both: what it did is the controller's doing, not the video's."""
+    return {"exec_sr": np.array([100.0 if r["success"] and r["followed"] else 0.0 for r in rows]),
+            "exec_progress": np.array([float(r["progress"]) if r["followed"] else 0.0 for r in rows])}
 
 
 def add_execution(result: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any]) -> dict[str, Any]:
@@ -169,7 +185,8 @@ def add_execution(result: dict[str, Any], rows: list[dict[str, Any]], summary: d
                                       "note": LABEL}
         for row, value in zip(result["per_clip"], values, strict=True):
             row[name] = float(value)
-    result["execution"] = {k: summary[k] for k in ("per_task_sr", "per_task_progress", "pose_error_m",
+    result["execution"] = {k: summary[k] for k in ("per_task_sr", "per_task_progress", "pose_error_m", "not_followed",
+                                                   "successes_not_followed",
                                                    "automatic", "sim_only", "estimator")}
     return result
 

@@ -239,7 +239,9 @@ def test_execute_writes_rows_summary_and_merges_metrics(tmp_path):
     rows = [json.loads(line) for line in (out / "execute.jsonl").read_text().splitlines()]
     assert [r["clip_id"] for r in rows] == ["sim-h2r-tiny-000000"]
     assert rows[0]["task"] == "pick_place" and isinstance(rows[0]["success"], bool)
-    assert summary["exec_sr"]["value"] == 100.0 * rows[0]["success"] and summary["exec_sr"]["n"] == 1
+    counted = rows[0]["success"] and rows[0]["followed"]  # a success counts where the Panda followed the video
+    assert isinstance(rows[0]["followed"], bool) and rows[0]["lag_p90_m"] >= 0
+    assert summary["exec_sr"]["value"] == 100.0 * counted and summary["exec_sr"]["n"] == 1
     assert summary["automatic"] and summary["sim_only"] and not summary["merged_into_metrics"]
     assert json.loads((out / "execute.json").read_text())["exec_sr"] == summary["exec_sr"]
     metrics = {"format": "h2r-bench.metrics", "split": "sim-h2r/tiny", "per_clip": [{"clip_id": "sim-h2r-tiny-000000"}],
@@ -247,7 +249,7 @@ def test_execute_writes_rows_summary_and_merges_metrics(tmp_path):
     write_metrics(metrics, out)
     assert merge_into_metrics(out, rows, summary)
     merged = load_metrics(out)
-    assert merged["per_clip"][0]["exec_sr"] == 100.0 * rows[0]["success"]
+    assert merged["per_clip"][0]["exec_sr"] == 100.0 * counted
     assert merged["aggregates"]["exec_sr"]["value"] == summary["exec_sr"]["value"]
     assert "sim-only" in merged["aggregates"]["exec_sr"]["note"]
 
@@ -365,3 +367,23 @@ def test_execute_never_puts_one_runs_exec_sr_on_another_run(tmp_path):
     with pytest.raises(H2RError, match="no predictions/ beside it"):
         execute(gt, "sim-h2r/tiny", alone, limit=1, progress=False)
     assert (ch / "metrics.json").read_bytes() == before and not (ch / "execute.json").exists()
+
+
+def test_a_rollout_the_panda_could_not_follow_scores_nothing():
+    """issue 28: frames in a random order executed at 12.5% on sim-h2r/test (the gripper jumps about and the
+    controller's lag knocked plates into place); exec SR and progress count a rollout only where the Panda followed
+    the video."""
+    from h2r_bench.policy.execute import FOLLOW_TOLERANCE_M, clip_values, summarize
+
+    rows = [{"clip_id": "a", "task": "pull_plate", "success": True, "progress": 100.0, "pose_error_m": 0.002,
+             "lag_p90_m": 0.004, "followed": True},
+            {"clip_id": "b", "task": "pull_plate", "success": True, "progress": 100.0, "pose_error_m": 0.03,
+             "lag_p90_m": 0.06, "followed": False},
+            {"clip_id": "c", "task": "push_box", "success": False, "progress": 40.0, "pose_error_m": 0.002,
+             "lag_p90_m": 0.004, "followed": True}]
+    values = clip_values(rows)
+    assert values["exec_sr"].tolist() == [100.0, 0.0, 0.0] and values["exec_progress"].tolist() == [100.0, 0.0, 40.0]
+    summary = summarize(rows, {}, "sim-h2r/tiny", num_samples=10)
+    assert summary["not_followed"] == 1 and summary["successes_not_followed"] == 1
+    assert summary["per_task_sr"] == {"pull_plate": 50.0, "push_box": 0.0}
+    assert 0.004 < FOLLOW_TOLERANCE_M < 0.06
