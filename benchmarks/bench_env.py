@@ -27,7 +27,7 @@ def main() -> None:
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.envs.kitchen_env import normalize_action
     from h2r_bench.policy.estimator import load_estimator
-    from h2r_bench.policy.execute import execute_clip
+    from h2r_bench.policy.rollout import execute_clip
     from h2r_bench.splits import resolve_split
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -24,7 +24,7 @@ def main() -> None:
     from h2r_bench.dataset.layout import load_clips
     from h2r_bench.dataset.loader import PairedClipDataset
     from h2r_bench.policy.estimator import LabelPoses, Trajectory
-    from h2r_bench.policy.execute import follow, make_env
+    from h2r_bench.policy.rollout import follow, make_env
     from h2r_bench.splits import resolve_split
 
     local = resolve_split(args.split)

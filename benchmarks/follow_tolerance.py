@@ -21,7 +21,8 @@ import numpy as np
 def lags(split: str, clips: int) -> list[tuple[str, bool, float]]:
     """(clip id, success, 90th-percentile lag in m) of the ground-truth video of the first ``clips`` clips."""
     from h2r_bench.dataset.loader import PairedClipDataset
-    from h2r_bench.policy.execute import execute_clip, make_env, prepare
+    from h2r_bench.policy.execute import prepare
+    from h2r_bench.policy.rollout import execute_clip, make_env
     from h2r_bench.policy.reading import TrajectoryCache, default_cache_dir
 
     local, _, estimator = prepare(split)

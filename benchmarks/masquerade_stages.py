@@ -77,7 +77,7 @@ def diagnose(model_name: str, split_name: str, clip_ids: list[str], model_args: 
     from h2r_bench.envs.geometry import mat_from_quat
     from h2r_bench.models import ModelInput, load_model
     from h2r_bench.policy.estimator import load_estimator
-    from h2r_bench.policy.execute import follow, make_env
+    from h2r_bench.policy.rollout import follow, make_env
     from h2r_bench.policy.reading import read_trajectory
     from h2r_bench.splits import resolve_split
 

@@ -20,7 +20,7 @@ Output (``OUT``)::
                      labels (automatic, sim-only)
     execute.jsonl    one row per clip: success and progress (the simulator's test and its graded form), pose_error_m
                      and lag_p90_m (mean and 90th-percentile distance between the grip site read from the video and
-                     the one the Panda reached), followed (lag_p90_m within FOLLOW_TOLERANCE_M)
+                     the one the Panda reached; the rollout counts where lag_p90_m is within FOLLOW_TOLERANCE_M)
     metrics.json     if present (from `run` / `eval`): aggregates.exec_sr / exec_progress and the per-clip columns
 
 With ``--estimator labels`` (the split's recorded poses instead of the video: the controller's own ceiling) the
@@ -58,52 +58,13 @@ LABEL = ("automatic, sim-only: simulator success of a Panda following the video'
 FOLLOW_TOLERANCE_M = 0.03
 
 
-def make_env(split: str):
-    """A fresh ``H2R-Kitchen-v0`` (the raw env: the runner does its own 40 steps)."""
-    import gymnasium
-
-    import h2r_bench  # noqa: F401  (registers the id)
-
-    return gymnasium.make("H2R-Kitchen-v0", split=split).unwrapped
-
-
-def follow(env, traj) -> list[tuple[dict, dict]]:
-    """Step a reset env through a trajectory: step ``k`` targets frame ``k + 1``; (observation, info) per step."""
-    from h2r_bench.envs.kitchen_env import normalize_action
-
-    actions = normalize_action(traj.actions())
-    out = []
-    for k in range(1, len(actions)):
-        obs, _, _, _, info = env.step(actions[k])
-        out.append((obs, info))
-    return out
-
-
-def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray, cache=None) -> dict[str, Any]:
-    """Run one predicted video; returns its per-clip row. ``cache`` (`reading.TrajectoryCache`): the read that
-    `h2r-bench eval` made of the same frames is reused."""
-    from h2r_bench.policy.reading import read_trajectory
-
-    # no camera images: the rollout's outcome needs only the physics (the plan is still the episode's plan)
-    obs, info = env.reset(seed=0, options={"split": split, "clip_id": clip_id, "plan": video, "render": False})
-    camera_poses, fovy = env.camera
-    traj = read_trajectory(estimator, video, camera_poses, fovy, cache)
-    steps = follow(env, traj)
-    info = steps[-1][1]
-    reached = np.stack([o["state"][:3].astype(np.float64) for o, _ in steps])
-    lag = np.linalg.norm(reached - traj.pos[1:], axis=1)  # per step: where the Panda is, against where the video is
-    lag_p90 = float(np.percentile(lag, 90))
-    return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
-            "progress": float(info["progress"]), "pose_error_m": float(lag.mean()), "lag_p90_m": lag_p90,
-            "followed": lag_p90 <= FOLLOW_TOLERANCE_M}
-
-
 class ExecutionCache:
     """Rollouts already run, keyed by what a rollout depends on: the video's frames, the split version and clip, the
     estimator's weights and the source of the simulator, the controller and the reading (``code_digest``), so a
     result is reused only where running it again must give the same row. ``<cache home>/executions/<key>.json``."""
 
-    CODE = ("h2r_bench.envs", "h2r_bench.policy")
+    CODE = ("h2r_bench.envs", "h2r_bench.policy.rollout", "h2r_bench.policy.estimator", "h2r_bench.policy.kinematics",
+            "h2r_bench.policy.grip", "h2r_bench.policy.net", "h2r_bench.policy.reading")  # what a row depends on
 
     def __init__(self, root: Path, manifest_hash: str, estimator):
         from h2r_bench.codehash import code_digest
@@ -126,7 +87,7 @@ class ExecutionCache:
             row = safejson.load_path(path)
         except (OSError, safejson.JSONProblems):
             return None
-        return row if isinstance(row, dict) and {"success", "progress", "followed", "clip_id"} <= set(row) else None
+        return row if isinstance(row, dict) and {"success", "progress", "lag_p90_m", "clip_id"} <= set(row) else None
 
     def put(self, key: str, row: dict[str, Any]) -> None:
         write_json_atomic(self.root / f"{key}.json", row)
@@ -153,18 +114,23 @@ def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed
         aggregates[name] = {"value": float(column.mean()), "ci95": [lo, hi], "n": len(rows)}
     return {"split": split, **aggregates, "per_task_sr": per_task, "per_task_progress": per_task_progress,
             "pose_error_m": float(np.mean([r["pose_error_m"] for r in rows])),
-            "not_followed": int(sum(not r["followed"] for r in rows)),
-            "successes_not_followed": int(sum(r["success"] and not r["followed"] for r in rows)), "label": LABEL,
+            "not_followed": int(sum(not followed(r) for r in rows)),
+            "successes_not_followed": int(sum(r["success"] and not followed(r) for r in rows)), "label": LABEL,
             "automatic": True, "sim_only": True, "estimator": estimator_info,
             "bootstrap": {"num_samples": num_samples, "seed": seed, "level": 0.95, "method": "percentile"}}
+
+
+def followed(row: dict[str, Any]) -> bool:
+    """The Panda followed the video in this rollout: its 90th-percentile lag is within ``FOLLOW_TOLERANCE_M``."""
+    return float(row["lag_p90_m"]) <= FOLLOW_TOLERANCE_M
 
 
 def clip_values(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
     """The execution group's per-clip metrics (the registry's ``exec_sr`` 0 / 100 and ``exec_progress`` 0-100) in
     row order: the one place an execution row becomes metric values. A rollout in which the Panda did not follow
     the video (``followed``) scores 0 on both: what it did is the controller's doing, not the video's."""
-    return {"exec_sr": np.array([100.0 if r["success"] and r["followed"] else 0.0 for r in rows]),
-            "exec_progress": np.array([float(r["progress"]) if r["followed"] else 0.0 for r in rows])}
+    return {"exec_sr": np.array([100.0 if r["success"] and followed(r) else 0.0 for r in rows]),
+            "exec_progress": np.array([float(r["progress"]) if followed(r) else 0.0 for r in rows])}
 
 
 def add_execution(result: dict[str, Any], rows: list[dict[str, Any]], summary: dict[str, Any]) -> dict[str, Any]:
@@ -274,6 +240,7 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
     add exec SR and progress to ``OUT/metrics.json`` when it is there (else the summary carries the ``rows``)."""
     from tqdm import tqdm
 
+    from h2r_bench.policy import rollout
     from h2r_bench.policy.estimator import LabelPoses
     from h2r_bench.predictions import check_predictions, load_prediction
 
@@ -295,9 +262,9 @@ def execute(pred_dir: Path, split: str, out: Path | None = None, *, estimator_pa
             key = done.key(cid, video) if done else None
             row = done.get(key) if done else None
             if row is None:
-                env = env or make_env(str(local.root))
+                env = env or rollout.make_env(str(local.root))
                 estimator.clip_id = cid  # read by LabelPoses only
-                row = execute_clip(env, estimator, str(local.root), cid, video, cache)
+                row = rollout.execute_clip(env, estimator, str(local.root), cid, video, cache)
                 if done:
                     done.put(key, row)
             else:

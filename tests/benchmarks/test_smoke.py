@@ -32,7 +32,7 @@ SMOKE: dict[str, list[str]] = {
     "estimator_parts.py": [*TINY, "--clips", "1", "--tasks", "pick_place", "--variants", "NNN"],
     "lossy_upload.py": ["--entry", "copy-human__sim-h2r__tiny__h2r", "--board", "{tmp}/board", "--out", "{tmp}/out",
                         "--clips", "2", "--crf", "28"],
-    "follow_tolerance.py": [*TINY, "--clips", "1"],
+    "follow_tolerance.py": ["--split", "sim-h2r/tiny", "--clips", "1"],
     "masquerade_depth.py": [*TINY, "--limit", "1"],
     "masquerade_stages.py": [*TINY, "--limit", "1"],
     "mitty_denoiser.py": ["--steps", "1"],

@@ -138,9 +138,11 @@ def test_execute_with_the_labels_estimator_changes_no_run_file(tmp_path, monkeyp
         def close(self):
             pass
 
-    monkeypatch.setattr(ex, "make_env", lambda split: Env())  # the recorded poses succeed: the controller's ceiling
-    monkeypatch.setattr(ex, "execute_clip", lambda env, est, split, cid, video, cache=None: {
-        "clip_id": cid, "task": "t", "success": True, "progress": 100.0, "tracking_error": 0.0, "pose_error_m": 0.0})
+    from h2r_bench.policy import rollout
+
+    monkeypatch.setattr(rollout, "make_env", lambda split: Env())  # the recorded poses succeed: the controller's ceiling
+    monkeypatch.setattr(rollout, "execute_clip", lambda env, est, split, cid, video, cache=None: {
+        "clip_id": cid, "task": "t", "success": True, "progress": 100.0, "pose_error_m": 0.0, "lag_p90_m": 0.0})
     assert main(["execute", "--pred", str(run / "predictions"), "--split", "sim-h2r/tiny", "--estimator", "labels",
                  "--no-progress"]) == 0
     assert "never merged into metrics.json or submission.json" in capsys.readouterr().out

@@ -239,8 +239,10 @@ def test_execute_writes_rows_summary_and_merges_metrics(tmp_path):
     rows = [json.loads(line) for line in (out / "execute.jsonl").read_text().splitlines()]
     assert [r["clip_id"] for r in rows] == ["sim-h2r-tiny-000000"]
     assert rows[0]["task"] == "pick_place" and isinstance(rows[0]["success"], bool)
-    counted = rows[0]["success"] and rows[0]["followed"]  # a success counts where the Panda followed the video
-    assert isinstance(rows[0]["followed"], bool) and rows[0]["lag_p90_m"] >= 0
+    from h2r_bench.policy.execute import followed
+
+    counted = rows[0]["success"] and followed(rows[0])  # a success counts where the Panda followed the video
+    assert rows[0]["lag_p90_m"] >= 0
     assert summary["exec_sr"]["value"] == 100.0 * counted and summary["exec_sr"]["n"] == 1
     assert summary["automatic"] and summary["sim_only"] and not summary["merged_into_metrics"]
     assert json.loads((out / "execute.json").read_text())["exec_sr"] == summary["exec_sr"]
@@ -376,11 +378,11 @@ def test_a_rollout_the_panda_could_not_follow_scores_nothing():
     from h2r_bench.policy.execute import FOLLOW_TOLERANCE_M, clip_values, summarize
 
     rows = [{"clip_id": "a", "task": "pull_plate", "success": True, "progress": 100.0, "pose_error_m": 0.002,
-             "lag_p90_m": 0.004, "followed": True},
+             "lag_p90_m": 0.004},
             {"clip_id": "b", "task": "pull_plate", "success": True, "progress": 100.0, "pose_error_m": 0.03,
-             "lag_p90_m": 0.06, "followed": False},
+             "lag_p90_m": 0.06},
             {"clip_id": "c", "task": "push_box", "success": False, "progress": 40.0, "pose_error_m": 0.002,
-             "lag_p90_m": 0.004, "followed": True}]
+             "lag_p90_m": 0.004}]
     values = clip_values(rows)
     assert values["exec_sr"].tolist() == [100.0, 0.0, 0.0] and values["exec_progress"].tolist() == [100.0, 0.0, 40.0]
     summary = summarize(rows, {}, "sim-h2r/tiny", num_samples=10)
