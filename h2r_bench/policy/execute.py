@@ -10,9 +10,9 @@ this estimator and this controller (their ceiling is the ground-truth video's ex
 
 ``exec_progress`` (0-100) is the same rollout graded: the task's continuous form of its success test
 (``h2r_bench.envs.tasks``, ``Task.graded``: 100 exactly when the test passes, 0 when nothing the task moves
-has moved), as RoboArena scores progress rather than pass/fail. Both count a rollout only where the Panda
-*followed* the video (``FOLLOW_TOLERANCE_M``): a video that asks for motion the robot cannot make, such as a
-gripper jumping about in frames played in a random order, scores 0 whatever the rollout knocked into place.
+has moved), as RoboArena scores progress rather than pass/fail. Both count a rollout only where the video shows a
+robot's motion (``FOLLOW_TOLERANCE_M``, on the read path's acceleration): a gripper jumping back and forth, as in
+frames played in a random order, scores 0 whatever the Panda's lag behind it knocked into place.
 
 Output (``OUT``)::
 
@@ -20,7 +20,8 @@ Output (``OUT``)::
                      labels (automatic, sim-only)
     execute.jsonl    one row per clip: success and progress (the simulator's test and its graded form), pose_error_m
                      and lag_p90_m (mean and 90th-percentile distance between the grip site read from the video and
-                     the one the Panda reached; the rollout counts where lag_p90_m is within FOLLOW_TOLERANCE_M)
+                     the one the Panda reached), accel_p90_m (the read path's 90th-percentile acceleration; the
+                     rollout counts where it is within FOLLOW_TOLERANCE_M)
     metrics.json     if present (from `run` / `eval`): aggregates.exec_sr / exec_progress and the per-clip columns
 
 With ``--estimator labels`` (the split's recorded poses instead of the video: the controller's own ceiling) the
@@ -51,11 +52,12 @@ LABELS_SUMMARY_FILE = "execute-labels.json"
 LABELS_ROWS_FILE = "execute-labels.jsonl"
 LABEL = ("automatic, sim-only: simulator success of a Panda following the video's estimated gripper trajectory, "
          "where it could follow it")
-# The Panda followed a video when, at the 90th percentile of the 40 steps, the grip site it reached is within this of
-# the one read from the video: 3 x the largest such lag of the train splits' ground-truth videos (scripted robot
-# motion, as fast as the sim data moves), measured by benchmarks/follow_tolerance.py. A video that asks for motion the
-# Panda cannot make (frames in a random order: the gripper jumps about) is not followed, whatever the rollout knocks.
-FOLLOW_TOLERANCE_M = 0.03
+# A rollout counts only where the video shows a motion a robot makes: the 90th percentile of the read grip site's
+# acceleration (m per frame squared, `rollout.path_acceleration`) within 2 x the largest of the train splits' ground-truth
+# videos (3.28 cm on sim-epic/train, 2.93 on sim-h2r/train: scripted robot motion; benchmarks/follow_tolerance.py).
+# Frames in a random order (7.1 to 17.4 on sim-h2r/test) make the gripper jump back and forth, and the Panda's lag
+# behind such a video pushed plates into place: that success is the controller's, not the video's.
+FOLLOW_TOLERANCE_M = 0.065
 
 
 class ExecutionCache:
@@ -87,7 +89,7 @@ class ExecutionCache:
             row = safejson.load_path(path)
         except (OSError, safejson.JSONProblems):
             return None
-        return row if isinstance(row, dict) and {"success", "progress", "lag_p90_m", "clip_id"} <= set(row) else None
+        return row if isinstance(row, dict) and {"success", "progress", "accel_p90_m", "clip_id"} <= set(row) else None
 
     def put(self, key: str, row: dict[str, Any]) -> None:
         write_json_atomic(self.root / f"{key}.json", row)
@@ -121,8 +123,9 @@ def summarize(rows: list[dict[str, Any]], estimator_info: dict, split: str, seed
 
 
 def followed(row: dict[str, Any]) -> bool:
-    """The Panda followed the video in this rollout: its 90th-percentile lag is within ``FOLLOW_TOLERANCE_M``."""
-    return float(row["lag_p90_m"]) <= FOLLOW_TOLERANCE_M
+    """The rollout follows a robot's motion: the read path's 90th-percentile acceleration is within
+    ``FOLLOW_TOLERANCE_M``."""
+    return float(row["accel_p90_m"]) <= FOLLOW_TOLERANCE_M
 
 
 def clip_values(rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:

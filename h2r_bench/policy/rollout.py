@@ -48,4 +48,11 @@ def execute_clip(env, estimator, split: str, clip_id: str, video: np.ndarray, ca
     lag = np.linalg.norm(reached - traj.pos[1:], axis=1)  # per step: where the Panda is, against where the video is
     return {"clip_id": clip_id, "task": info["task"], "success": bool(info["is_success"]),
             "progress": float(info["progress"]), "pose_error_m": float(lag.mean()),
-            "lag_p90_m": float(np.percentile(lag, 90))}
+            "lag_p90_m": float(np.percentile(lag, 90)), "accel_p90_m": path_acceleration(traj.pos)}
+
+
+def path_acceleration(pos: np.ndarray) -> float:
+    """The 90th percentile over frames of the read grip site's acceleration, |p[t+1] - 2 p[t] + p[t-1]| (m per
+    frame squared): small for a robot's motion, large for a gripper that jumps back and forth."""
+    pos = np.asarray(pos, dtype=np.float64)
+    return float(np.percentile(np.linalg.norm(pos[2:] - 2 * pos[1:-1] + pos[:-2], axis=1), 90))

@@ -83,7 +83,7 @@ def fake_execution(monkeypatch, successes):
 
         ids = resolve_split(split).clip_ids
         rows = [{"clip_id": c, "task": "t", "success": s, "progress": 100.0 if s else 30.0, "pose_error_m": 0.01,
-                 "lag_p90_m": 0.01} for c, s in zip(ids, successes, strict=True)]
+                 "lag_p90_m": 0.01, "accel_p90_m": 0.01} for c, s in zip(ids, successes, strict=True)]
         Path(out, ex.ROWS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
         return ex.summarize(rows, {"weights": "test"}, resolve_split(split).name, seed=seed)
 

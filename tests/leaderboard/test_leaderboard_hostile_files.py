@@ -142,7 +142,8 @@ def test_execute_with_the_labels_estimator_changes_no_run_file(tmp_path, monkeyp
 
     monkeypatch.setattr(rollout, "make_env", lambda split: Env())  # the recorded poses succeed: the controller's ceiling
     monkeypatch.setattr(rollout, "execute_clip", lambda env, est, split, cid, video, cache=None: {
-        "clip_id": cid, "task": "t", "success": True, "progress": 100.0, "pose_error_m": 0.0, "lag_p90_m": 0.0})
+        "clip_id": cid, "task": "t", "success": True, "progress": 100.0, "pose_error_m": 0.0, "lag_p90_m": 0.0,
+        "accel_p90_m": 0.0})
     assert main(["execute", "--pred", str(run / "predictions"), "--split", "sim-h2r/tiny", "--estimator", "labels",
                  "--no-progress"]) == 0
     assert "never merged into metrics.json or submission.json" in capsys.readouterr().out

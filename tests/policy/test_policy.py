@@ -373,19 +373,29 @@ def test_execute_never_puts_one_runs_exec_sr_on_another_run(tmp_path):
 
 def test_a_rollout_the_panda_could_not_follow_scores_nothing():
     """issue 28: frames in a random order executed at 12.5% on sim-h2r/test (the gripper jumps about and the
-    controller's lag knocked plates into place); exec SR and progress count a rollout only where the Panda followed
-    the video."""
+    controller's lag knocked plates into place); exec SR and progress count a rollout only where the video shows a
+    robot's motion."""
     from h2r_bench.policy.execute import FOLLOW_TOLERANCE_M, clip_values, summarize
 
     rows = [{"clip_id": "a", "task": "pull_plate", "success": True, "progress": 100.0, "pose_error_m": 0.002,
-             "lag_p90_m": 0.004},
+             "lag_p90_m": 0.004, "accel_p90_m": 0.02},
             {"clip_id": "b", "task": "pull_plate", "success": True, "progress": 100.0, "pose_error_m": 0.03,
-             "lag_p90_m": 0.06},
+             "lag_p90_m": 0.06, "accel_p90_m": 0.11},
             {"clip_id": "c", "task": "push_box", "success": False, "progress": 40.0, "pose_error_m": 0.002,
-             "lag_p90_m": 0.004}]
+             "lag_p90_m": 0.004, "accel_p90_m": 0.02}]
     values = clip_values(rows)
     assert values["exec_sr"].tolist() == [100.0, 0.0, 0.0] and values["exec_progress"].tolist() == [100.0, 0.0, 40.0]
     summary = summarize(rows, {}, "sim-h2r/tiny", num_samples=10)
     assert summary["not_followed"] == 1 and summary["successes_not_followed"] == 1
     assert summary["per_task_sr"] == {"pull_plate": 50.0, "push_box": 0.0}
-    assert 0.004 < FOLLOW_TOLERANCE_M < 0.06
+    assert 0.02 < FOLLOW_TOLERANCE_M < 0.11
+
+
+def test_a_path_that_jumps_back_and_forth_has_a_large_acceleration():
+    from h2r_bench.policy.rollout import path_acceleration
+
+    t = np.linspace(0, 1, 41)[:, None]
+    smooth = np.hstack([0.2 * t, 0.1 * t**2, np.zeros_like(t)])
+    assert path_acceleration(smooth) < 0.001
+    shuffled = smooth[np.random.default_rng(0).permutation(41)]
+    assert path_acceleration(shuffled) > 0.05
