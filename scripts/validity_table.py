@@ -103,22 +103,38 @@ def folder_of(row: Row, split: str, runs: Path, board: Path) -> Path:
     return runs / split.replace("/", "__") / slug(row.label)
 
 
+STAMP = "evaluated.json"  # the digest of the code that scored a probe (evaluator, metrics, simulator)
+
+
+def evaluated_with() -> str:
+    from h2r_bench.codehash import code_digest
+    from h2r_bench.leaderboard.regenerate import EVALUATE_CODE
+
+    return code_digest(*EVALUATE_CODE)
+
+
 def make(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
-    """Generate, evaluate and execute ``row`` on ``split`` into ``folder`` unless it is there."""
-    if (folder / "metrics.json").is_file() and (folder / "execute.json").is_file():
-        return
+    """Generate, evaluate and execute ``row`` on ``split`` into ``folder`` unless it is there; a probe scored by
+    other code than today's is scored again (its videos stand)."""
+    done = (folder / "metrics.json").is_file() and (folder / "execute.json").is_file()
     if row.kind == "board":  # the board's own runs are `make board`'s: never made twice
-        raise SystemExit(f"{folder}: the board's run of {row.model} ({row.board_mode}) on {split} is missing or not "
-                         "executed; make it with `make board` (or pass --board to the folder that holds it)")
+        if not done:
+            raise SystemExit(f"{folder}: the board's run of {row.model} ({row.board_mode}) on {split} is missing or "
+                             "not executed; make it with `make board` (or pass --board to the folder that holds it)")
+        return
+    stamp = folder / STAMP
+    if done and stamp.is_file() and json.loads(stamp.read_text()).get("code") == evaluated_with():
+        return
     if row.kind == "run":
+        again = ["--resume"] if (folder / "run.json").is_file() else []
         run_cmd([*H2R, "run", "--model", row.model, "--split", split, "--mode", "h2r", "--out", str(folder),
-                 "--limit", str(clips), "--execute", "--no-progress", *row.args])
+                 "--limit", str(clips), "--execute", "--no-progress", *again, *row.args])
     else:
         make_other_clip(row, split, folder, clips, board)
         run_cmd([*H2R, "eval", "--pred", str(folder / "predictions"), "--split", split, "--out", str(folder),
-                 "--limit", str(clips), "--name", slug(row.label), "--no-progress", "--force"])
-        run_cmd([*H2R, "execute", "--pred", str(folder / "predictions"), "--split", split, "--out", str(folder),
-                 "--limit", str(clips), "--no-progress"])
+                 "--limit", str(clips), "--name", slug(row.label), "--no-progress", "--force", "--execute"])
+    (folder / "view" / "metrics.json").unlink(missing_ok=True)  # scored again below, by the same code
+    stamp.write_text(json.dumps({"code": evaluated_with()}))
 
 
 def make_other_clip(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
@@ -172,11 +188,15 @@ def make_view(split: str, runs: Path) -> Path:
 
 
 def make_view_eval(row: Row, folder: Path, view: Path, clips: int | None) -> Path:
+    """The same videos scored against the real-format view (no execution: a real split has no simulator)."""
     out = folder / "view"
-    if not (out / "metrics.json").is_file():
+    stamp = out / STAMP
+    fresh = stamp.is_file() and json.loads(stamp.read_text()).get("code") == evaluated_with()
+    if not ((out / "metrics.json").is_file() and fresh):
         limit = ["--limit", str(clips)] if clips else []
         run_cmd([*H2R, "eval", "--pred", str(folder / "predictions"), "--split", str(view), "--out", str(out),
                  "--name", slug(row.label), "--no-progress", "--force", *limit])
+        stamp.write_text(json.dumps({"code": evaluated_with()}))
     return out
 
 
