@@ -13,7 +13,7 @@ import pytest
 def chromium() -> str:
     exe = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
     if exe is None:
-        pytest.fail("Chromium is not installed; the leaderboard page test needs it. Run scripts/system-deps.sh "
+        pytest.fail("Chromium is not installed; the tests of the built pages need it. Run scripts/system-deps.sh "
                     "(installs Debian's chromium package).")
     return exe
 

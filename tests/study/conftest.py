@@ -6,7 +6,6 @@ import fcntl
 import json
 import os
 import select
-import shutil
 import subprocess
 import time
 from pathlib import Path
@@ -46,11 +45,9 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 
 def chromium_path() -> str:
-    exe = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
-    if exe is None:
-        pytest.fail("Chromium is not installed; the study page test needs it. Run scripts/system-deps.sh "
-                    "(installs Debian's chromium package).")
-    return exe
+    from chromium_page import chromium  # one home for finding Chromium (tests/chromium_page.py)
+
+    return chromium()
 
 
 def _high(fd: int) -> int:
