@@ -153,8 +153,26 @@ def record_fails(record: Path) -> str | None:
     return f"the record does not check ({why})" if why else None
 
 
-def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False) -> dict[str, str | None]:
-    """Per stage, why it must be redone (None: up to date); a redone stage redoes every later one."""
+def adoptable(entry: BoardRun, folder: Path) -> bool:
+    """A run folder without a stamp whose run record is this entry's on today's split version (``--adopt``)."""
+    from h2r_bench import safejson
+    from h2r_bench.splits import resolve_split
+
+    try:
+        record = safejson.load_path(folder / "run.json")
+    except (OSError, safejson.JSONProblems):
+        return False
+    want = {"model": entry.model, "split": entry.split, "mode": entry.mode,
+            "manifest_hash": resolve_split(entry.split).manifest_hash}
+    return (folder / "execute.json").is_file() and all(record.get(k) == v for k, v in want.items()) \
+        and not record.get("model_args") and not record.get("limit")
+
+
+def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False,
+         adopt: bool = False) -> dict[str, str | None]:
+    """Per stage, why it must be redone (None: up to date); a redone stage redoes every later one. ``adopt``: a run
+    without a stamp (made before stamps, or by hand) keeps its videos; it is evaluated and verified again, and
+    verify's rerun of the model is what proves the videos are today's model's."""
     stamp = load_stamp(folder) or {}
     inputs = stage_inputs(entry, folder)
     whys: dict[str, str | None] = {}
@@ -166,6 +184,10 @@ def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False) -> di
             why = f"{earlier} redone"
         elif stage == "generate" and not (folder / "execute.json").is_file():
             why = "no run"
+        elif stage == "generate" and not stamp and adopt and adoptable(entry, folder):
+            why = None
+        elif stage == "evaluate" and "evaluate" not in stamp and adopt and adoptable(entry, folder):
+            why = "adopted: evaluated again"
         elif stage == "verify" and not record.is_file():
             why = "no record"
         elif stage == "verify" and record_fails(record):
@@ -178,7 +200,7 @@ def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False) -> di
 
 
 def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool = False, dry_run: bool = False,
-               verify_args: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
+               adopt: bool = False, verify_args: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
     """Bring every entry up to date; ``(entry, stage, reason or "up to date")`` per stage, in order."""
     import shutil
 
@@ -188,11 +210,13 @@ def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool 
     for entry in (e for e in BOARD_RUNS if not only or re.search(only, e.name)):
         folder, log = runs / entry.name, runs / f"{entry.name}.log"
         record = board / "verified" / f"{entry.name}.json"
-        whys = plan(entry, folder, record, force)
+        whys = plan(entry, folder, record, force, adopt)
         report += [(entry.name, stage, whys[stage] or "up to date") for stage in STAGES]
         if dry_run or not any(whys.values()):
             continue
         stamp = load_stamp(folder) or {}
+        if not stamp and not whys["generate"]:  # adopted: its videos stand, as made by today's model (verify reruns it)
+            stamp = {"generate": {**stage_inputs(entry, folder)["generate"], "adopted": True}}
         run = [*h2r, "run", "--model", entry.model, "--split", entry.split, "--mode", entry.mode, "--out", str(folder),
                "--execute", "--no-progress"]
         t0 = time.monotonic()
@@ -223,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", metavar="REGEX", help="only the entries whose name matches, e.g. 'sim-h2r__tiny'")
     parser.add_argument("--force", action="store_true", help="redo every stage of every entry")
     parser.add_argument("--dry-run", action="store_true", help="say what would be redone and why; do nothing")
+    parser.add_argument("--adopt", action="store_true",
+                        help="keep the videos of run folders that have no stamp (made before stamps): evaluate and "
+                        "verify them again; verify's rerun of the model proves they are today's model's")
     parser.add_argument("--manifests", action=argparse.BooleanOptionalAction, default=True,
                         help="register each split's manifest (with its reference features) before verifying")
     args = parser.parse_args(argv)
@@ -240,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
         for split in dict.fromkeys(e.split for e in BOARD_RUNS if not args.only or re.search(args.only, e.name)):
             _call([*h2r, "leaderboard", "add-manifest", "--split", split, "--board", str(args.board)],
                   args.runs / "manifests.log")
-    report = regenerate(args.runs, args.board, only=args.only, force=args.force, dry_run=args.dry_run)
+    report = regenerate(args.runs, args.board, only=args.only, force=args.force, dry_run=args.dry_run,
+                        adopt=args.adopt)
     for name, stage, why in report:
         print(f"{name:<48} {stage:<7} {why}")
     redone = sum(why != "up to date" for _, _, why in report)

@@ -88,3 +88,26 @@ def test_an_unchanged_entry_is_up_to_date_and_a_change_redoes_what_it_touches(tm
 def test_a_broken_stamp_counts_as_none(tmp_path, name):
     (tmp_path / name).write_text("{not json")
     assert load_stamp(tmp_path) is None
+
+
+def test_adopt_keeps_the_videos_of_a_run_without_a_stamp(tmp_path, monkeypatch):
+    """`--adopt`: a run made before stamps (its run record this entry's, on today's split) is evaluated and verified
+    again instead of generated again; verify's rerun then proves the videos."""
+    import json
+
+    from h2r_bench.splits import resolve_split
+
+    entry = BoardRun("copy-human", "sim-h2r/tiny", "h2r")
+    folder = tmp_path / "runs" / entry.name
+    (folder / "predictions").mkdir(parents=True)
+    (folder / "execute.json").write_text("{}")
+    record = {"model": "copy-human", "model_args": {}, "split": "sim-h2r/tiny", "mode": "h2r", "limit": None,
+              "manifest_hash": resolve_split("sim-h2r/tiny").manifest_hash}
+    (folder / "run.json").write_text(json.dumps(record))
+    monkeypatch.setattr(regenerate, "BOARD_RUNS", (entry,))
+    monkeypatch.setattr(regenerate, "record_fails", lambda record: None)
+    whys = [why for *_, why in regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True, adopt=True)]
+    assert whys == ["up to date", "adopted: evaluated again", "evaluate redone"]
+    assert [why for *_, why in regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True)][0] == "no stamp"
+    (folder / "run.json").write_text(json.dumps({**record, "limit": 2}))  # a trial run is never adopted
+    assert regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True, adopt=True)[0][2] == "no stamp"
