@@ -55,9 +55,10 @@ def test_embodiment_components_and_feature_cache(tmp_path, tiny_clip_dir):
     assert emb["value"] == pytest.approx(np.mean([r["embodiment"] for r in result["per_clip"]]))
     from h2r_bench.metrics.feature_cache import I3D_FEATURE_VERSION
     from h2r_bench.metrics.motion import FLOW_VERSION
+    from h2r_bench.scoring import GENERATED
 
     for version in (I3D_FEATURE_VERSION, FLOW_VERSION):  # the references' I3D features and flows, reused next time
-        cached = list((tmp_path / "cache" / version).rglob("*.npy"))
+        cached = [p for p in (tmp_path / "cache" / version).rglob("*.npy") if GENERATED not in p.parts]
         assert sorted(p.stem for p in cached) == sorted(ids), version
 
     from h2r_bench.leaderboard.features import encode_features

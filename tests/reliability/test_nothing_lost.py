@@ -103,7 +103,7 @@ def test_resume_regenerates_a_truncated_prediction(tmp_path, caplog):
 def test_resample_goes_by_timestamps(tmp_path):
     frames = np.zeros((41, 224, 416, 3), np.uint8)
     write_video(tmp_path / "a.mp4", frames, fps=30)  # 41 frames, but 1.3 s of video
-    with pytest.raises(Exception, match="too short"):
+    with pytest.raises(Exception, match=r"lasts 1\.33 s .* a clip needs 5\.00 s"):
         check_predictions(tmp_path, ["a"], resample=True)
     with pytest.raises(VideoError, match="resample"):
         load_prediction(tmp_path, "a", resample=False)
