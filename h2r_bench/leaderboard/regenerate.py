@@ -10,8 +10,8 @@ CLI, and a stamp per entry (``<runs>/<entry>/stamp.json``) records what each sta
   prediction files (their sha256), the split, and the code and weights that score them (``EVALUATE_CODE``: the
   metrics, the evaluator, the pose estimator and controller, the simulator);
 * **verify** (``h2r-bench leaderboard verify --rerun --execute``: every number recomputed from the videos, the
-  model rerun in its mode, exec SR executed again, the board's record written): all of the above and the
-  leaderboard's code.
+  model rerun in its mode, exec SR executed again, the board's record written): all of the above and the code
+  that makes and signs the record (``VERIFY_CODE``; the ranking and the renderers only rebuild the board's files).
 
 A stage is redone when one of its inputs differs from the stamp (the reason is printed: "metric code changed",
 "no stamp", ...), and every later stage with it; ``--force`` redoes all. An entry whose inputs are unchanged is
@@ -41,7 +41,11 @@ GENERATE_CODE = ("h2r_bench.baselines", "h2r_bench.models", "h2r_bench.dataset",
                  "h2r_bench.calibration", "h2r_bench.runner")
 EVALUATE_CODE = ("h2r_bench.metrics", "h2r_bench.evaluate", "h2r_bench.scoring", "h2r_bench.policy", "h2r_bench.envs",
                  "h2r_bench.predictions", "h2r_bench.video")
-VERIFY_CODE = ("h2r_bench.leaderboard",)
+# what verify's record depends on (not the renderers, the ranking rule or this module: a new rule rebuilds the
+# board's files without verifying every entry again)
+VERIFY_CODE = tuple(f"h2r_bench.leaderboard.{m}" for m in ("verify", "verified", "validate", "signing", "rerun",
+                                                             "mode_check", "manifests", "features", "submission",
+                                                             "schema"))
 STAMP = "stamp.json"
 STAGES = ("generate", "evaluate", "verify")
 TEST_SPLITS = ("sim-h2r/test", "sim-epic/seen", "sim-epic/unseen")
