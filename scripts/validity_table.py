@@ -448,7 +448,7 @@ def main() -> int:
         view = None if args.no_view else make_view(split, args.runs)
         if view is not None:
             for row, folder in made:
-                make_view_eval(row, folder, view, args.clips)  # the panel compares the clips all entries have
+                make_view_eval(row, folder, view, None if row.kind == "board" else args.clips)  # eval takes a whole folder
         if args.make_only:
             continue
         for mode in MODES:
