@@ -175,7 +175,9 @@ class HttpClient:
                 raise TimeoutError(f"no complete answer within the deadline of {self.timeout:g} s (model option timeout)")
             return Response(raw.status, got, b"".join(chunks), url)
         except (OSError, http.client.HTTPException) as err:
-            if expired.is_set() and not isinstance(err, EditAPIError):
+            # the socket's own timeout (one wait as long as the whole deadline) can fire before the timer thread
+            # runs on a loaded machine: the deadline has passed either way
+            if (expired.is_set() or isinstance(err, TimeoutError)) and not isinstance(err, EditAPIError):
                 raise TimeoutError(f"no complete answer within the deadline of {self.timeout:g} s "
                                    "(model option timeout)") from None
             raise

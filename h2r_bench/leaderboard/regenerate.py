@@ -4,7 +4,7 @@ Each board entry (:data:`BOARD_RUNS`: a built-in model, a split, a mode) is made
 CLI, and a stamp per entry (``<runs>/<entry>/stamp.json``) records what each stage's result depends on:
 
 * **generate** (``h2r-bench run --execute``: generate, evaluate, execute): the model, its mode, the split's
-  manifest hash and the code and shipped weights that make the videos (``GENERATE_CODE``: the model adapters, the
+  manifest hash and the code and shipped weights that make the videos (``GENERATE_CODE`` and the entry's own adapter: the model, the
   dataset reader, the clip protocol);
 * **evaluate** (``h2r-bench run --resume --execute``: the same videos evaluated and executed again): the
   prediction files (their sha256), the split, and the code and weights that score them (``EVALUATE_CODE``: the
@@ -37,8 +37,8 @@ from pathlib import Path
 from h2r_bench.codehash import code_digest
 from h2r_bench.errors import H2RError
 
-GENERATE_CODE = ("h2r_bench.baselines", "h2r_bench.models", "h2r_bench.dataset", "h2r_bench.protocol",
-                 "h2r_bench.calibration", "h2r_bench.runner")
+GENERATE_CODE = ("h2r_bench.models", "h2r_bench.dataset", "h2r_bench.protocol", "h2r_bench.calibration",
+                 "h2r_bench.runner")  # and the entry's own model (model_code): another adapter's change redoes nothing
 EVALUATE_CODE = ("h2r_bench.metrics", "h2r_bench.evaluate", "h2r_bench.scoring", "h2r_bench.policy", "h2r_bench.envs",
                  "h2r_bench.predictions", "h2r_bench.video")
 # what verify's record depends on (not the renderers, the ranking rule or this module: a new rule rebuilds the
@@ -75,6 +75,19 @@ def _runs(splits: tuple[str, ...]) -> list[BoardRun]:
 BOARD_RUNS: tuple[BoardRun, ...] = tuple(_runs(TINY_SPLITS) + _runs(TEST_SPLITS))
 
 
+MODEL_NEEDS = {"h2r_bench.baselines.masquerade": ("h2r_bench.envs",)}  # Masquerade renders the sim world's Panda
+
+
+def model_code(model: str) -> tuple[str, ...]:
+    """The module or package that holds ``model``'s adapter (``h2r_bench.baselines.masquerade`` for both Masquerade
+    models, ``h2r_bench.baselines.trivial`` for the floors; from the model registry), and what it renders with."""
+    from h2r_bench.models.registry import model_targets
+
+    parts = model_targets()[model].split(":")[0].split(".")
+    adapter = ".".join(parts[:3])  # h2r_bench.baselines.<package or module>
+    return (adapter, *MODEL_NEEDS.get(adapter, ()))
+
+
 def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
     """What each stage's result depends on (compared with the stamp); a stage's inputs include the earlier ones'."""
     import hashlib
@@ -83,7 +96,7 @@ def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
     from h2r_bench.splits import resolve_split
 
     generate = {"model": entry.model, "split": entry.split, "mode": entry.mode,
-                "manifest_hash": resolve_split(entry.split).manifest_hash, "generate_code": code_digest(*GENERATE_CODE)}
+                "manifest_hash": resolve_split(entry.split).manifest_hash, "generate_code": code_digest(*GENERATE_CODE, *model_code(entry.model))}
     pred = folder / "predictions"
     hashes = prediction_hashes(pred, sorted(finished_clips(pred))) if pred.is_dir() else {}
     files = "sha256:" + hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()

@@ -111,3 +111,13 @@ def test_adopt_keeps_the_videos_of_a_run_without_a_stamp(tmp_path, monkeypatch):
     assert [why for *_, why in regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True)][0] == "no stamp"
     (folder / "run.json").write_text(json.dumps({**record, "limit": 2}))  # a trial run is never adopted
     assert regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True, adopt=True)[0][2] == "no stamp"
+
+
+def test_an_entry_is_stamped_with_its_own_adapter_not_every_baseline():
+    from h2r_bench.leaderboard.regenerate import GENERATE_CODE, model_code
+
+    assert "h2r_bench.baselines" not in GENERATE_CODE  # an edit-API change regenerates no Masquerade entry
+    assert model_code("copy-human") == model_code("first-frame") == ("h2r_bench.baselines.trivial",)
+    assert model_code("masquerade") == model_code("masquerade-gt-pose") == ("h2r_bench.baselines.masquerade",
+                                                                            "h2r_bench.envs")
+    assert model_code("mitty") == ("h2r_bench.baselines.mitty",)
