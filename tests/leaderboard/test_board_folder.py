@@ -83,12 +83,18 @@ def test_init_then_build_writes_only_into_the_current_folders_leaderboard(elsewh
 def test_verify_from_another_folder_writes_the_entry_and_its_record_into_its_leaderboard(elsewhere, capsys):
     """The README's path from a user's own folder: run, verify into ./leaderboard, build; the record that makes the
     entry verified lands beside the entry, not in the installed board."""
+    from h2r_bench.leaderboard.signing import PUBLIC_KEY_FILE, new_key_pair
+
     assert main(["run", "--model", "copy-human", "--out", "mine", "--no-progress"]) == 0
     assert main(["leaderboard", "init"]) == 0
+    private, public = new_key_pair()  # the maintainers' pair, throw-away; the private half outside the board
+    (elsewhere / "leaderboard" / PUBLIC_KEY_FILE).write_bytes(public)
+    (elsewhere / "maintainer.pem").write_bytes(private)
     capsys.readouterr()
     entry = "leaderboard/submissions/copy-human__sim-h2r__tiny__h2r.json"
     before = _files(elsewhere)
-    assert main(["leaderboard", "verify", "--pred", "mine/predictions", "mine/submission.json", "--out", entry]) == 0
+    assert main(["leaderboard", "verify", "--pred", "mine/predictions", "mine/submission.json", "--out", entry,
+                 "--signing-key", "maintainer.pem"]) == 0
     assert "record leaderboard/verified/copy-human__sim-h2r__tiny__h2r.json" in capsys.readouterr().out
     assert main(["leaderboard", "build"]) == 0
     new = sorted(set(_files(elsewhere)) - set(before))
