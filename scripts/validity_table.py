@@ -113,6 +113,15 @@ def evaluated_with() -> str:
     return code_digest(*EVALUATE_CODE)
 
 
+def scored_by_today(stamp: Path) -> bool:
+    """``stamp`` (a probe's or a view's ``STAMP``) names today's evaluation code."""
+    return stamp.is_file() and json.loads(stamp.read_text()).get("code") == evaluated_with()
+
+
+def stamp_today(stamp: Path) -> None:
+    stamp.write_text(json.dumps({"code": evaluated_with()}))
+
+
 def make(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
     """Generate, evaluate and execute ``row`` on ``split`` into ``folder`` unless it is there; a probe scored by
     other code than today's is scored again (its videos stand)."""
@@ -122,8 +131,7 @@ def make(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
             raise SystemExit(f"{folder}: the board's run of {row.model} ({row.board_mode}) on {split} is missing or "
                              "not executed; make it with `make board` (or pass --board to the folder that holds it)")
         return
-    stamp = folder / STAMP
-    if done and stamp.is_file() and json.loads(stamp.read_text()).get("code") == evaluated_with():
+    if done and scored_by_today(folder / STAMP):
         return
     if row.kind == "run":
         again = ["--resume"] if (folder / "run.json").is_file() else []
@@ -134,7 +142,7 @@ def make(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
         run_cmd([*H2R, "eval", "--pred", str(folder / "predictions"), "--split", split, "--out", str(folder),
                  "--limit", str(clips), "--name", slug(row.label), "--no-progress", "--force", "--execute"])
     (folder / "view" / "metrics.json").unlink(missing_ok=True)  # scored again below, by the same code
-    stamp.write_text(json.dumps({"code": evaluated_with()}))
+    stamp_today(folder / STAMP)
 
 
 def make_other_clip(row: Row, split: str, folder: Path, clips: int, board: Path) -> None:
@@ -190,13 +198,11 @@ def make_view(split: str, runs: Path) -> Path:
 def make_view_eval(row: Row, folder: Path, view: Path, clips: int | None) -> Path:
     """The same videos scored against the real-format view (no execution: a real split has no simulator)."""
     out = folder / "view"
-    stamp = out / STAMP
-    fresh = stamp.is_file() and json.loads(stamp.read_text()).get("code") == evaluated_with()
-    if not ((out / "metrics.json").is_file() and fresh):
+    if not ((out / "metrics.json").is_file() and scored_by_today(out / STAMP)):
         limit = ["--limit", str(clips)] if clips else []
         run_cmd([*H2R, "eval", "--pred", str(folder / "predictions"), "--split", str(view), "--out", str(out),
                  "--name", slug(row.label), "--no-progress", "--force", *limit])
-        stamp.write_text(json.dumps({"code": evaluated_with()}))
+        stamp_today(out / STAMP)
     return out
 
 
@@ -448,7 +454,8 @@ def main() -> int:
         view = None if args.no_view else make_view(split, args.runs)
         if view is not None:
             for row, folder in made:
-                make_view_eval(row, folder, view, None if row.kind == "board" else args.clips)  # eval takes a whole folder
+                # a board row's folder is scored whole (eval refuses predictions beyond --limit)
+                make_view_eval(row, folder, view, None if row.kind == "board" else args.clips)
         if args.make_only:
             continue
         for mode in MODES:

@@ -4,8 +4,8 @@ Each board entry (:data:`BOARD_RUNS`: a built-in model, a split, a mode) is made
 CLI, and a stamp per entry (``<runs>/<entry>/stamp.json``) records what each stage's result depends on:
 
 * **generate** (``h2r-bench run --execute``: generate, evaluate, execute): the model, its mode, the split's
-  manifest hash and the code and shipped weights that make the videos (``GENERATE_CODE`` and the entry's own adapter: the model, the
-  dataset reader, the clip protocol);
+  manifest hash and the code and shipped weights that make the videos (``GENERATE_CODE``: the model registry,
+  the dataset reader, the clip protocol; and the entry's own adapter, ``model_code``);
 * **evaluate** (``h2r-bench run --resume --execute``: the same videos evaluated and executed again): the
   prediction files (their sha256), the split, and the code and weights that score them (``EVALUATE_CODE``: the
   metrics, the evaluator, the pose estimator and controller, the simulator);
@@ -96,7 +96,8 @@ def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
     from h2r_bench.splits import resolve_split
 
     generate = {"model": entry.model, "split": entry.split, "mode": entry.mode,
-                "manifest_hash": resolve_split(entry.split).manifest_hash, "generate_code": code_digest(*GENERATE_CODE, *model_code(entry.model))}
+                "manifest_hash": resolve_split(entry.split).manifest_hash,
+                "generate_code": code_digest(*GENERATE_CODE, *model_code(entry.model))}
     pred = folder / "predictions"
     hashes = prediction_hashes(pred, sorted(finished_clips(pred))) if pred.is_dir() else {}
     files = "sha256:" + hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
@@ -192,6 +193,7 @@ def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False,
     verify's rerun of the model is what proves the videos are today's model's."""
     stamp = load_stamp(folder) or {}
     inputs = stage_inputs(entry, folder)
+    adopted = adopt and adoptable(entry, folder)
     whys: dict[str, str | None] = {}
     earlier = None
     for stage in STAGES:
@@ -201,14 +203,14 @@ def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False,
             why = f"{earlier} redone"
         elif stage == "generate" and not (folder / "execute.json").is_file():
             why = "no run"
-        elif stage == "generate" and not stamp and adopt and adoptable(entry, folder):
+        elif stage == "generate" and not stamp and adopted:
             why = None
-        elif stage == "evaluate" and "evaluate" not in stamp and adopt and adoptable(entry, folder):
+        elif stage == "evaluate" and "evaluate" not in stamp and adopted:
             why = "adopted: evaluated again"
         elif stage == "verify" and not record.is_file():
             why = "no record"
-        elif stage == "verify" and record_fails(record):
-            why = record_fails(record)
+        elif stage == "verify" and (failed := record_fails(record)):  # checks the signature: once
+            why = failed
         else:
             why = stale(stamp, stage, inputs[stage])
         whys[stage] = why

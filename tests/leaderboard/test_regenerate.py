@@ -108,7 +108,8 @@ def test_adopt_keeps_the_videos_of_a_run_without_a_stamp(tmp_path, monkeypatch):
     monkeypatch.setattr(regenerate, "record_fails", lambda record: None)
     whys = [why for *_, why in regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True, adopt=True)]
     assert whys == ["up to date", "adopted: evaluated again", "evaluate redone"]
-    assert [why for *_, why in regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True)][0] == "no stamp"
+    plain = regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True)
+    assert plain[0][2] == "no stamp"
     (folder / "run.json").write_text(json.dumps({**record, "limit": 2}))  # a trial run is never adopted
     assert regenerate.regenerate(tmp_path / "runs", tmp_path / "board", dry_run=True, adopt=True)[0][2] == "no stamp"
 

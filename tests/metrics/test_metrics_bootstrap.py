@@ -60,8 +60,8 @@ def test_statistic_ci_uses_the_same_draws():
 
 
 def test_registry_declares_every_metric_once():
-    assert list(METRICS) == ["sr", "preference", "exec_sr", "exec_progress", "trajectory_error_cm", "trajectory_similarity",
-                             "gripper_agreement", "no_robot_frames", "motion_similarity", "dynamic_degree", "fvd", "psnr",
+    assert list(METRICS) == ["sr", "preference", "exec_sr", "exec_progress", "trajectory_error_cm",
+                             "trajectory_similarity", "gripper_agreement", "no_robot_frames", "motion_similarity", "dynamic_degree", "fvd", "psnr",
                              "ssim", "mse", "embodiment", "arm_similarity", "clip_similarity", "dreamsim_similarity", "human_score"]
     lower_better = {name for name, m in METRICS.items() if not m.higher_is_better}
     assert lower_better == {"fvd", "mse", "trajectory_error_cm", "no_robot_frames"}
