@@ -275,9 +275,11 @@ def entry_values(rows_by_clip: dict[str, dict], ids: list[str], names: list[str]
 
 def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) -> dict:
     """Tau and AUROC of every metric and of the board's rule, for one split, one mode, sim or view."""
-    from h2r_bench.leaderboard.table import Cell, Entry, rank_entries, rank_keys
+    from h2r_bench.leaderboard.counting import counted_values
+    from h2r_bench.leaderboard.table import RULE_KEYS, Cell, Entry, rank_entries, rank_keys
     from h2r_bench.metrics.frechet import fvd_report
     from h2r_bench.metrics.registry import METRICS
+    from h2r_bench.protocol import PROTOCOL
 
     sim = [(row, per_clip(folder)) for row, folder in entries]
     scored = [(row, per_clip(folder / "view") if view else rows_, folder) for (row, rows_), (_, folder)
@@ -313,20 +315,26 @@ def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) ->
             labels = np.concatenate([success[row.label] for row, _, _ in scored if not row.oracle])
             aurocs[name] = auroc(pooled, labels)
     # the board's own rule on these numbers (view: the split has no simulator, so no exec columns)
-    board_entries = []
+    board_entries, counted = [], {}
+    by_label = {row.label: (rows_, exec_rows) for (row, rows_, _), (_, exec_rows) in zip(scored, sim, strict=True)}
     for row, values in ranked:
         cells = {n: Cell(None) for n in METRICS}
         for n, v in values.items():
             if n in METRICS and not (view and METRICS[n].group == "execution"):
                 cells[n] = Cell(v)
+        rows_, exec_rows = by_label[row.label]
+        clip_rows = [{**rows_[c], **({} if view else {k: exec_rows[c][k] for k in ("exec_sr", "exec_progress")})}
+                     for c in ids]
+        counted[row.label] = counted_values(clip_rows, tuple(k for k in RULE_KEYS if cells[k].value is not None),
+                                            PROTOCOL.num_frames)
         board_entries.append(Entry(row.label, None, False, mode, split if not view else f"{split} (view)", "",
-                                   len(ids), cells, ""))
+                                   len(ids), cells, "", counted=counted[row.label]))
     keys = rank_keys(board_entries, simulated=not view)
     order = rank_entries(board_entries, keys, simulated=not view)
     rank_of = {e.method: e.rank for e in order}
     taus["board rule"] = kendall([-rank_of[row.label] for row, _ in ranked], prog)
     return {"split": split, "mode": mode, "view": view, "clips": len(ids), "table": table, "tau": taus,
-            "auroc": aurocs, "keys": keys, "rank": rank_of, "rows": [row for row, _ in ranked],
+            "auroc": aurocs, "keys": keys, "rank": rank_of, "counted": {k: c.counted for k, c in counted.items()}, "rows": [row for row, _ in ranked],
             "oracle": [row for row, _, _ in scored if row.oracle]}
 
 
@@ -396,14 +404,14 @@ def checks(result: dict) -> list[tuple[bool, str]]:
 
 def markdown(result: dict) -> str:
     cols = list(next(iter(result["table"].values())))
-    head = "| videos | rank | " + " | ".join(info(c).header for c in cols) + " |"
+    head = "| videos | rank | counted | " + " | ".join(info(c).header for c in cols) + " |"
     lines = [f"#### {result['split']}{' — real-format view' if result['view'] else ''}, {result['mode']} "
-             f"({result['clips']} clips; ranked by {', then '.join(info(k).label for k in result['keys'])})", "",
-             head, "|---|---:|" + "---:|" * len(cols)]
+             f"({result['clips']} clips; ranked by {', then '.join(info(k).label for k in result['keys'])}, over the "
+             "counted clips)", "", head, "|---|---:|---:|" + "---:|" * len(cols)]
     order = sorted(result["table"], key=lambda lab: result["rank"].get(lab, 0))
     for label in order:
         v = result["table"][label]
-        lines.append(f"| {label} | {result['rank'].get(label, '–')} | "
+        lines.append(f"| {label} | {result['rank'].get(label, '–')} | {result['counted'].get(label, '–')} | "
                      + " | ".join(info(c).format(v.get(c)) for c in cols) + " |")
     lines += ["", "| | " + " | ".join(info(c).label if c != "board rule" else c for c in result["tau"]) + " |",
               "|---|" + "---:|" * len(result["tau"]),

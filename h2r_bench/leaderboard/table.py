@@ -4,8 +4,9 @@ Columns come from the metrics registry (``h2r_bench.metrics.METRICS``: every met
 set, in its order, with its label, direction and precision). Ranking follows the primary metric
 (:func:`rank_keys`), stated above each table: by expert SR where a study's scores exist; then by the
 split's rule, ``SIM_RULE`` on sim splits (an entry never executed is shown unranked) and ``REAL_RULE``
-elsewhere, each chosen by its measured agreement with the simulator's outcome (docs/metrics.md). A
-missing value ranks last; equal keys share a rank. Oracles (recognised from their data by
+elsewhere, each chosen by its measured agreement with the simulator's outcome (docs/metrics.md), each
+key over the entry's *counted* clips (``counting``: a clip whose video shows no robot, or not the clip's
+scene, counts at the key's worst value). A missing value ranks last; equal keys share a rank. Oracles (recognised from their data by
 ``validate``) are shown as a ceiling, without a rank.
 """
 
@@ -15,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from h2r_bench.leaderboard.counting import Counted, counted_values
 from h2r_bench.metrics.registry import METRICS, board_metrics
 
 # Board columns: (metric name, header, decimals), from the registry.
@@ -25,6 +27,7 @@ MODES: tuple[str, ...] = ("h2r", "hi2r")
 PRIMARY = "sr"
 SIM_RULE = ("exec_sr", "exec_progress")  # sim splits: executed in H2R-Kitchen-v0
 REAL_RULE = ("motion_similarity",)  # splits without a simulator (real H&R, EPIC)
+RULE_KEYS = tuple(dict.fromkeys(SIM_RULE + REAL_RULE))  # the keys read over the counted clips (``counting``)
 NOT_EXECUTED = "not executed"  # a sim entry without exec SR: shown, never ranked below the executed ones
 FLOORS = ("trajectory_error_cm", "trajectory_similarity", "gripper_agreement")
 EMBODIMENT_SHORT = {"arm_similarity": "arm", "clip_similarity": "CLIP", "dreamsim_similarity": "DreamSim",
@@ -64,6 +67,7 @@ class Entry:
     rank: int | None = None  # None for an oracle (shown above the ranked entries) and an unranked entry
     unranked: str | None = None  # why a non-oracle entry has no rank (``NOT_EXECUTED``)
     floors: dict[str, float] = field(default_factory=dict)  # the metric on the reference videos (estimator's error)
+    counted: Counted | None = None  # the rule's keys over the counted clips (None: the cells' values rank)
     paper: str | None = None  # the method's optional paper URL, size as its authors state it, and notes
     params: str | None = None
     notes: str | None = None
@@ -71,8 +75,15 @@ class Entry:
     @property
     def tags(self) -> list[str]:
         flags = (("baseline", self.baseline), ("oracle", self.oracle), ("privileged", self.privileged))
+        partly = self.counted is not None and self.counted.counted < self.counted.clips and not self.oracle
         return ([t for t, on in flags if on] + [self.tier] + [f"{c} self-reported" for c in self.self_reported]
-                + ([self.unranked] if self.unranked else []))
+                + ([self.unranked] if self.unranked else []) + ([self.counted.summary()] if partly else []))
+
+    def rule_value(self, name: str) -> float | None:
+        """What ``name`` ranks by: its value over the counted clips for a rule key, else the cell's value."""
+        if self.counted is not None and name in self.counted.values:
+            return self.counted.values[name]
+        return self.cells[name].value
 
 
 @dataclass(frozen=True)
@@ -112,11 +123,12 @@ def entry_from_submission(sub: dict[str, Any], source: str = "", facts=None) -> 
     meth = sub["method"]
     floors = {n: float(m["aggregates"][n]["floor"]["value"]) for n in FLOORS
               if ((m["aggregates"].get(n) or {}).get("floor") or {}).get("value") is not None}
+    counted = counted_values(m["per_clip"], RULE_KEYS, int(m["protocol"]["num_frames"]))
     return Entry(meth["name"], meth["url"], bool(facts and facts.baseline), m["mode"], m["split"], m["manifest_hash"],
                  m["num_clips"], cells, source, oracle=bool(facts and facts.oracle),
                  privileged=bool(facts.privileged) if facts else m["model"].get("privileged") is True,
-                 tier=facts.tier if facts else "self-reported",
-                 floors=floors, paper=meth.get("paper"), params=meth.get("params"), notes=meth.get("notes"))
+                 tier=facts.tier if facts else "self-reported", floors=floors, counted=counted,
+                 paper=meth.get("paper"), params=meth.get("params"), notes=meth.get("notes"))
 
 
 def rank_keys(entries: list[Entry], simulated: bool) -> tuple[str, ...]:
@@ -128,10 +140,10 @@ def rank_keys(entries: list[Entry], simulated: bool) -> tuple[str, ...]:
 
 
 def sort_key(entry: Entry, keys: tuple[str, ...] = REAL_RULE) -> tuple:
-    """Ascending key: better first, missing values last."""
+    """Ascending key: better first, missing values last (a rule key over the entry's counted clips)."""
     key: list[Any] = []
     for name in keys:
-        v = entry.cells[name].value
+        v = entry.rule_value(name)
         missing = v is None
         key += [missing, 0.0 if missing else (-v if higher_is_better(name) else v)]
     return tuple(key)
@@ -214,7 +226,7 @@ def rank_board(board: SplitBoard, agreement: dict | None = None) -> SplitBoard:
                                "exec SR): shown unranked, tagged *not executed*; `h2r-bench leaderboard verify` "
                                "executes an entry.")
         for name in board.rank_by[:-1]:
-            values = [e.cells[name].value for e in ranked if e.cells[name].value is not None]
+            values = [e.rule_value(name) for e in ranked if e.rule_value(name) is not None]
             if len(ranked) > 1 and values and all(v == 0 for v in values):
                 rest = ", then ".join(METRICS[k].label for k in board.rank_by[board.rank_by.index(name) + 1:])
                 board.notes.append(f"{mode}: every ranked entry has {METRICS[name].label} 0, so it orders nothing "
@@ -291,18 +303,23 @@ def arrow(name: str) -> str:
     return "↑" if higher_is_better(name) else "↓"
 
 
+COUNTED = ("each over the counted clips: a clip whose video shows no robot, or not the clip's scene, counts 0 "
+           "(docs/metrics.md, \"Counted clips\")")
+
+
 def ranking_rule(keys: tuple[str, ...] | None = None) -> str:
     """The ranking rule in words; with ``keys``, the keys one table uses."""
     if keys is None:
         sim = ", then ".join(METRICS[k].label for k in SIM_RULE)
         real = ", then ".join(METRICS[k].label for k in REAL_RULE)
         return (f"Ranking follows the primary metric: by expert SR where a study's scores exist; then, on sim splits, "
-                f"by {sim} (the simulator's physical outcome; an entry that was not executed is shown unranked); on "
-                f"splits without a simulator by {real}, the rule that agrees best with exec progress on the sim "
-                "splits' real-format views (docs/metrics.md). Within each split and mode; a missing value ranks last "
-                "and equal values share a rank.")
+                f"by {sim} (the simulator's physical outcome first; an entry that was not executed is shown unranked); "
+                f"on splits without a simulator by {real}, the rule that agrees best with exec progress on the sim "
+                f"splits' real-format views (docs/metrics.md); {COUNTED}. Within each split and mode; a missing value "
+                "ranks last and equal values share a rank.")
     parts = [f"{METRICS[k].label} ({'higher' if higher_is_better(k) else 'lower'} is better)" for k in keys]
-    return "Ranked by " + ", then ".join(parts) + "."
+    counted = f", {COUNTED}" if any(k in RULE_KEYS for k in keys) else ""
+    return "Ranked by " + ", then ".join(parts) + counted + "."
 
 
 NOTES = (
