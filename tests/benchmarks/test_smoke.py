@@ -27,6 +27,7 @@ SMOKE: dict[str, list[str]] = {
     "bench_mitty_codec.py": [*TINY, "--limit", "1", "--out", "{tmp}"],
     "bench_mitty_gpu.py": ["--tiny", "--steps", "1"],
     "bench_sim_render.py": ["--clips", "1"],
+    "counted_clips.py": [*TINY, "--clips", "2"],
     "controller_tolerance.py": [*TINY, "--tasks", "pick_place", "--clips", "1", "--offsets", "0,0,0"],
     "env_consistency.py": ["--clips", "1"],
     "estimator_parts.py": [*TINY, "--clips", "1", "--tasks", "pick_place", "--variants", "NNN"],

@@ -12,7 +12,7 @@ must have made them), each over the counted clips' scene gate:
   clip), whole frame;
 * ``relative region``: both.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/real_rule_candidates.py            # both panel splits, ~15 min
+    OMP_NUM_THREADS=1 .venv/bin/python scripts/real_rule_candidates.py            # both panel splits, ~15 min
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 def region_cells(robot: np.ndarray, human: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
