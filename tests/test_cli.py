@@ -164,7 +164,9 @@ def test_a_run_whose_videos_show_no_robot_says_so():
 
     text = summary(result([41, 41]))
     assert "NO ROBOT: the pose estimator finds no gripper in 41.0 of 41 frames" in text and "2 of 2 clips" in text
-    assert "NO ROBOT" not in summary(result([0, 3]))
+    assert "COUNTED: 0 of 2 clips counted (2: no robot) by the board's ranking rule" in text
+    assert "NO ROBOT" not in summary(result([0, 3])) and "COUNTED" not in summary(result([0, 3]))
+    assert "COUNTED: 1 of 2 clips counted (1: no robot) by the board's ranking rule" in summary(result([0, 30]))
 
 
 def test_execute_has_no_progress_and_limit(capsys):

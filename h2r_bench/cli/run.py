@@ -105,25 +105,35 @@ def summary(result: dict) -> str:
         lines.append(f"  ({result['aggregates']['fvd']['note']})")
     if result["aggregates"].get("embodiment", {}).get("unavailable"):
         lines.append("  (metrics.json aggregates.embodiment.unavailable says where each missing component's weights go)")
-    warning = no_robot_warning(result)
-    if warning:
-        lines.append(warning)
+    lines += [line for line in (no_robot_warning(result), counted_line(result)) if line]
     return "\n".join(lines)
 
 
-NO_ROBOT_SHARE = 0.5  # a run whose videos show no gripper in more than this share of frames is told so
+def counted_line(result: dict) -> str | None:
+    """One line when the board's ranking rule would not count every clip (h2r_bench.leaderboard.counting: no robot,
+    or not the clip's scene), so a submitter knows before submitting; else None."""
+    from h2r_bench.leaderboard.counting import counted_values
+    from h2r_bench.protocol import PROTOCOL
+
+    counted = counted_values(result.get("per_clip") or [], (), PROTOCOL.num_frames)
+    if counted.counted == counted.clips:
+        return None
+    return (f"  COUNTED: {counted.summary()} by the board's ranking rule; the others score 0 on its keys "
+            "(docs/metrics.md, \"Counted clips\")")
 
 
 def no_robot_warning(result: dict) -> str | None:
     """One line when the pose estimator finds no gripper in most frames of the run's videos (the robot the task
     needs is not in them, whatever the appearance metrics say), else None."""
+    from h2r_bench.leaderboard.counting import ROBOT_FRAMES
     from h2r_bench.protocol import PROTOCOL
 
+    most_frames = (1 - ROBOT_FRAMES) * PROTOCOL.num_frames  # more frames without a gripper than this: "most"
     agg = result["aggregates"].get("no_robot_frames") or {}
-    if agg.get("value") is None or agg["value"] <= NO_ROBOT_SHARE * PROTOCOL.num_frames:
+    if agg.get("value") is None or agg["value"] <= most_frames:
         return None
     rows = [r["no_robot_frames"] for r in result["per_clip"] if r.get("no_robot_frames") is not None]
-    most = sum(v > NO_ROBOT_SHARE * PROTOCOL.num_frames for v in rows)
+    most = sum(v > most_frames for v in rows)
     return (f"  NO ROBOT: the pose estimator finds no gripper in {agg['value']:.1f} of {PROTOCOL.num_frames} frames "
             f"per clip on average ({most} of {len(rows)} clips mostly without one): these videos do not show the robot "
             "doing the task, whatever the appearance metrics above say")
