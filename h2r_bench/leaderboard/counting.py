@@ -12,8 +12,9 @@ clip, from numbers every submission's rows already hold (and the board's verify 
 
 A clip that fails either counts at its key's worst value (0 for each of the rule's keys): never dropped, so a
 method cannot raise its score by failing clips. The thresholds come from the train splits
-(``benchmarks/counted_clips.py``): each sits between the two kinds of video it must tell apart there, so every
-measured metric stays as it is and only the rule reads them.
+(``benchmarks/counted_clips.py``): each keeps every video there that should count (the clip's own human video for
+the scene, the reference robot video for the robot) and rejects most of the others (docs/metrics.md, "Counted
+clips", has the numbers and the gate's known misses). Every measured metric stays as it is; only the rule reads them.
 """
 
 from __future__ import annotations
