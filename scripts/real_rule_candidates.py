@@ -44,17 +44,12 @@ def region_cells(robot: np.ndarray, human: np.ndarray, shape: tuple[int, ...]) -
 
 
 def similarity(gen: np.ndarray, ref: np.ndarray, cells: np.ndarray | None = None) -> float:
-    """Motion similarity (``h2r_bench.metrics.motion``) over the moving cells, within ``cells`` when given."""
-    from h2r_bench.metrics.motion import MOVING
+    """The evaluator's motion similarity, over ``cells`` only when given (a cell outside them moves in neither)."""
+    from h2r_bench.metrics.motion import motion_similarity
 
-    g, r = np.linalg.norm(gen, axis=-1), np.linalg.norm(ref, axis=-1)
-    moving = np.maximum(g, r) > MOVING
-    if cells is not None:
-        moving &= cells
-    if not moving.any():
-        return 1.0
-    diff = np.linalg.norm(gen - ref, axis=-1)[moving].sum(dtype=np.float64)
-    return float(np.clip(1.0 - diff / (g[moving] + r[moving]).sum(dtype=np.float64), 0.0, 1.0))
+    if cells is None:
+        return motion_similarity(gen, ref)
+    return motion_similarity(gen * cells[..., None], ref * cells[..., None])
 
 
 def relative(flow: np.ndarray) -> np.ndarray:
@@ -76,6 +71,7 @@ def measure(split: str, clips: int, runs: Path, board: Path) -> list[str]:
     from h2r_bench.leaderboard.counting import failed_gate
     from h2r_bench.metrics.motion import clip_flow
     from h2r_bench.predictions import load_prediction
+    from h2r_bench.protocol import PROTOCOL
     from h2r_bench.splits import resolve_split
 
     local = resolve_split(split)
@@ -99,7 +95,7 @@ def measure(split: str, clips: int, runs: Path, board: Path) -> list[str]:
             per_clip = []
             for cid in ids:
                 values = candidates(clip_flow(load_prediction(folder / "predictions", cid)), *refs[cid])
-                counted = failed_gate({"psnr": rows[cid]["psnr"]}, len(dataset.video(cid))) is None
+                counted = failed_gate({"psnr": rows[cid]["psnr"]}, PROTOCOL.num_frames) is None
                 per_clip.append({k: v if counted else 0.0 for k, v in values.items()})
             scores[str(folder)] = {k: float(np.mean([p[k] for p in per_clip])) for k in per_clip[0]}
             progress[str(folder)] = float(np.mean([rows[c]["exec_progress"] for c in ids]))

@@ -334,7 +334,8 @@ def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) ->
     rank_of = {e.method: e.rank for e in order}
     taus["board rule"] = kendall([-rank_of[row.label] for row, _ in ranked], prog)
     return {"split": split, "mode": mode, "view": view, "clips": len(ids), "table": table, "tau": taus,
-            "auroc": aurocs, "keys": keys, "rank": rank_of, "counted": {k: c.counted for k, c in counted.items()}, "rows": [row for row, _ in ranked],
+            "auroc": aurocs, "keys": keys, "rank": rank_of, "counted": {k: c.counted for k, c in counted.items()},
+            "rows": [row for row, _ in ranked],
             "oracle": [row for row, _, _ in scored if row.oracle]}
 
 

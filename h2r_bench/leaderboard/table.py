@@ -6,8 +6,8 @@ set, in its order, with its label, direction and precision). Ranking follows the
 split's rule, ``SIM_RULE`` on sim splits (an entry never executed is shown unranked) and ``REAL_RULE``
 elsewhere, each chosen by its measured agreement with the simulator's outcome (docs/metrics.md), each
 key over the entry's *counted* clips (``counting``: a clip whose video shows no robot, or not the clip's
-scene, counts at the key's worst value). A missing value ranks last; equal keys share a rank. Oracles (recognised from their data by
-``validate``) are shown as a ceiling, without a rank.
+scene, counts at the key's worst value). A missing value ranks last; equal keys share a rank. Oracles
+(recognised from their data by ``validate``) are shown as a ceiling, without a rank.
 """
 
 from __future__ import annotations

@@ -37,7 +37,8 @@ def test_a_clip_that_fails_counts_at_the_worst_value_and_is_not_dropped():
 
 
 def _entry(name: str, rows: list[dict]) -> Entry:
-    means = {k: sum(r[k] for r in rows) / len(rows) for k in rows[0] if k in dict.fromkeys(n for n, _, _ in COLUMNS)}
+    columns = {n for n, _, _ in COLUMNS}
+    means = {k: sum(r[k] for r in rows) / len(rows) for k in rows[0] if k in columns}
     cells = {n: Cell(means.get(n)) for n, _, _ in COLUMNS}
     return Entry(name, None, False, "h2r", "sim-h2r/test", "", len(rows), cells, "",
                  counted=counted_values(rows, SIM_RULE, FRAMES))
