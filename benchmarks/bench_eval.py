@@ -19,7 +19,8 @@ flow of the motion metrics, the pose estimator's read of the trajectory metrics 
 in the form it had before issue 18 (default memory layout, ``no_grad``, a forward-difference Jacobian in the
 kinematic fit), the I3D forward), and gives each as a
 share of a warm evaluation's per-clip work. Each evaluation here gets a cache home of its own
-(``H2R_BENCH_CACHE``): the trajectory reads are cached there, not under ``--cache-dir``.
+(``H2R_BENCH_CACHE``): the trajectory reads are cached there, not under ``--cache-dir``; the compiled Panda of
+the pose estimator (``models/``, made once per machine) is copied in.
 
     .venv/bin/python benchmarks/bench_eval.py --clips 12 50          # sim-h2r/test, CPU
     .venv/bin/python benchmarks/bench_eval.py --clips 12 --device cuda
@@ -174,9 +175,10 @@ def _measure(cmd: list[str], marker: str | None = None, gpu: bool = False, env: 
 
 
 def bench(args) -> None:
-    from h2r_bench.splits import resolve_split
+    from h2r_bench.splits import data_home, resolve_split
 
     split = resolve_split(args.split)
+    data = data_home()  # the splits stay where they are when each evaluation gets a cache home of its own
     work = Path(args.workdir or tempfile.mkdtemp(prefix="bench_eval_"))
     all_preds = work / "predictions-all"
     biggest = max(args.clips)
@@ -212,10 +214,11 @@ def bench(args) -> None:
                                    "--out", str(work / f"n{count}-{phase}"),  # eval refuses to overwrite results
                                    "--cache-dir", str(cache), "--device", args.device]
                 home = work / f"n{count}" / f"home-{rep}"
+                _compiled_panda(home)
                 if phase == "warm":  # a new model on a split seen before: the references' reads stay, its own go
                     _forget_prediction_reads(split, pred_dir, split.clip_ids[:count], home)
                 evaluation = _measure(eval_cmd, marker=f"evaluating {split.name}", gpu=gpu,
-                                      env={**os.environ, "H2R_BENCH_CACHE": str(home)})
+                                      env={**os.environ, "H2R_BENCH_CACHE": str(home), "H2R_BENCH_DATA": str(data)})
                 evaluation.pop("stdout")
                 result[phase] = {"floor": floor, "eval": evaluation, "load": f"{load_before} -> {_load()}"}
                 ratio = evaluation["wall_s"] / floor["forward_s"]
@@ -238,6 +241,17 @@ def bench(args) -> None:
           "CPU seconds (all threads) instead of wall seconds, less sensitive to other users of the machine.")
     if not gpu:
         print("GPU figures (--device cuda: GPU utilisation, clips/s) are open: run with --device cuda on a GPU machine.")
+
+
+def _compiled_panda(home: Path) -> None:
+    """The compiled Panda of the pose estimator's fit in ``home`` (made once per machine, not per split: a cold run
+    here is a split seen for the first time, on a machine that has evaluated before)."""
+    from h2r_bench.policy.kinematics import panda_model
+    from h2r_bench.splits import cache_home
+
+    panda_model()  # compiled into this process's cache home if it was not there
+    if not (home / "models").is_dir():
+        shutil.copytree(cache_home() / "models", home / "models")
 
 
 def _forget_prediction_reads(split, pred_dir: Path, clip_ids: list[str], home: Path) -> None:

@@ -44,8 +44,7 @@ def measure(split: str, clips: int) -> dict[str, np.ndarray]:
         poses = load_extras(local.root, cid, keys=("camera_poses",))["camera_poses"]
         for key, video in (("robot_found", robot), ("human_found", human)):
             traj = read_trajectory(estimator, video, poses, meta[cid].get("camera_fovy"), cache)
-            found = traj.found if traj.found is not None else np.ones(len(traj.pos), bool)
-            out[key].append(float(np.mean(found)))
+            out[key].append(float(np.mean(traj.shows_gripper)))
     return {k: np.array(v) for k, v in out.items()}
 
 

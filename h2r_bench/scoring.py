@@ -193,6 +193,7 @@ def score_shard(
                     row.update(scorer.score(work.clip_id, work.pred, work.ref))
                 positions[i], real_feats[i], fake_feats[i] = work.position, real, fake
                 values[i] = [row[c] for c in columns]
+                _release_freed_memory()
                 bar.update()
             bar.close()
             for future in writes:
@@ -201,6 +202,24 @@ def score_shard(
         cv2.setNumThreads(previous_cv)
         torch.set_num_threads(previous_torch)
     return ShardScores(positions, values, real_feats, fake_feats)
+
+
+def _release_freed_memory() -> None:
+    """Hand the pages of freed blocks back to the system (glibc ``malloc_trim``; a no-op elsewhere)."""
+    global _TRIM
+    if _TRIM is None:
+        import ctypes
+        import ctypes.util
+
+        try:
+            _TRIM = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _TRIM = False
+    if _TRIM:
+        _TRIM(0)
+
+
+_TRIM = None
 
 
 GENERATED = "generated"  # the feature cache's namespace for generated clips, keyed by their frames' sha256

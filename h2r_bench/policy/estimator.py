@@ -40,6 +40,7 @@ PARTS = ("keypoints", "grip")
 CLOSE_BELOW = 0.07  # m: finger opening below which the gripper is commanded closed
 FOUND_SPREAD_PX = 16.0  # grip-site heatmap spread (full-size px) below which a frame shows a gripper
 SMOOTH_WINDOW = 5
+CHUNK = 16  # frames per forward of the keypoint net (and per resize): bounds the memory a read holds
 
 
 @dataclass
@@ -52,6 +53,11 @@ class Trajectory:
     quat: np.ndarray
     opening: np.ndarray
     found: np.ndarray | None = None
+
+    @property
+    def shows_gripper(self) -> np.ndarray:
+        """(T,) bool: ``found``, or every frame where it is unknown (a read of recorded labels)."""
+        return self.found if self.found is not None else np.ones(len(self.pos), bool)
 
     def actions(self) -> np.ndarray:
         """(T, 7) in the dataset's ``action`` convention: target position, rotation vector, gripper close (0/1)."""
@@ -180,7 +186,8 @@ class KeypointEstimator:
         x = torch.as_tensor(frames)
         x = x.float() / 255 if x.dtype == torch.uint8 else x.float()
         with torch.inference_mode():
-            outs = [self.net(x[i : i + 16].contiguous(memory_format=torch.channels_last)) for i in range(0, len(x), 16)]
+            outs = [self.net(x[i : i + CHUNK].contiguous(memory_format=torch.channels_last))
+                    for i in range(0, len(x), CHUNK)]
         uv = torch.cat([o.uv for o in outs]).numpy().astype(np.float64)
         spread = torch.cat([o.spread for o in outs]).numpy().astype(np.float64)
         inside = torch.sigmoid(torch.cat([o.inside for o in outs])).numpy().astype(np.float64)
@@ -210,7 +217,10 @@ class KeypointEstimator:
 
         if len(camera_poses) != len(video):
             raise ValueError(f"{len(video)} frames but {len(camera_poses)} camera poses")
-        uv, weights, spread = self.keypoints(prepare(video, self.net.config), with_spread=True)
+        import torch
+
+        small = torch.cat([prepare(video[i : i + CHUNK], self.net.config) for i in range(0, len(video), CHUNK)])
+        uv, weights, spread = self.keypoints(small, with_spread=True)  # full-size float frames held CHUNK at a time
         found = spread[:, KEYPOINTS.index("gripper0_grip_site")] < FOUND_SPREAD_PX
         fits = self.fit(None, camera_poses, fovy, keypoints=(uv, weights))
         opening = None

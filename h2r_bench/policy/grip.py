@@ -129,7 +129,8 @@ def read_openings(net: GripNet, frames: np.ndarray, geometry: CropGeometry, batc
     out = []
     with torch.no_grad():
         for i in range(0, len(frames), batch):
-            x = torch.from_numpy(np.array(frames[i : i + batch])).permute(0, 3, 1, 2).float() / 255  # a copy: frames may be read-only
+            x = torch.from_numpy(np.array(frames[i : i + batch]))  # a copy: frames may be read-only
+            x = x.float().div_(255).permute(0, 3, 1, 2)
             g = geometry[i : i + batch]
             out.append(net(crop(x, g, net.config.size), torch.as_tensor(g.view, dtype=torch.float32)))
     return torch.cat(out).numpy().astype(np.float64)

@@ -8,11 +8,13 @@ the pixel residuals, Huber-weighted, warm-started from the previous frame and pu
 Depth, which a single small gripper hardly shows, comes from the whole arm: the base is fixed, so the
 shoulder, elbow and wrist pin the grip site in 3-D. The result is always a pose the Panda can take.
 
-The kinematics are the sim world's own MuJoCo model (`h2r_bench.envs.scene.get_world`).
+The kinematics are the sim world's Panda compiled alone (:func:`panda_model`: the same parts and compiler as the
+world, without the kitchen), so reading a video holds neither the kitchen's textures nor robosuite.
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +56,91 @@ def grip_yaws(quat: np.ndarray) -> np.ndarray:
     return np.array([grip_yaw(mat_from_quat(q)) for q in quat])
 
 
+def build_panda_xml() -> str:
+    """The MJCF of the sim world's Panda alone: the world's own parts (`h2r_bench.envs.scene`: robosuite's Panda and
+    gripper, low-poly visual meshes, on its base) under the world's compiler settings, without the kitchen."""
+    import xml.etree.ElementTree as ET
+
+    from h2r_bench.envs.scene import _panda_parts  # the parts build_world_xml puts in the world
+
+    assets, actuators, robot_bodies = _panda_parts()
+    root = ET.fromstring('<mujoco model="h2r_panda"><compiler angle="radian" autolimits="true"/>'
+                         "<asset/><worldbody/><actuator/></mujoco>")
+    for parent, children in (("asset", assets), ("worldbody", robot_bodies), ("actuator", actuators)):
+        root.find(parent).extend(children)
+    return ET.tostring(root, encoding="unicode")
+
+
+def panda_xml_key() -> str:
+    """sha256 of what :func:`build_panda_xml` reads, found without importing robosuite: this module, the world's
+    source and base, its low-poly meshes and robosuite's Panda and gripper MJCF (their bytes), robosuite's Panda
+    meshes (name, size, modification time: 37 MB), the robosuite and MuJoCo versions."""
+    import hashlib
+    import importlib.metadata
+    import importlib.util
+    from pathlib import Path
+
+    import mujoco
+
+    from h2r_bench import calibration  # the Panda's base
+    from h2r_bench.envs import scene
+
+    suite = Path(importlib.util.find_spec("robosuite").submodule_search_locations[0]) / "models" / "assets"
+    sources = [Path(__file__), Path(scene.__file__), Path(calibration.__file__),
+               *sorted(scene.LOWPOLY_DIR.glob("*.obj")), suite / "grippers" / "panda_gripper.xml", suite / "robots" / "panda" / "robot.xml"]
+    digest = hashlib.sha256(f"{mujoco.__version__}|{importlib.metadata.version('robosuite')}".encode())
+    for path in sources:
+        digest.update(f"|{path.name}|".encode() + path.read_bytes())
+    for path in sorted((suite / "robots" / "panda").rglob("*")):
+        if path.is_file() and path.name != "robot.xml":
+            stat = path.stat()
+            digest.update(f"|{path.relative_to(suite)}|{stat.st_size}|{stat.st_mtime_ns}".encode())
+    return digest.hexdigest()
+
+
+_PANDA = None
+_PANDA_LOCK = threading.Lock()  # prefetch workers build their estimators at once
+
+
+def panda_model():
+    """The process-wide ``mujoco.MjModel`` of :func:`build_panda_xml`.
+
+    Compiled once per machine and kept as MuJoCo's own binary model (``<cache home>/models/panda-<key>.mjb``, the key
+    :func:`panda_xml_key`: a changed source, mesh, robosuite or MuJoCo compiles it again), so that a process that
+    only reads videos does not import robosuite (~145 MB, ~1 s). The Panda's joints, bodies and sites carry the world's
+    names; its forward kinematics and point Jacobians equal the world's bit for bit (tests/policy)."""
+    global _PANDA
+    with _PANDA_LOCK:
+        if _PANDA is None:
+            _PANDA = _load_or_compile_panda()
+    return _PANDA
+
+
+def _load_or_compile_panda():
+    import os
+    import warnings
+
+    import mujoco
+
+    from h2r_bench.splits import cache_home
+
+    path = cache_home() / "models" / f"panda-{panda_xml_key()[:32]}.mjb"
+    if path.is_file():
+        try:
+            return mujoco.MjModel.from_binary_path(str(path))
+        except ValueError as err:  # a damaged file: compiled again and replaced
+            warnings.warn(f"{path}: unreadable compiled Panda ({err}); compiling it again", stacklevel=3)
+    model = mujoco.MjModel.from_xml_string(build_panda_xml())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        mujoco.mj_saveModel(model, str(tmp), None)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return model
+
+
 @dataclass
 class Fit:
     """One frame's fit: joint angles, opening (m), grip-site position and 3x3 orientation, mean pixel error."""
@@ -68,16 +155,16 @@ class Fit:
 class PandaKinematics:
     """Forward kinematics of the sim Panda's keypoints, projection into a clip's camera, and the inverse fit."""
 
-    def __init__(self, width: int = 416, height: int = 224, fovy: float | None = None):
+    def __init__(self, width: int = 416, height: int = 224, fovy: float | None = None, model=None):
+        """``model``: a MuJoCo model holding the sim Panda (default: the Panda alone, :func:`panda_model`)."""
         import mujoco
 
         from h2r_bench.envs.camera import FIXED_FOVY
-        from h2r_bench.envs.scene import get_world
+        from h2r_bench.envs.robot import PandaRig
 
-        world = get_world()
         self.mj = mujoco
-        self.model = world.model
-        self.rig = world.panda
+        self.model = panda_model() if model is None else model
+        self.rig = PandaRig(self.model)
         self.data = mujoco.MjData(self.model)
         self.width, self.height = width, height
         self.fovy = FIXED_FOVY if fovy is None else fovy

@@ -68,9 +68,8 @@ class TrajectoryCache:
         self.dir.mkdir(parents=True, exist_ok=True)
         path = self.path(key)
         tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}-{id(traj)}.npz")
-        found = traj.found if traj.found is not None else np.ones(len(traj.pos), bool)
         try:
-            np.savez(tmp, pos=traj.pos, yaw=traj.yaw, quat=traj.quat, opening=traj.opening, found=found)
+            np.savez(tmp, pos=traj.pos, yaw=traj.yaw, quat=traj.quat, opening=traj.opening, found=traj.shows_gripper)
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)

@@ -91,7 +91,6 @@ class TrajectoryScorer:
         out = {}
         for prefix, video in (("", pred), (FLOOR, ref)):
             traj = read_trajectory(estimator, video, labels["camera_poses"], fovy, cache)
-            found = traj.found if traj.found is not None else np.ones(len(traj.pos), bool)
-            values = trajectory_metrics(traj.pos, traj.opening, found, recorded_pos, recorded_opening)
+            values = trajectory_metrics(traj.pos, traj.opening, traj.shows_gripper, recorded_pos, recorded_opening)
             out.update({prefix + k: v for k, v in values.items()})
         return out

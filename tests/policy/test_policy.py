@@ -16,6 +16,7 @@ from h2r_bench.errors import EnvOptionError, H2RError, WeightsUnavailableError
 
 TINY = Path(h2r_bench.__file__).parent / "data" / "sim-h2r" / "tiny"
 CLI = [sys.executable, "-m", "h2r_bench.cli"]
+TINY_FIRST = "sim-h2r-tiny-000000"
 
 
 def _random_weights(path: Path, camera: str = "fixed") -> Path:
@@ -76,6 +77,39 @@ def test_kinematic_fit_recovers_the_recorded_pose_from_its_keypoints():
         assert np.linalg.norm(again.pos - fit.pos) < 1e-3 and abs(again.opening - fit.opening) < 1e-3
     assert max(errs) < 3e-3, errs
     assert 1e-4 < np.mean(noisy) < 0.02, noisy
+
+
+def test_the_panda_alone_moves_as_the_world_panda_bit_for_bit(tmp_path, monkeypatch):
+    """The fit's Panda compiled alone (kept as MJB in the cache home) gives the world Panda's keypoints, Jacobians and
+    grip site exactly, compiled or reloaded; a damaged MJB is compiled again with a warning."""
+    from h2r_bench.envs.scene import get_world
+    from h2r_bench.policy import kinematics
+    from h2r_bench.policy.kinematics import PandaKinematics
+
+    monkeypatch.setenv("H2R_BENCH_CACHE", str(tmp_path))
+    monkeypatch.setattr(kinematics, "_PANDA", None)
+    world, camera = PandaKinematics(model=get_world().model), _tiny_labels(TINY_FIRST)["camera_poses"][0]
+    rng = np.random.default_rng(0)
+    poses = [np.concatenate([rng.uniform(world.rig.lower, world.rig.upper), [rng.uniform(0, 0.8)]]) for _ in range(20)]
+
+    def same_as_world(alone):
+        for x in poses:
+            assert all(np.array_equal(a, b) for a, b in zip(alone.keypoints_2d_jacobian(x, camera),
+                                                             world.keypoints_2d_jacobian(x, camera)))
+            assert all(np.array_equal(a, b) for a, b in zip(alone.grip(), world.grip()))
+        return True
+
+    compiled = PandaKinematics()
+    assert compiled.model.nbody < world.model.nbody and same_as_world(compiled)
+    (saved,) = (tmp_path / "models").glob("panda-*.mjb")
+    monkeypatch.setattr(kinematics, "_PANDA", None)
+    assert same_as_world(PandaKinematics())  # reloaded from the file
+    saved.write_bytes(b"not a model")
+    monkeypatch.setattr(kinematics, "_PANDA", None)
+    with pytest.warns(UserWarning, match="unreadable compiled Panda"):
+        assert same_as_world(PandaKinematics())
+    monkeypatch.setattr(kinematics, "_PANDA", None)
+    assert same_as_world(PandaKinematics()) and saved.stat().st_size > 1000  # replaced by a good one
 
 
 def test_grip_crop_shows_the_gripper_upright_at_the_centre():
@@ -264,6 +298,7 @@ def test_eval_and_execute_share_one_read_of_each_video(tmp_path, monkeypatch):
     from h2r_bench.policy.execute import execute
     from h2r_bench.splits import resolve_split
 
+    monkeypatch.setenv("H2R_BENCH_CACHE", str(tmp_path / "home"))  # reads by earlier tests of the same videos
     ids = ["sim-h2r-tiny-000000", "sim-h2r-tiny-000001"]
     pred = _predictions(tmp_path, ids)
     calls = []
@@ -278,7 +313,7 @@ def test_eval_and_execute_share_one_read_of_each_video(tmp_path, monkeypatch):
                       config=EvalConfig(cache_dir=tmp_path / "cache", progress=False, bootstrap_samples=10))
     assert result["aggregates"]["trajectory_error_cm"]["value"] is not None
     read_in_eval = len(calls)
-    assert 2 <= read_in_eval <= 4  # the two predictions (+ the references, unless an earlier test read them)
+    assert read_in_eval == 2  # the two predictions; their references are the same frames (one cached read each)
     summary = execute(pred, "sim-h2r/tiny", tmp_path / "run", limit=2, progress=False)
     assert len(calls) == read_in_eval and summary["exec_sr"]["n"] == 2  # no second read
 
