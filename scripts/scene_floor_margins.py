@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from h2r_bench.leaderboard.counting import SCENE_PSNR_DB
+
 
 def psnr_by_clip(metrics: Path) -> dict[str, float]:
     return {row["clip_id"]: row["psnr"] for row in json.loads(metrics.read_text())["per_clip"]}
@@ -33,7 +35,8 @@ def main() -> int:
         other = psnr_by_clip(args.validity_runs / split / "another-clip-s-robot-video-probe" / "metrics.json")
         ids = sorted(other)
         gap = np.array([other[c] - human[c] for c in ids])
-        print(f"{split}: {len(ids)} clips; another clip's robot video minus the clip's human video: max {gap.max():+.2f} dB")
+        print(f"{split}: {len(ids)} clips; another clip's robot video minus the clip's human video: "
+              f"max {gap.max():+.2f} dB")
         for metrics in sorted(args.board_runs.glob(f"*__{split}__*/metrics.json")):
             entry = metrics.parent.name
             if entry.startswith(("copy-human", "ground-truth")):
@@ -41,8 +44,8 @@ def main() -> int:
             rows = psnr_by_clip(metrics)
             below = np.array([rows[c] - human[c] for c in ids])
             print(f"  {entry:<48} minus the human video: min {below.min():+.2f} dB")
-        passing = [c for c in ids if other[c] >= 13.0]
-        print("  clips where another clip's video passes 13 dB (human / other):",
+        passing = [c for c in ids if other[c] >= SCENE_PSNR_DB]
+        print(f"  clips where another clip's video passes the {SCENE_PSNR_DB} dB scene gate (human / other):",
               ", ".join(f"{c} {human[c]:.2f} / {other[c]:.2f}" for c in passing) or "none")
     return 0
 
