@@ -2,9 +2,15 @@
 
 A split is named ``<task>/<split>`` (``h2r/test``, ``sim-epic/unseen``). Its data lives at
 ``$H2R_BENCH_DATA/<task>/<split>`` (default ``~/.cache/h2r-bench/data``; ``$H2R_BENCH_CACHE`` moves
-the whole ``~/.cache/h2r-bench``), except the ``tiny``
-splits, which ship inside the package. Every present split carries a manifest (clip ids + sha256 of
-every video) whose hash names the exact version evaluated.
+the whole ``~/.cache/h2r-bench``), except the simulated splits the board ranks (``SHIPPED``: the tiny
+and the test splits), which ship inside the package: their bytes are the benchmark. Every present split carries a
+manifest (clip ids + sha256 of every video) whose hash names the exact version evaluated.
+
+Why the sim test splits ship instead of being rendered on each machine: rendering is deterministic on one machine,
+not across machines: the physics differs in the last bits (another CPU or library build) and contacts make the
+difference grow (``sim-h2r/tiny`` rendered on another machine from the commit and seeds that made it: an object 1.9 cm
+elsewhere by the end of one clip of four, its masks and every AV1 frame different), so a split built elsewhere is
+another split version, one the board does not know.
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from h2r_bench.dataset.layout import is_split_root  # the dataset layer's predic
 from h2r_bench.errors import DatasetError, SplitNotFoundError
 
 PACKAGE_DATA = Path(__file__).resolve().parent / "data"  # absolute: a split's root works from any folder
+# the splits in PACKAGE_DATA: the board's simulated splits, rendered once (see the module docstring)
+SHIPPED = frozenset({"sim-h2r/tiny", "sim-h2r/test", "sim-epic/tiny", "sim-epic/seen", "sim-epic/unseen"})
 
 TASKS: dict[str, str] = {
     "h2r": "Human2Robot: real paired human/robot recordings (H&R), fixed camera",
@@ -55,7 +63,7 @@ class SplitSpec:
 
     @property
     def shipped(self) -> bool:
-        return self.split == "tiny"
+        return self.name in SHIPPED
 
     def default_root(self) -> Path:
         base = PACKAGE_DATA if self.shipped else data_home()

@@ -1,5 +1,6 @@
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -55,6 +56,23 @@ def test_build_sim_writes_a_split(tmp_path, capsys):
     assert main(["data", "build-sim", "--split", "sim-epic/unseen", "--num-clips", "1", "--out", str(out)]) == 2
     assert "already exists" in capsys.readouterr().err
     assert main(["data", "build-sim", "--split", "h2r/test"]) == 2
+
+
+def test_build_sim_never_writes_over_a_shipped_split_and_says_whether_it_has_its_bytes(capsys, monkeypatch):
+    """The board's sim splits ship with h2r-bench (h2r_bench/splits.py says why): rendering one needs --out, and a
+    full rendering says whether it came out with the shipped bytes (it does on the machine that made them)."""
+    from types import SimpleNamespace
+
+    import h2r_bench.splits
+    from h2r_bench.cli.data import shipped_comparison
+
+    assert main(["data", "build-sim", "--split", "sim-h2r/test"]) == 2
+    assert "sim-h2r/test ships with h2r-bench" in capsys.readouterr().err
+    shipped = h2r_bench.splits.resolve_split("sim-h2r/tiny")
+    assert shipped_comparison("sim-h2r/tiny", shipped.root).startswith("the same bytes as the shipped sim-h2r/tiny")
+    other = SimpleNamespace(manifest_hash="sha256:" + "0" * 64)
+    monkeypatch.setattr(h2r_bench.splits, "resolve_split", lambda x: shipped if x == "sim-h2r/tiny" else other)
+    assert "not the shipped sim-h2r/tiny's bytes" in shipped_comparison("sim-h2r/tiny", Path("elsewhere"))
 
 
 def _one_line(err: str) -> str:

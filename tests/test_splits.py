@@ -5,7 +5,7 @@ import pytest
 from h2r_bench.envs import SIM_SPLITS
 from h2r_bench.errors import SplitNotFoundError
 from h2r_bench.leaderboard.manifests import known_manifests
-from h2r_bench.splits import SPLITS, TASKS, resolve_split, split_status
+from h2r_bench.splits import PACKAGE_DATA, SHIPPED, SPLITS, TASKS, resolve_split, split_status
 
 
 def test_registry_covers_tasks_and_splits():
@@ -15,11 +15,13 @@ def test_registry_covers_tasks_and_splits():
         assert SPLITS[name].expected_clips == sim.num_clips
 
 
-@pytest.mark.parametrize("name", ["sim-h2r/tiny", "sim-epic/tiny"])
-def test_shipped_tiny_splits_match_their_manifest_and_the_board(name):
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_splits_match_their_manifest_and_the_board(name):
+    """The board's sim splits ship with the package (a rendering on another machine is another split version)."""
     split = resolve_split(name)
+    assert split.root.is_relative_to(PACKAGE_DATA)
     split.verify()  # sha256 of every video file
-    assert len(split.clip_ids) == 4
+    assert len(split.clip_ids) == SPLITS[name].expected_clips
     known = known_manifests()
     assert known[split.manifest_hash]["split"] == name and known[split.manifest_hash]["clip_ids"] == split.clip_ids
 
@@ -27,9 +29,9 @@ def test_shipped_tiny_splits_match_their_manifest_and_the_board(name):
 def test_missing_split_says_where_and_how(tmp_path, monkeypatch):
     monkeypatch.setenv("H2R_BENCH_DATA", str(tmp_path))
     with pytest.raises(SplitNotFoundError) as err:
-        resolve_split("sim-epic/unseen")
-    assert str(tmp_path / "sim-epic" / "unseen") in str(err.value)
-    assert "h2r-bench data build-sim --split sim-epic/unseen" in str(err.value)
+        resolve_split("sim-epic/train")
+    assert str(tmp_path / "sim-epic" / "train") in str(err.value)
+    assert "h2r-bench data build-sim --split sim-epic/train" in str(err.value)
     with pytest.raises(SplitNotFoundError, match=r"h2r-bench data convert h2r --src"):
         resolve_split("h2r/test")
     rows = {r["split"]: r for r in split_status()}
@@ -93,8 +95,8 @@ def test_a_missing_split_or_relative_root_is_refused_before_anything_is_created(
     data = tmp_path / "data"
     monkeypatch.setenv("H2R_BENCH_DATA", str(data))
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(SplitNotFoundError, match="build-sim --split sim-h2r/test"):
-        resolve_split("sim-h2r/test")
+    with pytest.raises(SplitNotFoundError, match="build-sim --split sim-h2r/train"):
+        resolve_split("sim-h2r/train")
     with pytest.raises(DatasetError, match="no such folder"):
         resolve_split("h2r_bench/data/sim-h2r/tiny")
     with pytest.raises(DatasetError, match="no such folder"):

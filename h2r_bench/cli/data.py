@@ -64,9 +64,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     sim = verbs.add_parser("build-sim", help="render a simulated paired split with robosuite",
                            description="Render paired human/robot clips in robosuite scenes (deterministic for a seed).")
-    sim.add_argument("--split", required=True, help="sim-h2r/{train,test,tiny} or sim-epic/{train,seen,unseen,tiny}")
+    sim.add_argument("--split", required=True, help="sim-h2r/{train,test,tiny} or sim-epic/{train,seen,unseen,tiny} "
+                     "(the test and tiny splits ship with h2r-bench: build train, or your own with --seed)")
     sim.add_argument("--num-clips", type=int, help="clips to keep (default: the split's registered size)")
-    sim.add_argument("--out", type=Path, help="output split root (default: where `h2r-bench splits` expects it)")
+    sim.add_argument("--out", type=Path, help="output split root (default: where `h2r-bench splits` expects it; "
+                     "required for the splits that ship with h2r-bench, whose rendering is compared with their bytes)")
     sim.add_argument("--seed", type=int, help="base seed (default: the split's own)")
     sim.add_argument("--overwrite", action="store_true", help="replace an existing split (only once all is written)")
     sim.set_defaults(func=_build_sim)
@@ -160,12 +162,11 @@ def _build_sim(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from h2r_bench.dataset.writer import write_paired_dataset
-    from h2r_bench.envs import SIM_SPLITS, generate_clips
-    from h2r_bench.errors import SplitNotFoundError
-    from h2r_bench.splits import split_spec
-
     from h2r_bench.checks import at_least
     from h2r_bench.dataset.writer import check_out
+    from h2r_bench.envs import SIM_SPLITS, generate_clips
+    from h2r_bench.errors import ArgumentError, SplitNotFoundError
+    from h2r_bench.splits import split_spec
 
     spec = split_spec(args.split)
     if args.split not in SIM_SPLITS:
@@ -173,6 +174,9 @@ def _build_sim(args: argparse.Namespace) -> int:
     at_least("--num-clips", args.num_clips, 1)
     at_least("--seed", args.seed, 0)
     num = args.num_clips or SIM_SPLITS[args.split].num_clips
+    if spec.shipped and args.out is None:
+        raise ArgumentError(f"{args.split} ships with h2r-bench (the board's split, {spec.default_root()}): pass --out "
+                            "DIR to render it yourself; a full rendering says whether it has the shipped split's bytes")
     out = args.out or spec.default_root()
     check_out(out, overwrite=args.overwrite)  # before any rendering
     counts = {"kept": 0, "dropped": 0}
@@ -189,7 +193,21 @@ def _build_sim(args: argparse.Namespace) -> int:
                          extra_info={"seed": args.seed, "attempts": counts})
     bar.close()
     print(f"wrote {counts['kept']} clips to {out} ({counts['dropped']} attempts dropped: robot failed the task)")
+    if spec.shipped and args.seed is None and num == SIM_SPLITS[args.split].num_clips:
+        print(shipped_comparison(args.split, out))
     return 0
+
+
+def shipped_comparison(name: str, root: Path) -> str:
+    """One line: whether the split at ``root`` (a rendering of the shipped split ``name``) has the shipped bytes."""
+    from h2r_bench.splits import resolve_split
+
+    shipped, mine = resolve_split(name), resolve_split(root)
+    if mine.manifest_hash == shipped.manifest_hash:
+        return f"the same bytes as the shipped {name} (manifest {shipped.manifest_hash[:19]}...)"
+    return (f"not the shipped {name}'s bytes (manifest {mine.manifest_hash[:19]}... against "
+            f"{shipped.manifest_hash[:19]}...): MuJoCo's contacts differ in the last bits between machines and the "
+            "difference grows over a clip; the board evaluates the shipped split, so submit on that one")
 
 
 def _merge(args: argparse.Namespace) -> int:

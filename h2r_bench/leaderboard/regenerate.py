@@ -16,7 +16,10 @@ CLI, and a stamp per entry (``<runs>/<entry>/stamp.json``) records what each sta
 A stage is redone when one of its inputs differs from the stamp (the reason is printed: "metric code changed",
 "no stamp", ...), and every later stage with it; ``--force`` redoes all. An entry whose inputs are unchanged is
 reported up to date and left alone; the board is built at the end. The stamps live with the runs (``runs/board``,
-a scratch folder), so a fresh clone redoes everything.
+a scratch folder) and, once an entry is verified, in the board beside its record (``leaderboard/stamps/``,
+committed): on a fresh clone, with no run folders, an entry whose board stamp names today's model, split manifest
+and code, and whose record checks, is up to date too. So ``make board`` can be spread over several machines or
+sessions: each redoes only what the committed stamps do not cover.
 
     python -m h2r_bench.leaderboard.regenerate                   # what changed, then build
     python -m h2r_bench.leaderboard.regenerate --force           # everything (make board FORCE=1)
@@ -47,6 +50,7 @@ VERIFY_CODE = tuple(f"h2r_bench.leaderboard.{m}" for m in ("verify", "verified",
                                                              "mode_check", "manifests", "features", "submission",
                                                              "schema"))
 STAMP = "stamp.json"
+BOARD_STAMPS = "stamps"  # <board>/stamps/<entry>.json: the stamp of the run its record was verified from
 STAGES = ("generate", "evaluate", "verify")
 TEST_SPLITS = ("sim-h2r/test", "sim-epic/seen", "sim-epic/unseen")
 TINY_SPLITS = ("sim-h2r/tiny", "sim-epic/tiny")
@@ -88,10 +92,15 @@ def model_code(model: str) -> tuple[str, ...]:
     return (adapter, *MODEL_NEEDS.get(adapter, ()))
 
 
-def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
-    """What each stage's result depends on (compared with the stamp); a stage's inputs include the earlier ones'."""
+def files_digest(hashes: dict[str, str]) -> str:
+    """One digest of a run's prediction files (``{clip_id: sha256}``, as a verified record lists them)."""
     import hashlib
 
+    return "sha256:" + hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
+
+
+def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
+    """What each stage's result depends on (compared with the stamp); a stage's inputs include the earlier ones'."""
     from h2r_bench.predictions import finished_clips, prediction_hashes
     from h2r_bench.splits import resolve_split
 
@@ -100,8 +109,7 @@ def stage_inputs(entry: BoardRun, folder: Path) -> dict[str, dict[str, str]]:
                 "generate_code": code_digest(*GENERATE_CODE, *model_code(entry.model))}
     pred = folder / "predictions"
     hashes = prediction_hashes(pred, sorted(finished_clips(pred))) if pred.is_dir() else {}
-    files = "sha256:" + hashlib.sha256(json.dumps(hashes, sort_keys=True).encode()).hexdigest()
-    evaluate = {**generate, "predictions": files, "evaluate_code": code_digest(*EVALUATE_CODE)}
+    evaluate = {**generate, "predictions": files_digest(hashes), "evaluate_code": code_digest(*EVALUATE_CODE)}
     return {"generate": generate, "evaluate": evaluate,
             "verify": {**evaluate, "verify_code": code_digest(*VERIFY_CODE)}}
 
@@ -122,20 +130,21 @@ def stale(stamp: dict | None, stage: str, inputs: dict[str, str]) -> str | None:
     return f"{', '.join(changed)} changed" if changed else None
 
 
-def load_stamp(folder: Path) -> dict | None:
+def load_stamp(folder: Path, name: str = STAMP) -> dict | None:
     from h2r_bench import safejson
 
     try:
-        stamp = safejson.load_path(folder / STAMP)
+        stamp = safejson.load_path(folder / name)
     except (OSError, safejson.JSONProblems):
         return None
     return stamp if isinstance(stamp, dict) else None
 
 
-def write_stamp(folder: Path, stamp: dict) -> None:
+def write_stamp(folder: Path, stamp: dict, name: str = STAMP) -> None:
     from h2r_bench.atomic import write_json_atomic
 
-    write_json_atomic(folder / STAMP, stamp)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(folder / name, stamp)
 
 
 def _call(cmd: list[str], log: Path) -> None:
@@ -152,6 +161,31 @@ def _call(cmd: list[str], log: Path) -> None:
         done = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
     if done.returncode:
         raise SystemExit(f"failed ({done.returncode}): {' '.join(cmd)}; see {log}")
+
+
+def board_stamps(record: Path) -> Path:
+    """The folder where the board keeps its entries' stamps, each named as the entry's record ``record``."""
+    return record.parent.parent / BOARD_STAMPS
+
+
+def covered_by_board(entry: BoardRun, folder: Path, record: Path) -> bool:
+    """No run of ``entry`` on this machine, but the board's stamp of its record names today's inputs for every
+    stage (the prediction files: those the record lists) and the record checks: made elsewhere, still current."""
+    from h2r_bench import safejson
+
+    stamp = load_stamp(board_stamps(record), record.name)
+    if not stamp or not record.is_file():
+        return False
+    try:
+        listed = safejson.load_path(record).get("predictions")
+    except (OSError, safejson.JSONProblems, AttributeError):
+        return False
+    if not isinstance(listed, dict):
+        return False
+    inputs = stage_inputs(entry, folder)
+    for stage in STAGES[1:]:
+        inputs[stage]["predictions"] = files_digest(listed)
+    return all(stale(stamp, stage, inputs[stage]) is None for stage in STAGES) and record_fails(record) is None
 
 
 def record_fails(record: Path) -> str | None:
@@ -192,6 +226,8 @@ def plan(entry: BoardRun, folder: Path, record: Path, force: bool = False,
     without a stamp (made before stamps, or by hand) keeps its videos; it is evaluated and verified again, and
     verify's rerun of the model is what proves the videos are today's model's."""
     stamp = load_stamp(folder) or {}
+    if not force and not stamp and not (folder / "execute.json").is_file() and covered_by_board(entry, folder, record):
+        return dict.fromkeys(STAGES)
     inputs = stage_inputs(entry, folder)
     adopted = adopt and adoptable(entry, folder)
     whys: dict[str, str | None] = {}
@@ -231,7 +267,12 @@ def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool 
         record = board / "verified" / f"{entry.name}.json"
         whys = plan(entry, folder, record, force, adopt)
         report += [(entry.name, stage, whys[stage] or "up to date") for stage in STAGES]
-        if dry_run or not any(whys.values()):
+        if dry_run:
+            continue
+        if not any(whys.values()):
+            local = load_stamp(folder)
+            if local and load_stamp(board_stamps(record), record.name) != local:
+                write_stamp(board_stamps(record), local, record.name)  # verified before the board kept stamps
             continue
         stamp = load_stamp(folder) or {}
         if not stamp and not whys["generate"]:  # adopted: its videos stand, as made by today's model (verify reruns it)
@@ -256,6 +297,7 @@ def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool 
                str(board / "submissions" / f"{entry.name}.json"), *verify_args], log)
         stamp["verify"] = {**stage_inputs(entry, folder)["verify"], "seconds": round(time.monotonic() - t0, 1)}
         write_stamp(folder, stamp)
+        write_stamp(board_stamps(record), stamp, record.name)
     return report
 
 

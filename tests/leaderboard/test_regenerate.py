@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+
 import pytest
+
+from h2r_bench.predictions import finished_clips, prediction_hashes
 
 from h2r_bench.leaderboard import regenerate
 from h2r_bench.leaderboard.regenerate import BOARD_RUNS, BoardRun, load_stamp, stage_inputs, stale, write_stamp
@@ -44,14 +49,16 @@ def test_an_unchanged_entry_is_up_to_date_and_a_change_redoes_what_it_touches(tm
             (out / "predictions").mkdir(parents=True)
             (out / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"video")
             (out / "execute.json").write_text("{}")
-        elif verb == "leaderboard verify":  # the board's record
+        elif verb == "leaderboard verify":  # the board's record: it lists the prediction files it verified
             record = board / "verified" / f"{entry.name}.json"
             record.parent.mkdir(parents=True, exist_ok=True)
-            record.write_text("{}")
+            pred = runs / entry.name / "predictions"
+            record.write_text(json.dumps({"predictions": prediction_hashes(pred, sorted(finished_clips(pred)))}))
 
     monkeypatch.setattr(regenerate, "_call", fake_call)
     # a record signed by the board's key checks (tests/leaderboard/test_leaderboard_forgery.py); here: its text says
-    monkeypatch.setattr(regenerate, "record_fails", lambda record: None if record.read_text() == "{}" else "rotated key")
+    monkeypatch.setattr(regenerate, "record_fails",
+                        lambda record: None if record.read_text().startswith('{"predictions"') else "rotated key")
     first = regenerate.regenerate(runs, board)
     assert [why for *_, why in first] == ["no run", "generate redone", "generate redone"]
     assert calls == ["run", "leaderboard verify"]
@@ -82,6 +89,51 @@ def test_an_unchanged_entry_is_up_to_date_and_a_change_redoes_what_it_touches(tm
     (board / "verified" / f"{entry.name}.json").unlink()
     stamp = load_stamp(runs / entry.name)
     assert [why for *_, why in regenerate.regenerate(runs, board, force=True, dry_run=True)] == ["forced"] * 3
+
+
+def test_a_fresh_clone_trusts_the_board_s_stamps_until_something_changed(tmp_path, monkeypatch):
+    """The board keeps each verified entry's stamp (``<board>/stamps/``, committed): another machine with no run
+    folders finds the entry up to date while its model, split, code and record are unchanged, and generates it
+    again once one of them changed (its videos are not on this machine)."""
+    entry = BoardRun("copy-human", "sim-h2r/tiny", "h2r")
+    monkeypatch.setattr(regenerate, "BOARD_RUNS", (entry,))
+    runs, board = tmp_path / "runs", tmp_path / "board"
+    calls = []
+
+    def fake_call(cmd, log):
+        calls.append(cmd[3])
+        out = runs / entry.name
+        if cmd[3] == "run":
+            (out / "predictions").mkdir(parents=True, exist_ok=True)
+            (out / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"video")
+            (out / "execute.json").write_text("{}")
+        else:
+            record = board / "verified" / f"{entry.name}.json"
+            record.parent.mkdir(parents=True, exist_ok=True)
+            record.write_text(json.dumps({"predictions": prediction_hashes(out / "predictions", [
+                "sim-h2r-tiny-000000"])}))
+
+    monkeypatch.setattr(regenerate, "_call", fake_call)
+    monkeypatch.setattr(regenerate, "record_fails", lambda record: None)
+    regenerate.regenerate(runs, board)
+    assert calls == ["run", "leaderboard"]
+    board_stamp = load_stamp(board / "stamps", f"{entry.name}.json")
+    assert board_stamp == load_stamp(runs / entry.name) and "verify" in board_stamp
+    shutil.rmtree(runs)  # another machine: a clone of the board, no runs
+    assert [why for *_, why in regenerate.regenerate(runs, board)] == ["up to date"] * 3 and len(calls) == 2
+    # a record that lists other files than the stamp's is not covered; nor is a stamp of older metric code
+    record = board / "verified" / f"{entry.name}.json"
+    kept = record.read_text()
+    record.write_text(json.dumps({"predictions": {"sim-h2r-tiny-000000": "sha256:" + "0" * 64}}))
+    assert regenerate.regenerate(runs, board, dry_run=True)[0][2] == "no run"
+    record.write_text(kept)
+    write_stamp(board / "stamps", {**board_stamp, "evaluate": {**board_stamp["evaluate"], "evaluate_code": "sha256:x"}},
+                f"{entry.name}.json")
+    assert regenerate.regenerate(runs, board, dry_run=True)[0][2] == "no run"
+    # a board whose record no longer checks (a rotated key) is not covered either
+    write_stamp(board / "stamps", board_stamp, f"{entry.name}.json")
+    monkeypatch.setattr(regenerate, "record_fails", lambda record: "rotated key")
+    assert regenerate.regenerate(runs, board, dry_run=True)[0][2] == "no run"
 
 
 @pytest.mark.parametrize("name", ["stamp.json"])
