@@ -195,7 +195,7 @@ def lowpoly_path(mesh_name: str) -> Path:
     return LOWPOLY_DIR / f"{mesh_name}.obj"
 
 
-def _panda_parts(lowpoly: bool = True) -> tuple[list[ET.Element], list[ET.Element], list[ET.Element]]:
+def panda_parts(lowpoly: bool = True) -> tuple[list[ET.Element], list[ET.Element], list[ET.Element]]:
     """(assets, actuators, worldbody children) of the Panda, on its pedestal; visual meshes low-poly."""
     root = panda_xml_root()
     base = root.find("worldbody").find("body")
@@ -210,7 +210,7 @@ def _panda_parts(lowpoly: bool = True) -> tuple[list[ET.Element], list[ET.Elemen
 
 def build_world_xml(lowpoly: bool = True) -> str:
     """The MJCF of the whole world (absolute paths to robosuite's meshes and textures)."""
-    assets, actuators, robot_bodies = _panda_parts(lowpoly)
+    assets, actuators, robot_bodies = panda_parts(lowpoly)
     xml = (
         '<mujoco model="h2r_kitchen"><compiler angle="radian" autolimits="true"/>'
         f'<option timestep="{TIMESTEP}" integrator="implicitfast" cone="elliptic" impratio="5"/>'

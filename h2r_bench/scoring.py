@@ -18,7 +18,8 @@ Thread budget (:func:`thread_budget`), on purpose:
   remaining cores; the pixel metrics and the resize run on the device (float64 separable SSIM,
   integer MSE: the same numbers), so the CPU only decodes.
 
-At most ``depth`` clips are in flight (bounded queue), so memory stays flat in the number of clips.
+At most ``depth`` clips are in flight (bounded queue), and the pages of what each clip freed are handed back to the
+system after it (``_release_freed_memory``), so memory stays flat in the number of clips.
 """
 
 from __future__ import annotations

@@ -5,12 +5,13 @@ the panel (docs/metrics.md); the target is 0.7. This script measures variants of
 split allows (its human and robot videos only), on the panel's own entries and clips (``scripts/validity_table.py``
 must have made them), each over the counted clips' scene gate:
 
-* ``motion``: motion similarity as the evaluator computes it (whole frame);
-* ``region``: only the cells of the robot's region (the mask-free box: where the reference robot video differs from
-  the clip's human video, frames t and t + 1, grown by a cell);
-* ``relative``: each flow field minus its own median vector (the camera's motion, which dominates an egocentric
-  clip), whole frame;
-* ``relative region``: both.
+* ``motion``: motion similarity as the evaluator computes it (whole frame, each flow field minus its median vector:
+  the camera's motion, which dominates an egocentric clip; the metric does this itself since 2026-12-22);
+* ``region``: the same over the cells of the robot's region only (the mask-free box: where the reference robot video
+  differs from the clip's human video, frames t and t + 1, grown by a cell), the camera's motion taken away first.
+
+(Before the metric removed the camera's motion itself this script measured it as a candidate: docs/metrics.md has
+that table.)
 
     OMP_NUM_THREADS=1 .venv/bin/python scripts/real_rule_candidates.py            # both panel splits, ~15 min
 """
@@ -52,15 +53,10 @@ def similarity(gen: np.ndarray, ref: np.ndarray, cells: np.ndarray | None = None
     return motion_similarity(gen * cells[..., None], ref * cells[..., None])
 
 
-def relative(flow: np.ndarray) -> np.ndarray:
-    """Each field minus its median vector (the camera's own motion)."""
-    return flow - np.median(flow.reshape(len(flow), -1, 2), axis=1)[:, None, None, :]
-
-
 def candidates(gen: np.ndarray, ref: np.ndarray, cells: np.ndarray) -> dict[str, float]:
-    return {"motion": similarity(gen, ref), "region": similarity(gen, ref, cells),
-            "relative": similarity(relative(gen), relative(ref)),
-            "relative region": similarity(relative(gen), relative(ref), cells)}
+    from h2r_bench.metrics.motion import without_camera
+
+    return {"motion": similarity(gen, ref), "region": similarity(without_camera(gen), without_camera(ref), cells)}
 
 
 def measure(split: str, clips: int, runs: Path, board: Path) -> list[str]:

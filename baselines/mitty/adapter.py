@@ -86,6 +86,8 @@ class Mitty(VideoModel):
                              guidance=self.guidance)
 
     def info(self) -> dict[str, Any]:
+        from h2r_bench.baselines.mitty.weights import SHIPPED_NAME
+
         cfg = self.components.config
         training = dict(cfg.training)
         training.pop("train_config", None)
@@ -102,7 +104,7 @@ class Mitty(VideoModel):
                 "params": size,
                 "checkpoint": {
             "source": "shipped tiny checkpoint" if self.shipped else str(self.components.source),
-            "path": str(self.components.source), "kind": cfg.kind, "what": what, "parameters": self.parameters,
+            "path": SHIPPED_NAME if self.shipped else str(self.components.source), "kind": cfg.kind, "what": what, "parameters": self.parameters,
             "training": training, "attention": cfg.variant, "use_human": cfg.use_human, "use_text": cfg.use_text,
             "sampler": {"scheduler": "UniPCMultistepScheduler (flow_prediction)", "flow_shift": cfg.flow_shift,
                         "steps": self.steps, "guidance": self.guidance}}}

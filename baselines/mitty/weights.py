@@ -31,6 +31,7 @@ ADAPTER_CONFIG = "adapter_config.json"
 ADAPTER_WEIGHTS = "adapter_model.safetensors"
 CHECKPOINTS = "checkpoints"
 SHIPPED = Path(__file__).parent / "weights"
+SHIPPED_NAME = "h2r_bench/baselines/mitty/weights"  # how records name it: not where this copy is installed
 CONFIGS = Path(__file__).parent / "configs"
 
 

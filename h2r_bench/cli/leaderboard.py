@@ -181,6 +181,9 @@ def run_verify(args) -> int:
     ex = record["exec_sr"]
     shown = ", ".join(f"{METRICS[n].label} {METRICS[n].format(ex[n])}" for n in METRICS if n in ex)
     print(f"  exec SR: {'executed by verify, ' + shown if ex['executed'] else ex['reason']}")
+    for name, d in (ex.get("submitted_differed") or {}).items():
+        print(f"  exec SR: the submitted {METRICS[name].label} differed on {d['clips']} clips (largest "
+              f"{d['largest']:.3g}); the entry carries the board's execution")
     tags = [t for t in ("baseline", "privileged") if record["model"][t]]
     print(f"  board tags from the run record's model ({record['model']['name'] or 'none'}): {', '.join(tags) or 'none'}")
     if key is None:

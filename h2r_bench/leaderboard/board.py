@@ -66,12 +66,37 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
     for split, _ in boards:
         versions[split] = versions.get(split, 0) + 1
     agreement = load_agreement(board_dir)
+    shipped = {split: shipped_manifest(split) for split in versions}
     for (split, digest), b in boards.items():
         rank_board(b, agreement)
-        b.label = split if versions[split] == 1 else f"{split} ({digest[7:19]})"
+        b.label = version_label(split, digest, versions[split], shipped[split])
     out = [boards[k] for k in sorted(boards)]
-    generalization_gaps([b for b in out if versions[b.split] == 1])  # only between single versions of a split
+    # only between one version of each split: its only one, or the one that ships with h2r-bench
+    generalization_gaps([b for b in out if versions[b.split] == 1 or b.manifest_hash == shipped[b.split]])
     return out
+
+
+def shipped_manifest(split: str) -> str | None:
+    """The manifest hash of ``split`` as it ships with h2r-bench (``h2r_bench.splits.SHIPPED``), else None."""
+    from h2r_bench.splits import SPLITS, resolve_split
+
+    if split not in SPLITS or not SPLITS[split].shipped:
+        return None
+    try:
+        return resolve_split(split).manifest_hash
+    except H2RError:
+        return None
+
+
+def version_label(split: str, digest: str, versions: int, shipped: str | None) -> str:
+    """A table's name: the split, and where the board holds several versions of it, which one this is (the shipped
+    version keeps the plain name; a split rendered again ships new bytes, and the rows of the earlier rendering stay
+    under their own name until they are made again on the shipped one)."""
+    if versions == 1 or digest == shipped:
+        return split
+    if shipped is not None:
+        return f"{split} (earlier rendering {digest[7:19]})"
+    return f"{split} ({digest[7:19]})"
 
 
 def _name_problems(entries: list[Entry]) -> list[str]:

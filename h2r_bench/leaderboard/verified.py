@@ -17,7 +17,9 @@ submission's own claim.
      "split": "sim-h2r/tiny", "manifest_hash": "sha256:...", "mode": {"claimed": "h2r", "evidence": [...]},
      "model": {"name": "copy-human", "registered": true, "baseline": true, "privileged": false, "rerun": true},
      "numbers_sha256": "sha256:...", "predictions": {clip_id: "sha256:..."},
-     "exec_sr": {"executed": true, "value": 75.0, "estimator": {...}} | {"executed": false, "reason": "..."},
+     "exec_sr": {"executed": true, "exec_sr": 75.0, "exec_progress": 80.2, "estimator": {...},
+                 ["submitted_differed": {"exec_progress": {"clips": 2, "largest": 0.46}}]}
+                | {"executed": false, "reason": "..."},
      "signature": {"algorithm": "ed25519", "key": "sha256:<public key>", "value": "<base64>"} | null}
 """
 

@@ -11,9 +11,12 @@ What ``verify`` proves, and what it cannot:
   a built-in deterministic model is run again in the claimed mode and must regenerate the same frames
   (``rerun``: never a model, endpoint, path or ``module:Class`` that the submitter's files name).
 * **exec SR** (sim splits): verify executes the predictions in H2R-Kitchen-v0 itself (``h2r_bench.policy.execute``),
-  whether the submission carries exec SR or not; a submitted per-clip exec SR or progress that differs is refused,
-  and the verified submission carries the numbers verify computed. ``execute=False`` leaves the entry not
-  executed by verify (self-reported exec SR, or none).
+  whether the submission carries exec SR or not, and the verified submission carries the numbers verify computed,
+  never the submitted ones: a claim that differs gains nothing, and the record says on how many clips and by how
+  much (``exec_sr.submitted_differed``). A difference is not refused because an honest one happens: a rollout
+  follows contacts, so a pose read moved by 1e-12 m (another machine's floating point) moved exec progress by up
+  to 0.46 on 2 of 24 copy-human clips of sim-h2r/test. ``execute=False`` leaves the entry not executed by verify
+  (self-reported exec SR, or none).
 
 The result is a record for the board's side (``verified``: ``<board>/verified/<entry>.json``, written by
 the CLI), never a block inside the submission: its digest binds it to the method, metrics and features
@@ -99,10 +102,10 @@ def sim_split(local) -> bool:
     return True
 
 
-def reexecute(sub: dict[str, Any], pred_dir: Path, local) -> tuple[dict[str, Any], list[str]]:
+def reexecute(sub: dict[str, Any], pred_dir: Path, local) -> dict[str, Any]:
     """Execute the predictions in the simulator (``h2r-bench execute``) and put the numbers into ``sub``'s metrics
-    (per-clip rows; aggregates with the submission's bootstrap settings); (exec_sr record, problems: a submitted
-    per-clip exec SR or progress that the simulator does not give)."""
+    (per-clip rows; aggregates with the submission's bootstrap settings) in place of any submitted ones; the exec_sr
+    record, with ``submitted_differed`` (per metric: clips, largest difference) where the submitted rows differ."""
     import json
     import tempfile
 
@@ -113,15 +116,17 @@ def reexecute(sub: dict[str, Any], pred_dir: Path, local) -> tuple[dict[str, Any
         summary = execute(pred_dir, str(local.root), Path(tmp), seed=m["bootstrap"]["seed"], progress=False)
         done = {r["clip_id"]: r for r in map(json.loads, (Path(tmp) / ROWS_FILE).read_text().splitlines())}
     rows = [done[row["clip_id"]] for row in m["per_clip"]]
-    problems = []
+    differed = {}
     for name, values in clip_values(rows).items():
-        for i, (row, value) in enumerate(zip(m["per_clip"], values, strict=True)):
-            if name in row and not _close(row[name], float(value), ROW_REL_TOL, 1e-6):
-                problems.append(f"metrics.per_clip[{i}].{name}: submitted {row[name]!r}, executed {float(value)!r}")
-    if not problems:
-        add_execution(m, rows, summary)
+        gaps = [abs(float(row[name]) - float(value)) for row, value in zip(m["per_clip"], values, strict=True)
+                if name in row and not _close(row[name], float(value), ROW_REL_TOL, 1e-6)]
+        if gaps:
+            differed[name] = {"clips": len(gaps), "largest": max(gaps)}
+    add_execution(m, rows, summary)
     record = {"executed": True, **{n: summary[n]["value"] for n in EXECUTION}, "estimator": summary["estimator"]}
-    return record, problems
+    if differed:
+        record["submitted_differed"] = differed
+    return record
 
 
 def _execution(sub: dict[str, Any], pred_dir: Path, local, execute: bool | None) -> tuple[dict[str, Any], list[str]]:
@@ -134,7 +139,7 @@ def _execution(sub: dict[str, Any], pred_dir: Path, local, execute: bool | None)
     if execute is False:
         shown = "the submission's exec SR shows as self-reported" if has_exec else "exec SR shows as not executed"
         return {"executed": False, "reason": f"not executed (verify --no-execute): {shown}"}, []
-    return reexecute(sub, pred_dir, local)
+    return reexecute(sub, pred_dir, local), []
 
 
 def verify_submission(

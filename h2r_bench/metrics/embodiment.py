@@ -196,7 +196,9 @@ class _ArmComponent:
         shipped = path.resolve() == WEIGHTS.resolve()
         digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
         label = f"h2r-bench arm judge ({'shipped' if shipped else path}, sha256 {digest})"
-        return ComponentStatus(ARM, True, weights=label, path=str(path))
+        # the shipped file by its place in the package: a record does not depend on where h2r-bench is installed
+        where = f"h2r_bench/metrics/weights/{WEIGHTS.name}" if shipped else str(path)
+        return ComponentStatus(ARM, True, weights=label, path=where)
 
     def similarity(self, pred: np.ndarray, ref: np.ndarray) -> float:
         from h2r_bench.metrics.arm_judge import similarity

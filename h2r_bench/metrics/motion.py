@@ -15,10 +15,17 @@ frame repeated 41 times ranked first on the board by FVD and PSNR). These two co
   moves as much as the reference, 0 for a still video, below 1 for too much motion as well as for
   too little (a flickering or noisy video is not "dynamic" in the reference's sense).
 * **motion similarity** = ``1 - sum |F_g - F_r| / sum (|F_g| + |F_r|)`` over the cells (and
-  frames) where either flow exceeds ``MOVING`` = 0.1 px: a normalized end-point error on [0, 1]. It
-  is 1 for the reference itself, exactly 0 for a still video (``F_g = 0``), near 0 for motion in
-  the wrong direction or at the wrong time (a time-reversed or frame-shuffled reference), and
-  barely moved by a one-pixel global shift. When neither clip moves anywhere it is 1.
+  frames) where either flow exceeds ``MOVING`` = 0.1 px: a normalized end-point error on [0, 1],
+  on flows **without the camera's own motion** (:func:`without_camera`: each field minus its median
+  cell vector, what a moving head camera adds to every cell). It is 1 for the reference itself,
+  exactly 0 for a still video (``F_g = 0``), near 0 for motion in the wrong direction or at the
+  wrong time (a time-reversed or frame-shuffled reference) and for a video that only moves as the
+  camera does, and barely moved by a one-pixel global shift. When neither clip moves anywhere it is 1.
+  Without the compensation the head's motion dominated the egocentric flows (a grip target moved 2 to
+  20 cm scored 0.818-0.823 against masquerade-gt-pose's 0.816 on sim-epic/seen); with it the order of
+  the validity panel's entries agreed better with exec progress there (Kendall tau 0.52 / 0.55 ->
+  0.64 / 0.65, h2r / hi2r) and the same on the fixed camera, whose median cell is still
+  (``scripts/real_rule_candidates.py``, docs/metrics.md).
 
 Both are per clip; the split's value is the mean over clips with the usual bootstrap interval.
 """
@@ -84,9 +91,17 @@ def dynamic_degree(gen: np.ndarray, ref: np.ndarray) -> float:
     return (min(mg, mr) + EPS) / (max(mg, mr) + EPS)
 
 
+def without_camera(flow: np.ndarray) -> np.ndarray:
+    """A pooled flow ``(T-1, h, w, 2)`` with each field's median cell vector taken away: the motion of the scene
+    relative to the camera (a fixed camera's median cell is still, so its flow stays as it is)."""
+    return flow - np.median(flow, axis=(1, 2), keepdims=True)
+
+
 def motion_similarity(gen: np.ndarray, ref: np.ndarray) -> float:
-    """``1 - sum|g - r| / sum(|g| + |r|)`` over the cells where either pooled flow moves (see the module docstring)."""
+    """``1 - sum|g - r| / sum(|g| + |r|)`` over the cells where either pooled flow moves, both flows without the
+    camera's own motion (see the module docstring)."""
     _check_pair(gen, ref)
+    gen, ref = without_camera(gen), without_camera(ref)
     g, r = np.linalg.norm(gen, axis=-1), np.linalg.norm(ref, axis=-1)
     moving = np.maximum(g, r) > MOVING
     if not moving.any():
@@ -98,7 +113,8 @@ def motion_similarity(gen: np.ndarray, ref: np.ndarray) -> float:
 
 def motion_metrics(gen_flow: np.ndarray, ref_flow: np.ndarray) -> dict[str, float]:
     """``{"dynamic_degree", "motion_similarity"}`` of two pooled flows."""
-    return {"dynamic_degree": dynamic_degree(gen_flow, ref_flow), "motion_similarity": motion_similarity(gen_flow, ref_flow)}
+    return {"dynamic_degree": dynamic_degree(gen_flow, ref_flow),
+            "motion_similarity": motion_similarity(gen_flow, ref_flow)}
 
 
 class MotionScorer:

@@ -146,7 +146,8 @@ _ALL = (
     MetricInfo("no_robot_frames", "No-robot frames", False, "frames", 0.0, _FRAMES, 1, "clip", "trajectory",
                "frames in which the pose estimator finds no gripper (counted, never dropped)", sim_only=True, whole=True),
     MetricInfo("motion_similarity", "Motion sim.", True, "", 0.0, 1.0, 3, "clip", "motion",
-               "1 - Σ‖F_gen - F_ref‖ / Σ(‖F_gen‖ + ‖F_ref‖) over the flow cells where either clip moves"),
+               "1 - Σ‖F_gen - F_ref‖ / Σ(‖F_gen‖ + ‖F_ref‖) over the flow cells where either clip moves, each "
+               "flow field less its median cell (the camera's own motion)"),
     MetricInfo("dynamic_degree", "Dyn. degree", True, "", 0.0, 1.0, 3, "clip", "motion",
                "the smaller over the larger of the two clips' mean flow magnitudes (still video 0, reference 1)"),
     MetricInfo("fvd", "FVD", False, "", 0.0, math.inf, 1, "set", "fvd",

@@ -61,9 +61,9 @@ def build_panda_xml() -> str:
     gripper, low-poly visual meshes, on its base) under the world's compiler settings, without the kitchen."""
     import xml.etree.ElementTree as ET
 
-    from h2r_bench.envs.scene import _panda_parts  # the parts build_world_xml puts in the world
+    from h2r_bench.envs.scene import panda_parts  # the parts build_world_xml puts in the world
 
-    assets, actuators, robot_bodies = _panda_parts()
+    assets, actuators, robot_bodies = panda_parts()
     root = ET.fromstring('<mujoco model="h2r_panda"><compiler angle="radian" autolimits="true"/>'
                          "<asset/><worldbody/><actuator/></mujoco>")
     for parent, children in (("asset", assets), ("worldbody", robot_bodies), ("actuator", actuators)):
@@ -87,7 +87,8 @@ def panda_xml_key() -> str:
 
     suite = Path(importlib.util.find_spec("robosuite").submodule_search_locations[0]) / "models" / "assets"
     sources = [Path(__file__), Path(scene.__file__), Path(calibration.__file__),
-               *sorted(scene.LOWPOLY_DIR.glob("*.obj")), suite / "grippers" / "panda_gripper.xml", suite / "robots" / "panda" / "robot.xml"]
+               *sorted(scene.LOWPOLY_DIR.glob("*.obj")), suite / "grippers" / "panda_gripper.xml",
+               suite / "robots" / "panda" / "robot.xml"]
     digest = hashlib.sha256(f"{mujoco.__version__}|{importlib.metadata.version('robosuite')}".encode())
     for path in sources:
         digest.update(f"|{path.name}|".encode() + path.read_bytes())
@@ -231,8 +232,8 @@ class PandaKinematics:
 
         Minimises sum_k w_k rho(|proj_k(q, o) - uv_k|) + prior * |(q, 10 o) - (q0, 10 o0)|^2 (pixels^2
         per radian^2; the prior keeps redundant joints where they were), rho the Huber loss, by damped
-        Gauss-Newton with the analytic Jacobian (`keypoints_2d_jacobian`), inside the joint limits. The observed fingertips are
-        matched to the model's either way round (`FINGERTIPS`), re-decided at every iteration.
+        Gauss-Newton with the analytic Jacobian (`keypoints_2d_jacobian`), inside the joint limits. The observed
+        fingertips are matched to the model's either way round (`FINGERTIPS`), re-decided at every iteration.
         """
         x = np.concatenate([np.asarray(q0, dtype=np.float64), [float(opening0) * 10]])
         x0 = x.copy()

@@ -130,6 +130,7 @@ def test_shipped_checkpoint_is_the_default():
     model = load_model("mitty", steps=1)
     info = model.info()["checkpoint"]
     assert info["source"] == "shipped tiny checkpoint" and info["training"]["split"] == "sim-h2r/train"
+    assert info["path"] == "h2r_bench/baselines/mitty/weights"  # not where this copy is installed
     assert info["training"]["steps"] > 100
     size = sum(p.stat().st_size for p in SHIPPED.rglob("*") if p.is_file())
     assert size <= 50 * 2**20

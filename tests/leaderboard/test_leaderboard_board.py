@@ -307,6 +307,33 @@ def test_an_unseen_split_shows_each_methods_gap_to_seen(board, put, synth):
     assert "Generalization gap: sim-epic/unseen minus sim-epic/seen" in (board / "index.html").read_text()
 
 
+def test_a_split_rendered_again_shows_the_shipped_version_by_its_name_and_the_earlier_one_apart(board, put, synth,
+                                                                                                 monkeypatch):
+    """The sim test splits ship with h2r-bench; rows made on an earlier rendering of one (other bytes, its manifest
+    kept) form their own table, named so, until they are made again; the seen / unseen gap uses the shipped one."""
+    from h2r_bench.leaderboard import board as board_module
+    from h2r_bench.leaderboard import register_manifest
+
+    earlier = synth.fake_hash("an earlier rendering of sim-epic/seen")
+    for split, digest in (("sim-epic/seen", synth.fake_hash("sim-epic/seen")), ("sim-epic/seen", earlier),
+                          ("sim-epic/unseen", synth.fake_hash("sim-epic/unseen"))):
+        path = register_manifest(split, digest, synth.clip_ids(split, 4), board,
+                                 features=synth.reference_features(split))
+        path.rename(path.with_name(f"{path.stem}-{digest[7:15]}.json"))  # one file per version
+    monkeypatch.setattr(board_module, "shipped_manifest", lambda split: synth.fake_hash(split))
+    put(synth.submission("m", split="sim-epic/seen", seed=1, exec_sr=[100, 100, 0, 0]), "m-seen.json")
+    old = synth.submission("m", split="sim-epic/seen", seed=4, exec_sr=[0] * 4)
+    old["metrics"]["manifest_hash"] = old["metrics"]["run"]["manifest_hash"] = earlier
+    put(old, "m-seen-earlier.json")
+    put(synth.submission("m", split="sim-epic/unseen", seed=2, exec_sr=[100, 0, 0, 0]), "m-unseen.json")
+    boards = collect(board / "submissions", board_dir=board)
+    assert sorted(b.label for b in boards) == ["sim-epic/seen", f"sim-epic/seen (earlier rendering {earlier[7:19]})",
+                                               "sim-epic/unseen"]
+    (gap,) = next(b for b in boards if b.split == "sim-epic/unseen").gaps
+    assert gap.values["exec_sr"] == pytest.approx(25.0 - 50.0)  # against the shipped version's 50, not the earlier 0
+    assert board_module.version_label("a/b", earlier, 2, None) == f"a/b ({earlier[7:19]})"  # nothing shipped
+
+
 def test_the_rules_measured_agreement_is_printed_above_the_table(filled):
     """issue 28: a split without a simulator prints how well its rule agrees with exec progress (the validity panel's
     rule-agreement.json); a measurement of another rule than the one ranking is refused."""

@@ -412,15 +412,19 @@ def test_verify_executes_an_entry_that_came_without_exec_sr(real, monkeypatch):
     assert m["aggregates"]["exec_sr"]["value"] == 50.0 and m["aggregates"]["exec_sr"]["ci95"] == [lo, hi]
     assert fields["exec_sr"]["executed"] is True and fields["exec_sr"]["exec_sr"] == 50.0
     assert check_submission(sub, known_manifests(board)) == []  # the verified submission is self-consistent
-    # a submitted exec SR the simulator does not give is refused
+    # a submitted exec SR the simulator does not give gains nothing: the board's execution replaces it, and the
+    # record says where the claim differed (another machine's rollout can differ honestly: verify.py)
     claimed = copy.deepcopy(sub)
     claimed["metrics"]["per_clip"][1]["exec_sr"] = 100.0
     values = np.array([row["exec_sr"] for row in claimed["metrics"]["per_clip"]])
     lo, hi = bootstrap_ci(values, num_samples=200, seed=0)
     claimed["metrics"]["aggregates"]["exec_sr"].update(value=float(values.mean()), ci95=[lo, hi])
     path = real.write(claimed)
-    with pytest.raises(SubmissionError, match=r"per_clip\[1\]\.exec_sr: submitted 100.0, executed 0.0"):
-        verify_submission(path, real.pred, board_dir=board)
+    sub2, fields = verify_submission(path, real.pred, board_dir=board)
+    assert [row["exec_sr"] for row in sub2["metrics"]["per_clip"]] == [100.0, 0.0, 0.0, 100.0]
+    assert sub2["metrics"]["aggregates"]["exec_sr"]["value"] == 50.0 and fields["exec_sr"]["exec_sr"] == 50.0
+    assert fields["exec_sr"]["submitted_differed"] == {"exec_sr": {"clips": 1, "largest": 100.0}}
+    assert "submitted_differed" not in verify_submission(real.write(), real.pred, board_dir=board)[1]["exec_sr"]
     # --no-execute says what the entry will show
     _, fields = verify_submission(real.write(), real.pred, board_dir=board, execute=False)
     assert fields["exec_sr"] == {"executed": False, "reason": "not executed (verify --no-execute): exec SR shows as "

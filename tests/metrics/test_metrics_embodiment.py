@@ -130,6 +130,8 @@ def test_defaults_a_hub_id_offline_and_the_dreamsim_cache_under_the_weights_root
     assert "HF_HUB_OFFLINE" in status[CLIP]["reason"] and f"hf download {DEFAULT_CLIP}" in status[CLIP]["how_to_fix"]
     assert status[DREAMSIM]["path"] == str(tmp_path / "weights" / "dreamsim")
     assert status[ARM]["available"] and "shipped" in status[ARM]["weights"]
+    # the shipped judge by its place in the package: a record does not say where this copy is installed
+    assert status[ARM]["path"] == "h2r_bench/metrics/weights/arm-judge.safetensors"
 
 
 def test_clips_reason_names_what_the_user_set_about_hf_hub_offline(tmp_path: Path, monkeypatch):

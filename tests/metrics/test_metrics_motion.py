@@ -88,6 +88,25 @@ def test_too_much_motion_lowers_the_dynamic_degree(reference):
     assert dynamic_degree(clip_flow(jitter), flow) < 0.8
 
 
+def test_the_camera_s_own_motion_earns_nothing():
+    """On a moving camera every cell carries the camera's motion: a video that only moves as the camera does (no
+    robot motion of its own) scores 0, however much of the reference's flow that shares; the robot's motion on top
+    of the same camera motion scores 1."""
+    from h2r_bench.metrics.motion import without_camera
+
+    camera = np.zeros((3, 6, 8, 2), np.float32)
+    camera[..., 0] = 1.5  # the head pans right: every cell moves 1.5 px a frame
+    robot = np.zeros_like(camera)
+    robot[:, 2:4, 3:5] = (0.0, 2.0)  # the arm moves down in four cells
+    ref = camera + robot
+    assert motion_similarity(camera, ref) == 0.0
+    assert motion_similarity(ref, ref) == 1.0 and motion_similarity(robot, ref) == 1.0
+    assert np.array_equal(without_camera(robot), robot)  # a still camera: the median cell is still, nothing changes
+    raw = 1 - np.linalg.norm(camera - ref, axis=-1).sum() / (np.linalg.norm(camera, axis=-1).sum()
+                                                             + np.linalg.norm(ref, axis=-1).sum())
+    assert raw > 0.8  # what the uncompensated formula gave the camera's motion alone
+
+
 def test_formulas_on_hand_made_flows():
     ref = np.zeros((2, 3, 4, 2), np.float32)
     ref[0, 1, 1] = (2.0, 0.0)

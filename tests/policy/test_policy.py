@@ -87,6 +87,7 @@ def test_the_panda_alone_moves_as_the_world_panda_bit_for_bit(tmp_path, monkeypa
     from h2r_bench.policy.kinematics import PandaKinematics
 
     monkeypatch.setenv("H2R_BENCH_CACHE", str(tmp_path))
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the damaged file's warning to ./MUJOCO_LOG.TXT
     monkeypatch.setattr(kinematics, "_PANDA", None)
     world, camera = PandaKinematics(model=get_world().model), _tiny_labels(TINY_FIRST)["camera_poses"][0]
     rng = np.random.default_rng(0)

@@ -86,7 +86,8 @@ def test_validate_works_from_an_installed_wheel(tmp_path):
 
 @pytest.mark.slow
 def test_verify_executes_exec_sr_again_and_writes_the_boards_record(tmp_path, capsys):
-    """issue 23: exec SR is re-executed by verify; a submission whose exec SR the videos do not give is refused."""
+    """issue 23: exec SR is re-executed by verify; a submission whose exec SR the videos do not give gets the board's
+    execution instead, and says so."""
     from h2r_bench.cli.main import main
     from h2r_bench.leaderboard.validate import validate_entry
     from h2r_bench.leaderboard.verified import load_record
@@ -118,10 +119,13 @@ def test_verify_executes_exec_sr_again_and_writes_the_boards_record(tmp_path, ca
     forged = tmp_path / "forged.json"
     forged.write_text(json.dumps(sub))
     assert main(["leaderboard", "verify", "--board", str(board), "--pred", str(out / "predictions"), str(forged),
-                 "--out", str(board / "submissions" / "forged.json"), *key]) == 2
-    err = capsys.readouterr().err
-    assert "exec_sr: submitted" in err and ", executed " in err
-    assert load_record(board, "forged.json") is None
+                 "--out", str(board / "submissions" / "forged.json"), *key]) == 0
+    assert "the submitted exec SR (auto, sim) differed on 4 clips (largest 100); the entry carries the board's " \
+        "execution" in capsys.readouterr().out
+    forged_record = load_record(board, "forged.json")
+    assert forged_record["exec_sr"]["exec_sr"] == record["exec_sr"]["exec_sr"]  # the board's, not the claim
+    (board / "submissions" / "forged.json").unlink()
+    (board / "verified" / "forged.json").unlink()
     # without re-execution the record says so, and the board tags the entry
     assert main(["leaderboard", "verify", "--board", str(board), "--no-execute", "--pred", str(out / "predictions"),
                  str(out / "submission.json"), "--out", str(entry), *key]) == 0
