@@ -6,11 +6,11 @@ the whole ``~/.cache/h2r-bench``), except the simulated splits the board ranks (
 and the test splits), which ship inside the package: their bytes are the benchmark. Every present split carries a
 manifest (clip ids + sha256 of every video) whose hash names the exact version evaluated.
 
-Why the sim test splits ship instead of being rendered on each machine: rendering is deterministic on one machine,
-not across machines: the physics differs in the last bits (another CPU or library build) and contacts make the
-difference grow (``sim-h2r/tiny`` rendered on another machine from the commit and seeds that made it: an object 1.9 cm
-elsewhere by the end of one clip of four, its masks and every AV1 frame different), so a split built elsewhere is
-another split version, one the board does not know.
+Why the sim test splits ship instead of being rendered on each machine: a rendering is deterministic on one machine
+but not guaranteed elsewhere (on a new machine sim-epic/seen and unseen came out bit for bit, sim-h2r/test and
+sim-h2r/tiny did not, the latter from the very commit that shipped it: an object 1.9 cm elsewhere by the end of one
+clip of four; README, "Tasks and splits"), and a split built elsewhere may be another split version, one the board
+does not know.
 """
 
 from __future__ import annotations

@@ -71,8 +71,10 @@ def collect(submissions_dir: str | Path, *, board_dir: str | Path | None = None,
         rank_board(b, agreement)
         b.label = version_label(split, digest, versions[split], shipped[split])
     out = [boards[k] for k in sorted(boards)]
-    # only between one version of each split: its only one, or the one that ships with h2r-bench
-    generalization_gaps([b for b in out if versions[b.split] == 1 or b.manifest_hash == shipped[b.split]])
+    # only between one version of each split: the one that ships with h2r-bench where it has rows, else its only one
+    current = {b.split: b for b in out if versions[b.split] == 1}
+    current.update({b.split: b for b in out if b.manifest_hash == shipped[b.split]})
+    generalization_gaps(list(current.values()))
     return out
 
 
@@ -89,14 +91,13 @@ def shipped_manifest(split: str) -> str | None:
 
 
 def version_label(split: str, digest: str, versions: int, shipped: str | None) -> str:
-    """A table's name: the split, and where the board holds several versions of it, which one this is (the shipped
-    version keeps the plain name; a split rendered again ships new bytes, and the rows of the earlier rendering stay
-    under their own name until they are made again on the shipped one)."""
+    """A table's name: the split, and where the board holds rows on several versions of it, which one this is: the
+    shipped version keeps the plain name, the others are "an earlier rendering" (a split rendered again ships new
+    bytes; those rows stay under their own name until they are made again on the shipped one); versions of a split
+    that does not ship are told apart by their hash."""
     if versions == 1 or digest == shipped:
         return split
-    if shipped is not None:
-        return f"{split} (earlier rendering {digest[7:19]})"
-    return f"{split} ({digest[7:19]})"
+    return f"{split} (earlier rendering {digest[7:19]})" if shipped is not None else f"{split} ({digest[7:19]})"
 
 
 def _name_problems(entries: list[Entry]) -> list[str]:

@@ -332,6 +332,8 @@ def test_a_split_rendered_again_shows_the_shipped_version_by_its_name_and_the_ea
     (gap,) = next(b for b in boards if b.split == "sim-epic/unseen").gaps
     assert gap.values["exec_sr"] == pytest.approx(25.0 - 50.0)  # against the shipped version's 50, not the earlier 0
     assert board_module.version_label("a/b", earlier, 2, None) == f"a/b ({earlier[7:19]})"  # nothing shipped
+    assert board_module.version_label("sim-epic/seen", earlier, 1, synth.fake_hash("sim-epic/seen")) == \
+        "sim-epic/seen"  # one version: its plain name
 
 
 def test_the_rules_measured_agreement_is_printed_above_the_table(filled):
