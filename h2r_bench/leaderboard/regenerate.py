@@ -14,7 +14,10 @@ CLI, and a stamp per entry (``<runs>/<entry>/stamp.json``) records what each sta
   that makes and signs the record (``VERIFY_CODE``; the ranking and the renderers only rebuild the board's files).
 
 A stage is redone when one of its inputs differs from the stamp (the reason is printed: "metric code changed",
-"no stamp", ...), and every later stage with it; ``--force`` redoes all. An entry whose inputs are unchanged is
+"no stamp", ...), and every later stage with it, except that verify stops early where the board's record still
+says what it would say today (``record_stands``: the run just made has the record's prediction files and the board
+entry's numbers bit for bit, the leaderboard code is the record's): a refactor of the scored code then costs one
+evaluation of each entry, not a rerun of every model. ``--force`` redoes all. An entry whose inputs are unchanged is
 reported up to date and left alone; the board is built at the end. The stamps live with the runs (``runs/board``,
 a scratch folder) and, once an entry is verified, in the board beside its record (``leaderboard/stamps/``,
 committed): on a fresh clone, with no run folders, an entry whose board stamp names today's model, split manifest
@@ -52,6 +55,7 @@ VERIFY_CODE = tuple(f"h2r_bench.leaderboard.{m}" for m in ("verify", "verified",
 STAMP = "stamp.json"
 BOARD_STAMPS = "stamps"  # <board>/stamps/<entry>.json: the stamp of the run its record was verified from
 STAGES = ("generate", "evaluate", "verify")
+STANDS = "record stands: the same videos and numbers"  # verify's line when the record still says what it would
 TEST_SPLITS = ("sim-h2r/test", "sim-epic/seen", "sim-epic/unseen")
 TINY_SPLITS = ("sim-h2r/tiny", "sim-epic/tiny")
 
@@ -205,6 +209,38 @@ def record_fails(record: Path) -> str | None:
     return f"the record does not check ({why})" if why else None
 
 
+def record_stands(entry: BoardRun, folder: Path, record: Path) -> bool:
+    """After changed code made or scored ``entry`` again: the board's record still says what verify would say today,
+    so verify (the model's rerun, a second execution) is not redone (a build system's *early cutoff*). It stands
+    when it checks, the leaderboard code is the one that wrote it, and the run just made has the record's prediction
+    files (bit for bit: the generate stage was itself a rerun of today's model), the board entry's metrics and
+    features, the record's exec numbers and estimator, and the model facts the registry gives today."""
+    from h2r_bench import safejson
+    from h2r_bench.leaderboard.mode_check import load_run_record
+    from h2r_bench.leaderboard.rerun import model_facts
+    from h2r_bench.leaderboard.verify import EXECUTION
+    from h2r_bench.predictions import finished_clips, prediction_hashes
+
+    verified = (load_stamp(board_stamps(record), record.name) or {}).get("verify") or {}
+    if verified.get("verify_code") != code_digest(*VERIFY_CODE) or record_fails(record):
+        return False
+    try:
+        rec = safejson.load_path(record)
+        sub = safejson.load_path(folder / "submission.json")
+        shown = safejson.load_path(record.parent.parent / "submissions" / record.name)
+        executed = safejson.load_path(folder / "execute.json")
+    except (OSError, safejson.JSONProblems):
+        return False
+    run_record, problem = load_run_record(folder / "predictions")
+    pred = folder / "predictions"
+    exec_sr = rec.get("exec_sr") or {}
+    return (problem is None and rec.get("predictions") == prediction_hashes(pred, sorted(finished_clips(pred)))
+            and all(sub.get(k) == shown.get(k) for k in ("metrics", "features"))
+            and exec_sr.get("executed") is True and exec_sr.get("estimator") == executed.get("estimator")
+            and all(exec_sr.get(n) == (executed.get(n) or {}).get("value") for n in EXECUTION)
+            and rec.get("model") == model_facts(run_record, sub, (rec.get("model") or {}).get("rerun") is True))
+
+
 def adoptable(entry: BoardRun, folder: Path) -> bool:
     """A run folder without a stamp whose run record is this entry's on today's split version (``--adopt``)."""
     from h2r_bench import safejson
@@ -291,6 +327,12 @@ def regenerate(runs: Path, board: Path, *, only: str | None = None, force: bool 
             _call([*run, "--resume"], log)
             stamp["evaluate"] = {**stage_inputs(entry, folder)["evaluate"], "seconds": round(time.monotonic() - t0, 1)}
             write_stamp(folder, stamp)
+        if not stamp.get("generate", {}).get("adopted") and record_stands(entry, folder, record):
+            stamp["verify"] = {**stage_inputs(entry, folder)["verify"], "record_stands": True}
+            write_stamp(folder, stamp)
+            write_stamp(board_stamps(record), stamp, record.name)
+            report[-1] = (entry.name, "verify", STANDS)
+            continue
         t0 = time.monotonic()
         _call([*h2r, "leaderboard", "verify", "--rerun", "--execute", "--board", str(board), "--pred",
                str(folder / "predictions"), str(folder / "submission.json"), "--out",

@@ -174,3 +174,79 @@ def test_an_entry_is_stamped_with_its_own_adapter_not_every_baseline():
     assert model_code("masquerade") == model_code("masquerade-gt-pose") == ("h2r_bench.baselines.masquerade",
                                                                             "h2r_bench.envs")
     assert model_code("mitty") == ("h2r_bench.baselines.mitty",)
+
+
+def test_a_record_that_today_s_code_reproduces_stands_without_verifying_again(tmp_path, monkeypatch):
+    """Early cutoff: changed metric code scores the videos again, but where every number, the prediction files, the
+    exec estimator and the model facts come out as the board's record has them, verify (the model's rerun and a
+    second execution) is not redone; one number of difference, or another leaderboard code, and it is."""
+    from h2r_bench.leaderboard.rerun import model_facts
+
+    entry = BoardRun("copy-human", "sim-h2r/tiny", "h2r")
+    monkeypatch.setattr(regenerate, "BOARD_RUNS", (entry,))
+    runs, board = tmp_path / "runs", tmp_path / "board"
+    out = runs / entry.name
+    calls, psnr = [], [20.0]
+
+    def scored():  # what `h2r-bench run --execute` (and `--resume`) writes: the metrics follow today's "code"
+        sub = {"method": {"name": "copy-human"}, "features": {"dim": 400},
+               "metrics": {"model": {"name": "copy-human"}, "per_clip": [{"clip_id": "sim-h2r-tiny-000000",
+                                                                          "psnr": psnr[0], "exec_sr": 0.0}]}}
+        (out / "submission.json").write_text(json.dumps(sub))
+        (out / "execute.json").write_text(json.dumps({"exec_sr": {"value": 0.0}, "exec_progress": {"value": 1.5},
+                                                      "estimator": {"sha256": "sha256:e"}}))
+        (out / "run.json").write_text(json.dumps({"model": "copy-human"}))
+
+    def fake_call(cmd, log):
+        calls.append(cmd[3] + (" --resume" if "--resume" in cmd else ""))
+        if cmd[3] == "run":
+            if "--resume" not in cmd:
+                (out / "predictions").mkdir(parents=True, exist_ok=True)
+                (out / "predictions" / "sim-h2r-tiny-000000.mp4").write_bytes(b"video")
+            scored()
+        else:  # verify: the board's entry and its record
+            sub = json.loads((out / "submission.json").read_text())
+            (board / "submissions").mkdir(parents=True, exist_ok=True)
+            (board / "submissions" / f"{entry.name}.json").write_text(json.dumps(sub))
+            (board / "verified").mkdir(parents=True, exist_ok=True)
+            (board / "verified" / f"{entry.name}.json").write_text(json.dumps({
+                "predictions": prediction_hashes(out / "predictions", ["sim-h2r-tiny-000000"]),
+                "model": model_facts({"model": "copy-human"}, sub, True),
+                "exec_sr": {"executed": True, "exec_sr": 0.0, "exec_progress": 1.5,
+                            "estimator": {"sha256": "sha256:e"}}}))
+
+    monkeypatch.setattr(regenerate, "_call", fake_call)
+    monkeypatch.setattr(regenerate, "record_fails", lambda record: None)
+    regenerate.regenerate(runs, board)
+    assert calls == ["run", "leaderboard"]
+
+    def new_metric_code():
+        stamp = load_stamp(out)
+        stamp["evaluate"]["evaluate_code"] = "sha256:older"
+        write_stamp(out, stamp)
+
+    new_metric_code()  # a refactor: the same numbers
+    report = regenerate.regenerate(runs, board)
+    assert calls[2:] == ["run --resume"] and report[2][2] == regenerate.STANDS
+    assert load_stamp(out)["verify"]["record_stands"] is True
+    assert load_stamp(board / "stamps", f"{entry.name}.json") == load_stamp(out)
+    assert [why for *_, why in regenerate.regenerate(runs, board)] == ["up to date"] * 3
+    psnr[0] = 20.5  # a change that moves a number: verified again
+    new_metric_code()
+    regenerate.regenerate(runs, board)
+    assert calls[3:] == ["run --resume", "leaderboard"]
+    # the same numbers, but the leaderboard code that wrote the record is not today's: verified again
+    board_stamp = load_stamp(board / "stamps", f"{entry.name}.json")
+    write_stamp(board / "stamps", {**board_stamp, "verify": {**board_stamp["verify"], "verify_code": "sha256:x"}},
+                f"{entry.name}.json")
+    new_metric_code()
+    regenerate.regenerate(runs, board)
+    assert calls[5:] == ["run --resume", "leaderboard"]
+    # another machine (no runs): generated again; the same files and numbers, so the record stands there too
+    shutil.rmtree(runs)
+    new_metric_code_stamp = load_stamp(board / "stamps", f"{entry.name}.json")
+    write_stamp(board / "stamps", {**new_metric_code_stamp, "evaluate": {**new_metric_code_stamp["evaluate"],
+                                                                        "evaluate_code": "sha256:older"}},
+                f"{entry.name}.json")
+    report = regenerate.regenerate(runs, board)
+    assert calls[7:] == ["run"] and report[2][2] == regenerate.STANDS
