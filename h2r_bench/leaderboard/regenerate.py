@@ -231,8 +231,8 @@ def record_stands(entry: BoardRun, folder: Path, record: Path) -> bool:
         executed = safejson.load_path(folder / "execute.json")
     except (OSError, safejson.JSONProblems):
         return False
-    run_record, problem = load_run_record(folder / "predictions")
     pred = folder / "predictions"
+    run_record, problem = load_run_record(pred)
     exec_sr = rec.get("exec_sr") or {}
     return (problem is None and rec.get("predictions") == prediction_hashes(pred, sorted(finished_clips(pred)))
             and all(sub.get(k) == shown.get(k) for k in ("metrics", "features"))

@@ -244,9 +244,8 @@ def test_a_record_that_today_s_code_reproduces_stands_without_verifying_again(tm
     assert calls[5:] == ["run --resume", "leaderboard"]
     # another machine (no runs): generated again; the same files and numbers, so the record stands there too
     shutil.rmtree(runs)
-    new_metric_code_stamp = load_stamp(board / "stamps", f"{entry.name}.json")
-    write_stamp(board / "stamps", {**new_metric_code_stamp, "evaluate": {**new_metric_code_stamp["evaluate"],
-                                                                        "evaluate_code": "sha256:older"}},
-                f"{entry.name}.json")
+    board_stamp = load_stamp(board / "stamps", f"{entry.name}.json")
+    older = {**board_stamp, "evaluate": {**board_stamp["evaluate"], "evaluate_code": "sha256:older"}}
+    write_stamp(board / "stamps", older, f"{entry.name}.json")
     report = regenerate.regenerate(runs, board)
     assert calls[7:] == ["run"] and report[2][2] == regenerate.STANDS
