@@ -218,6 +218,15 @@ DERIVED = {
 }
 
 
+# Candidate ranking rules measured beside the board's (label -> keys over the counted clips), per kind of table: a
+# rule is changed in ``h2r_bench.leaderboard.table`` only on the panel's evidence (docs/metrics.md).
+CANDIDATE_RULES = {
+    False: {"rule + motion sim.": ("exec_sr", "exec_progress", "motion_similarity"),
+            "progress, then SR": ("exec_progress", "exec_sr")},
+    True: {},
+}
+
+
 def per_clip(folder: Path) -> dict[str, dict]:
     rows = {r["clip_id"]: r for r in json.loads((folder / "metrics.json").read_text())["per_clip"]}
     for row in rows.values():
@@ -333,8 +342,15 @@ def panel(split: str, mode: str, entries: list[tuple[Row, Path]], view: bool) ->
     order = rank_entries(board_entries, keys, simulated=not view)
     rank_of = {e.method: e.rank for e in order}
     taus["board rule"] = kendall([-rank_of[row.label] for row, _ in ranked], prog)
+    candidates = {}
+    for label, cand in CANDIDATE_RULES[view].items():
+        if cand != keys:
+            cand_rank = {e.method: e.rank for e in rank_entries(board_entries, cand, simulated=not view)}
+            taus[label] = kendall([-cand_rank[row.label] for row, _ in ranked], prog)
+            candidates[label] = cand_rank
     return {"split": split, "mode": mode, "view": view, "clips": len(ids), "table": table, "tau": taus,
-            "auroc": aurocs, "keys": keys, "rank": rank_of, "counted": {k: c.counted for k, c in counted.items()},
+            "auroc": aurocs, "keys": keys, "rank": rank_of, "candidates": candidates,
+            "counted": {k: c.counted for k, c in counted.items()},
             "rows": [row for row, _ in ranked],
             "oracle": [row for row, _, _ in scored if row.oracle]}
 
@@ -381,15 +397,19 @@ def region_check(split: str, clips: int) -> dict:
             "all_inside": float(np.mean(np.array(inside) > 0.99))}
 
 
+def not_below(result: dict, rank: dict[str, int]) -> dict[str, list[str]]:
+    """Per broken video, the real methods (the board's masquerade rows) it does not rank below under ``rank``."""
+    methods = [r for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
+    return {row.label: [m.label for m in methods if rank[row.label] <= rank[m.label]]
+            for row in result["rows"] if row.broken}
+
+
 def checks(result: dict) -> list[tuple[bool, str]]:
     where = f"{result['split']}{' (view)' if result['view'] else ''} {result['mode']}"
     rank, out = result["rank"], []
-    methods = [r for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
-    for row in result["rows"]:
-        if not row.broken:
-            continue
-        worse = [m.label for m in methods if rank[row.label] <= rank[m.label]]
-        out.append((not worse, f"{where}: {row.label} ranks below {', '.join(m.label for m in methods)}"
+    methods = [r.label for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
+    for label, worse in not_below(result, rank).items():
+        out.append((not worse, f"{where}: {label} ranks below {', '.join(methods)}"
                     + (f" (not below {', '.join(worse)})" if worse else "")))
     need = 0.7 if result["view"] else 0.8
     tau = result["tau"]["board rule"]
@@ -414,11 +434,19 @@ def markdown(result: dict) -> str:
         v = result["table"][label]
         lines.append(f"| {label} | {result['rank'].get(label, '–')} | {result['counted'].get(label, '–')} | "
                      + " | ".join(info(c).format(v.get(c)) for c in cols) + " |")
-    lines += ["", "| | " + " | ".join(info(c).label if c != "board rule" else c for c in result["tau"]) + " |",
+    rules = {"board rule", *result["candidates"]}
+    lines += ["", "| | " + " | ".join(c if c in rules else info(c).label for c in result["tau"]) + " |",
               "|---|" + "---:|" * len(result["tau"]),
               "| Kendall tau with exec progress | " + " | ".join(f"{t:.2f}" for t in result["tau"].values()) + " |",
               "| AUROC for exec success (per clip) | " + " | ".join(
                   f"{result['auroc'][c]:.2f}" if c in result["auroc"] else "–" for c in result["tau"]) + " |", ""]
+    for label, rank in result["candidates"].items():
+        below = not_below(result, rank)
+        keys = ", ".join(info(k).label for k in CANDIDATE_RULES[result["view"]][label])
+        passed = sum(not w for w in below.values())
+        lines.append(f"Candidate rule *{label}* ({keys}): tau {result['tau'][label]:.2f}; {passed} of {len(below)} "
+                     "broken videos below every masquerade row.")
+    lines += [""] if result["candidates"] else []
     return "\n".join(lines)
 
 
