@@ -452,17 +452,32 @@ def markdown(result: dict) -> str:
 
 def write_agreement(results: list[dict], board: Path, clips: int) -> Path:
     """``BOARD/rule-agreement.json``: per kind of split (sim; real-format views), the rule and its Kendall tau with
-    exec progress per split and mode, the number of entries, how it was measured."""
+    exec progress per split and mode, the number of entries, how it was measured. A split measured now replaces its
+    own lines; another split's stay while they are of the same rule, probe size and evaluation code (a panel run on
+    one split at a time)."""
+    from h2r_bench import safejson
     from h2r_bench.atomic import write_json_atomic
     from h2r_bench.leaderboard.table import AGREEMENT_FILE
 
-    out: dict = {"command": "scripts/validity_table.py --write-agreement leaderboard", "clips_of_each_probe": clips}
+    path = board / AGREEMENT_FILE
+    try:
+        before = safejson.load_path(path) if path.is_file() else {}
+    except safejson.JSONProblems:
+        before = {}
+    out: dict = {"command": "scripts/validity_table.py --write-agreement leaderboard", "clips_of_each_probe": clips,
+                 "evaluate_code": evaluated_with()}
     for kind, view in (("sim", False), ("real", True)):
         mine = [r for r in results if r["view"] == view]
-        if mine:
-            out[kind] = {"keys": list(mine[0]["keys"]), "entries": len(mine[0]["rows"]),
-                         "tau": {f"{r['split']} {r['mode']}": round(r["tau"]["board rule"], 3) for r in mine}}
-    return write_json_atomic(board / AGREEMENT_FILE, out)
+        if not mine:
+            continue
+        keys, entries = list(mine[0]["keys"]), len(mine[0]["rows"])
+        old = before.get(kind) or {}
+        same = (old.get("keys") == keys and old.get("entries") == entries
+                and all(before.get(k) == out[k] for k in ("clips_of_each_probe", "evaluate_code")))
+        tau = dict(old.get("tau") or {}) if same else {}
+        tau.update({f"{r['split']} {r['mode']}": round(r["tau"]["board rule"], 3) for r in mine})
+        out[kind] = {"keys": keys, "entries": entries, "tau": tau}
+    return write_json_atomic(path, out)
 
 
 def main() -> int:

@@ -198,10 +198,12 @@ def agreement_note(agreement: dict | None, simulated: bool) -> str | None:
     if rule != (SIM_RULE if simulated else REAL_RULE):
         raise H2RError(f"{AGREEMENT_FILE}: the {kind} rule measured is {list(rule)}, the board ranks by "
                        f"{list(SIM_RULE if simulated else REAL_RULE)}; run scripts/validity_table.py --write-agreement")
-    taus = [float(v) for v in (record.get("tau") or {}).values()]
+    measured = record.get("tau") or {}
+    taus = [float(v) for v in measured.values()]
     if not taus:
         return None
-    where = "the sim splits' real-format views (mp4 and task text only)" if not simulated else "the sim splits"
+    splits = " and ".join(dict.fromkeys(str(k).rsplit(" ", 1)[0] for k in measured))
+    where = f"the real-format views of {splits} (mp4 and task text only)" if not simulated else splits
     spread = f"{min(taus):.2f}" if min(taus) == max(taus) else f"{min(taus):.2f} to {max(taus):.2f}"
     return (f"This rule's order of {record.get('entries', 'the')} entries (baselines and broken videos) agrees with "
             f"the simulator's exec progress at Kendall tau {spread} on {where}, per split and mode "

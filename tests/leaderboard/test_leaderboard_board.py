@@ -348,9 +348,9 @@ def test_the_rules_measured_agreement_is_printed_above_the_table(filled):
               "sim": {"keys": list(SIM_RULE), "entries": 22, "tau": {"sim-h2r/test h2r": 0.93}}}
     (filled / AGREEMENT_FILE).write_text(json.dumps(record))
     boards = {b.split: b for b in collect(filled / "submissions", board_dir=filled)}
-    assert any("agrees with the simulator's exec progress at Kendall tau 0.74 to 0.81 on the sim splits' real-format "
-               "views" in n for n in boards["h2r/test"].notes)
-    assert any("Kendall tau 0.93 on the sim splits" in n for n in boards["sim-epic/tiny"].notes)
+    assert any("agrees with the simulator's exec progress at Kendall tau 0.74 to 0.81 on the real-format views of "
+               "sim-h2r/test and sim-epic/seen" in n for n in boards["h2r/test"].notes)
+    assert any("Kendall tau 0.93 on sim-h2r/test, per split" in n for n in boards["sim-epic/tiny"].notes)
     record["real"]["keys"] = ["fvd"]
     (filled / AGREEMENT_FILE).write_text(json.dumps(record))
     with pytest.raises(H2RError, match="the real rule measured is \\['fvd'\\]"):
