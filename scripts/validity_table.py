@@ -468,7 +468,9 @@ def write_agreement(results: list[dict], board: Path, clips: int) -> Path:
                  "evaluate_code": evaluated_with()}
     for kind, view in (("sim", False), ("real", True)):
         mine = [r for r in results if r["view"] == view]
-        if not mine:
+        if not mine:  # not measured now (--no-view): what was measured by the same code stays
+            if before.get(kind) and all(before.get(k) == out[k] for k in ("clips_of_each_probe", "evaluate_code")):
+                out[kind] = before[kind]
             continue
         keys, entries = list(mine[0]["keys"]), len(mine[0]["rows"])
         old = before.get(kind) or {}
