@@ -397,17 +397,21 @@ def region_check(split: str, clips: int) -> dict:
             "all_inside": float(np.mean(np.array(inside) > 0.99))}
 
 
+def real_methods(result: dict) -> list[str]:
+    """The labels of the board's masquerade rows: the real methods every broken video must rank below."""
+    return [r.label for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
+
+
 def not_below(result: dict, rank: dict[str, int]) -> dict[str, list[str]]:
-    """Per broken video, the real methods (the board's masquerade rows) it does not rank below under ``rank``."""
-    methods = [r for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
-    return {row.label: [m.label for m in methods if rank[row.label] <= rank[m.label]]
+    """Per broken video, the real methods (``real_methods``) it does not rank below under ``rank``."""
+    return {row.label: [m for m in real_methods(result) if rank[row.label] <= rank[m]]
             for row in result["rows"] if row.broken}
 
 
 def checks(result: dict) -> list[tuple[bool, str]]:
     where = f"{result['split']}{' (view)' if result['view'] else ''} {result['mode']}"
     rank, out = result["rank"], []
-    methods = [r.label for r in result["rows"] if r.model in ("masquerade", "masquerade-gt-pose") and r.kind == "board"]
+    methods = real_methods(result)
     for label, worse in not_below(result, rank).items():
         out.append((not worse, f"{where}: {label} ranks below {', '.join(methods)}"
                     + (f" (not below {', '.join(worse)})" if worse else "")))
@@ -466,16 +470,16 @@ def write_agreement(results: list[dict], board: Path, clips: int) -> Path:
         before = {}
     out: dict = {"command": "scripts/validity_table.py --write-agreement leaderboard", "clips_of_each_probe": clips,
                  "evaluate_code": evaluated_with()}
+    same_panel = all(before.get(k) == out[k] for k in ("clips_of_each_probe", "evaluate_code"))
     for kind, view in (("sim", False), ("real", True)):
         mine = [r for r in results if r["view"] == view]
+        old = before.get(kind) or {}
         if not mine:  # not measured now (--no-view): what was measured by the same code stays
-            if before.get(kind) and all(before.get(k) == out[k] for k in ("clips_of_each_probe", "evaluate_code")):
-                out[kind] = before[kind]
+            if old and same_panel:
+                out[kind] = old
             continue
         keys, entries = list(mine[0]["keys"]), len(mine[0]["rows"])
-        old = before.get(kind) or {}
-        same = (old.get("keys") == keys and old.get("entries") == entries
-                and all(before.get(k) == out[k] for k in ("clips_of_each_probe", "evaluate_code")))
+        same = same_panel and old.get("keys") == keys and old.get("entries") == entries
         tau = dict(old.get("tau") or {}) if same else {}
         tau.update({f"{r['split']} {r['mode']}": round(r["tau"]["board rule"], 3) for r in mine})
         out[kind] = {"keys": keys, "entries": entries, "tau": tau}
