@@ -466,7 +466,10 @@ def write_agreement(results: list[dict], board: Path, clips: int) -> Path:
     path = board / AGREEMENT_FILE
     try:
         before = safejson.load_path(path) if path.is_file() else {}
-    except safejson.JSONProblems:
+    except safejson.JSONProblems as err:
+        before = err
+    if not isinstance(before, dict):  # unreadable: written afresh, and said so
+        print(f"{path}: not a JSON object ({before}); written afresh with this run's lines only", file=sys.stderr)
         before = {}
     out: dict = {"command": "scripts/validity_table.py --write-agreement leaderboard", "clips_of_each_probe": clips,
                  "evaluate_code": evaluated_with()}
