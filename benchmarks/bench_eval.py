@@ -491,6 +491,9 @@ def main() -> None:
     parser.add_argument("--pred", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--with-reference", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    from h2r_bench.kernels import pin_cpu_kernels
+
+    pin_cpu_kernels()  # every child (floor and `h2r-bench eval`) starts with the kernels the command line runs
     if args.floor is not None:
         print(json.dumps(floor_child(args.split, args.pred, args.floor, args.with_reference, args.device)))
     elif args.ssim:

@@ -15,6 +15,7 @@ from typing import Any
 
 from h2r_bench.atomic import write_json_atomic, write_text_atomic
 from h2r_bench.errors import H2RError
+from h2r_bench.kernels import cpu_kernels
 
 METRICS_FILE = "metrics.json"
 PER_CLIP_FILE = "per_clip.jsonl"
@@ -32,7 +33,8 @@ def environment(device: str, world_size: int) -> dict[str, Any]:
         except PackageNotFoundError:
             versions[name] = None
     return {"h2r_bench": versions.pop("h2r-bench"), "python": platform.python_version(), "torch": versions.pop("torch"),
-            "device": device, "world_size": world_size, "platform": platform.platform(), "packages": versions}
+            "device": device, "world_size": world_size, "platform": platform.platform(),
+            "cpu_kernels": cpu_kernels(), "packages": versions}
 
 
 def _finite(obj: Any, where: str = "metrics") -> None:

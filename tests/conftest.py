@@ -17,6 +17,9 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ["H2R_BENCH_CACHE"] = tempfile.mkdtemp(prefix="h2r-bench-tests-")
 os.environ.pop("H2R_BENCH_DATA", None)
 os.environ.pop("H2R_BENCH_WEIGHTS", None)
+from h2r_bench.kernels import pin_cpu_kernels  # noqa: E402
+
+pin_cpu_kernels()  # the kernels the command line runs (h2r_bench.kernels), so in-process numbers equal its numbers
 
 from pathlib import Path  # noqa: E402
 

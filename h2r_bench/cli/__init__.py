@@ -1,5 +1,5 @@
 """The `h2r-bench` command line."""
 
-from h2r_bench.cli.main import main
+from h2r_bench.cli.main import console_main, main
 
-__all__ = ["main"]
+__all__ = ["console_main", "main"]

@@ -2,6 +2,6 @@
 
 import sys
 
-from h2r_bench.cli.main import main
+from h2r_bench.cli.main import console_main
 
-sys.exit(main())
+sys.exit(console_main())

@@ -118,9 +118,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def console_main() -> int:
+    """``h2r-bench`` and ``python -m h2r_bench.cli``: :func:`main` with the CPU kernels pinned
+    (:mod:`h2r_bench.kernels`: the same numbers on every x86 machine). numpy chose its kernels when this package
+    was imported, so where the pin changed anything the process starts once more, pinned (once: the new process
+    finds the switches set)."""
+    import os
+
+    from h2r_bench.kernels import pin_cpu_kernels, restart_needed
+
+    if restart_needed(pin_cpu_kernels()):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.execv(sys.executable, [sys.executable, "-m", "h2r_bench.cli", *sys.argv[1:]])
+    return main()
+
+
 def main(argv: list[str] | None = None) -> int:
     from h2r_bench import logs
-
     args = build_parser().parse_args(argv)
     logs.configure(verbose=args.verbose)
     try:

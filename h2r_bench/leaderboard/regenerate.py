@@ -209,12 +209,21 @@ def record_fails(record: Path) -> str | None:
     return f"the record does not check ({why})" if why else None
 
 
+PROVENANCE = ("created_utc", "environment")  # when and on what a metrics.json was made: not what it says
+
+
+def numbers(metrics: object) -> object:
+    """A metrics.json without its :data:`PROVENANCE` (what an early cutoff compares)."""
+    return {k: v for k, v in metrics.items() if k not in PROVENANCE} if isinstance(metrics, dict) else metrics
+
+
 def record_stands(entry: BoardRun, folder: Path, record: Path) -> bool:
     """After changed code made or scored ``entry`` again: the board's record still says what verify would say today,
     so verify (the model's rerun, a second execution) is not redone (a build system's *early cutoff*). It stands
     when it checks, the leaderboard code is the one that wrote it, and the run just made has the record's prediction
-    files (bit for bit: the generate stage was itself a rerun of today's model), the board entry's metrics and
-    features, the record's exec numbers and estimator, and the model facts the registry gives today."""
+    files (bit for bit: the generate stage was itself a rerun of today's model), the board entry's metrics (all but
+    when and on what machine they were made) and features, the record's exec numbers and estimator, and the model
+    facts the registry gives today."""
     from h2r_bench import safejson
     from h2r_bench.leaderboard.mode_check import load_run_record
     from h2r_bench.leaderboard.rerun import model_facts
@@ -235,7 +244,8 @@ def record_stands(entry: BoardRun, folder: Path, record: Path) -> bool:
     run_record, problem = load_run_record(pred)
     exec_sr = rec.get("exec_sr") or {}
     return (problem is None and rec.get("predictions") == prediction_hashes(pred, sorted(finished_clips(pred)))
-            and all(sub.get(k) == shown.get(k) for k in ("metrics", "features"))
+            and numbers(sub.get("metrics")) == numbers(shown.get("metrics"))
+            and sub.get("features") == shown.get("features")
             and exec_sr.get("executed") is True and exec_sr.get("estimator") == executed.get("estimator")
             and all(exec_sr.get(n) == (executed.get(n) or {}).get("value") for n in EXECUTION)
             and rec.get("model") == model_facts(run_record, sub, (rec.get("model") or {}).get("rerun") is True))

@@ -189,9 +189,11 @@ def test_a_record_that_today_s_code_reproduces_stands_without_verifying_again(tm
     calls, psnr = [], [20.0]
 
     def scored():  # what `h2r-bench run --execute` (and `--resume`) writes: the metrics follow today's "code"
+        made = {"created_utc": f"2026-12-25T14:{len(calls):02d}:00Z", "environment": {"platform": f"host {len(calls)}"}}
         sub = {"method": {"name": "copy-human"}, "features": {"dim": 400},
                "metrics": {"model": {"name": "copy-human"}, "per_clip": [{"clip_id": "sim-h2r-tiny-000000",
-                                                                          "psnr": psnr[0], "exec_sr": 0.0}]}}
+                                                                          "psnr": psnr[0], "exec_sr": 0.0}],
+                           **made}}  # each scoring: another time, perhaps another machine; the same numbers
         (out / "submission.json").write_text(json.dumps(sub))
         (out / "execute.json").write_text(json.dumps({"exec_sr": {"value": 0.0}, "exec_progress": {"value": 1.5},
                                                       "estimator": {"sha256": "sha256:e"}}))
