@@ -31,6 +31,7 @@ SMOKE: dict[str, list[str]] = {
     "controller_tolerance.py": [*TINY, "--tasks", "pick_place", "--clips", "1", "--offsets", "0,0,0"],
     "env_consistency.py": ["--clips", "1"],
     "estimator_parts.py": [*TINY, "--clips", "1", "--tasks", "pick_place", "--variants", "NNN"],
+    "kernel_reads.py": [*TINY, "--board", str(REPO / "leaderboard")],
     "lossy_upload.py": ["--entry", "copy-human__sim-h2r__tiny__h2r", "--board", "{tmp}/board", "--out", "{tmp}/out",
                         "--clips", "2", "--crf", "28"],
     "follow_tolerance.py": ["--split", "sim-h2r/tiny", "--clips", "1"],
