@@ -29,8 +29,15 @@ PINS = {TORCH: "avx2", NUMPY: "AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX
 
 
 def _has_avx2() -> bool:
+    """An x86 CPU with AVX2 and FMA, as numpy's CPU detection (any OS) or else /proc/cpuinfo says."""
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return False
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+
+        return bool(__cpu_features__.get("AVX2") and __cpu_features__.get("FMA3"))
+    except ImportError:
+        pass
     try:
         flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags"))
     except (OSError, StopIteration):
