@@ -32,7 +32,10 @@ def main() -> int:
     args = parser.parse_args()
     split = resolve_split(args.split)
     entry = args.board / "submissions" / f"ground-truth__{args.split.replace('/', '__')}__h2r.json"
-    board = {row["clip_id"]: row for row in json.loads(entry.read_text())["metrics"]["per_clip"]}
+    try:
+        board = {row["clip_id"]: row for row in json.loads(entry.read_text())["metrics"]["per_clip"]}
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise SystemExit(f"{entry}: not a board entry with per-clip metrics ({type(err).__name__}: {err})") from err
     dataset = PairedClipDataset(split.root)
     with tempfile.TemporaryDirectory() as cache:
         scorer = TrajectoryScorer(split, cache_dir=Path(cache))

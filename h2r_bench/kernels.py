@@ -28,16 +28,22 @@ PINS = {TORCH: "avx2", NUMPY: "AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX
                               "AVX512_SPR AVX512FP16"}
 
 
+def _numpy_cpu() -> tuple[list[str], dict[str, bool]] | None:
+    """numpy's dispatch targets (narrowest first) and what this CPU and the switches allow; None where numpy moved
+    these private tables."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:
+        return None
+    return list(__cpu_dispatch__), dict(__cpu_features__)
+
+
 def _has_avx2() -> bool:
     """An x86 CPU with AVX2 and FMA, as numpy's CPU detection (any OS) or else /proc/cpuinfo says."""
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return False
-    try:
-        from numpy._core._multiarray_umath import __cpu_features__
-
-        return bool(__cpu_features__.get("AVX2") and __cpu_features__.get("FMA3"))
-    except ImportError:
-        pass
+    if (found := _numpy_cpu()) is not None:
+        return bool(found[1].get("AVX2") and found[1].get("FMA3"))
     try:
         flags = next(line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags"))
     except (OSError, StopIteration):
@@ -65,10 +71,9 @@ def cpu_kernels() -> dict[str, str]:
     import numpy as np
     import torch
 
-    try:
-        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-        on = [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
-        numpy_top = on[-1] if on else "baseline"
-    except ImportError:  # a numpy that moved its private tables: say so rather than guess
+    if (found := _numpy_cpu()) is None:  # say so rather than guess
         numpy_top = f"unknown (numpy {np.__version__})"
+    else:
+        on = [name for name in found[0] if found[1].get(name)]
+        numpy_top = on[-1] if on else "baseline"
     return {"torch": torch.backends.cpu.get_cpu_capability(), "numpy": numpy_top}

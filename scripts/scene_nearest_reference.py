@@ -8,9 +8,10 @@ the split's references to the video? Per clip, the *margin* is the video's PSNR 
 highest PSNR against any other clip's reference (both on frames area-averaged by ``--shrink``, MSE over the whole
 clip); the clip passes where the margin is above 0.
 
-Reads the videos `make board` (``runs/board``) and `scripts/validity_table.py` (``runs/validity``) left; per entry,
-the share of clips that pass and the lowest margins. Entries that must pass (the board's methods) and must fail
-(another clip's robot video) are printed apart.
+Reads the videos `make board` (``runs/board``) and `scripts/validity_table.py` (``runs/validity``) left, and the
+split's own human videos (the least a right-scene video shares with its reference); per set of videos, the share
+of clips that pass and the lowest, 5th-percentile and median margins. Folders that lack one of the clips are left
+out.
 
     .venv/bin/python scripts/scene_nearest_reference.py --split sim-epic/seen --clips 24
 """

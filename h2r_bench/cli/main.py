@@ -136,6 +136,7 @@ def console_main() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from h2r_bench import logs
+
     args = build_parser().parse_args(argv)
     logs.configure(verbose=args.verbose)
     try:
